@@ -1,9 +1,11 @@
 """The report page as a user sees it: headless Chromium opens the page built from the hand-made
-results document (``tests/data/results_small.json``, see ``test_report.py``).
+results document (``tests/data/results_small.json`` with the colour part and spectral scene of
+``test_report.with_colour``).
 
 Checks: the sections render, every image loads, the console stays free of errors, no request
 leaves the machine (every URL the page asks for is ``file:`` or ``data:``), the in-place swap and
-the zoom work; a full-page screenshot is kept as a test artefact (in the test's temporary folder,
+the zoom work, the chromaticity diagram is drawn where its chromaticities say and the out-of-gamut
+and spectral badges show; a full-page screenshot is kept as a test artefact (in the test's temporary folder,
 and in ``$LIGHTLAB_ARTEFACTS`` when that is set).
 
 Debian's ``chromium`` and ``chromium-driver`` are installed by ``scripts/setup.sh`` (test extra);
@@ -24,7 +26,8 @@ webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is in the
 from selenium.webdriver.chrome.service import Service  # noqa: E402
 from selenium.webdriver.common.by import By  # noqa: E402
 
-from test_report import SECTIONS, build  # noqa: E402  (the same fixture and artefacts)
+from test_report import COLOUR_SECTIONS, SRGB_PRIMARIES, build, load_fixture, with_colour  # noqa: E402
+#   (the same fixture and artefacts)
 
 CHROMIUM = next((p for p in ("/usr/bin/chromium", shutil.which("chromium"), shutil.which("chromium-browser"))
                  if p and os.access(p, os.X_OK)), None)
@@ -73,7 +76,7 @@ def _requested_urls(performance_log: list[dict]) -> list[str]:
 @pytest.fixture(scope="module")
 def session(tmp_path_factory):
     folder = tmp_path_factory.mktemp("report_browser")
-    build(folder)
+    build(folder, with_colour(load_fixture()))
     options = webdriver.ChromeOptions()
     options.binary_location = CHROMIUM
     for a in ARGUMENTS:
@@ -106,13 +109,13 @@ def session(tmp_path_factory):
 
 def test_every_section_renders(session):
     d = session.driver
-    for sid in SECTIONS:
+    for sid in COLOUR_SECTIONS:
         el = d.find_element(By.ID, sid)
         assert el.is_displayed() and el.size["height"] > 50, sid
     assert not d.find_elements(By.ID, "error-vs-time")
     heights = d.execute_script("return Array.from(document.querySelectorAll('figure.plot svg'))"
                                ".map(s => s.getBoundingClientRect().height)")
-    assert len(heights) == 15 and min(heights) > 100
+    assert len(heights) == 16 and min(heights) > 100  # 15 and the chromaticity diagram
 
 
 def test_every_image_loads(session):
@@ -156,6 +159,68 @@ def test_pixelated_zoom(session):
     assert img.size["width"] == 4 * natural
     d.find_element(By.CSS_SELECTOR, "#images .zoom button[data-zoom='auto']").click()
     assert img.size["width"] == 16 * natural
+
+
+RECT = "var r = arguments[0].getBoundingClientRect(); return [r.left, r.top, r.width, r.height];"
+
+
+def _rect(driver, css: str) -> list[float]:
+    return driver.execute_script(RECT, driver.find_element(By.CSS_SELECTOR, css))
+
+
+def test_the_colour_section_and_its_chromaticity_diagram(session):
+    d = session.driver
+    section = d.find_element(By.ID, "colour")
+    assert section.is_displayed()
+    assert d.find_element(By.CSS_SELECTOR, "header nav a[href='#colour']").text == "Colour & photometry"
+    svgs = section.find_elements(By.CSS_SELECTOR, "figure.plot.chromaticity svg")
+    assert len(svgs) == 1
+    _, _, width, height = d.execute_script(RECT, svgs[0])
+    assert width > 300 and height > 300  # legible at the page's width
+    for gid in ("chromaticity-locus", "chromaticity-purples", "chromaticity-srgb", "chromaticity-white",
+                "chromaticity-flag-2"):
+        w, h = _rect(d, f"#{gid}")[2:]
+        assert w > 0 and h > 0, gid
+
+
+def test_the_diagram_is_drawn_where_the_chromaticities_are(session):
+    """Screen geometry: equal aspect (the triangle's box as tall against wide as in xy), the
+    700 nm light right of the triangle's red corner, the triangle inside the horseshoe."""
+    d = session.driver
+    tri = _rect(d, "#chromaticity-srgb")
+    locus = _rect(d, "#chromaticity-locus")
+    ring = _rect(d, "#chromaticity-flag-2")
+    xs, ys = [p[0] for p in SRGB_PRIMARIES], [p[1] for p in SRGB_PRIMARIES]
+    assert tri[3] / tri[2] == pytest.approx((max(ys) - min(ys)) / (max(xs) - min(xs)), rel=0.03)
+    px_per_unit = tri[2] / (max(xs) - min(xs))
+    centre = ring[0] + ring[2] / 2
+    assert centre - (tri[0] + tri[2]) == pytest.approx((0.7347 - 0.64) * px_per_unit, abs=4)
+    assert locus[0] < tri[0] and locus[1] < tri[1]
+    assert locus[0] + locus[2] > tri[0] + tri[2] and locus[1] + locus[3] > tri[1] + tri[3]
+
+
+def test_the_out_of_gamut_badge_is_visible(session):
+    d = session.driver
+    rows = d.find_elements(By.CSS_SELECTOR, "#colour-table tbody tr")
+    flagged = d.find_elements(By.CSS_SELECTOR, "#colour-table tbody tr.out-of-gamut")
+    assert len(rows) == 4 and len(flagged) == 1
+    d.execute_script("arguments[0].scrollIntoView({block: 'center'})", flagged[0])
+    badge = flagged[0].find_element(By.CSS_SELECTOR, ".badge.gamut-out")
+    assert badge.is_displayed() and badge.text == "out of gamut"
+    assert badge.size["width"] > 30 and badge.size["height"] > 8
+    colour = d.execute_script("return getComputedStyle(arguments[0]).color", badge)
+    assert colour == "rgb(192, 0, 0)"
+    assert "not clipped" in flagged[0].text and "700 nm line" in flagged[0].text
+    assert all(not r.find_elements(By.CSS_SELECTOR, ".badge.gamut-out") for r in rows if r != flagged[0])
+
+
+def test_the_spectral_scene_carries_its_badge(session):
+    d = session.driver
+    badges = d.find_elements(By.CSS_SELECTOR, "#scene-table .badge.spectral")
+    assert len(badges) == 1 and badges[0].is_displayed() and badges[0].text == "spectral"
+    row = badges[0].find_element(By.XPATH, "./ancestor::tr")
+    assert "radiance_invariance" in row.text and "95 wavelength nodes, 5 nm step" in row.text
+    assert len(d.find_elements(By.CSS_SELECTOR, "#images figure.cmp h3 .badge.spectral")) == 2
 
 
 def test_a_screenshot_is_kept(session):

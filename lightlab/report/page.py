@@ -164,6 +164,7 @@ def build_page(doc: dict, folder: Path) -> Path:
         "laws": sections.laws(doc),
         "energy": sections.energy(doc),
         "images": images,
+        "colour": sections.colour(doc),
         "shading": sections.shading_models(doc),
         "error_vs_time": sections.error_vs_time(doc),
         "stability": sections.stability(doc),
@@ -172,8 +173,9 @@ def build_page(doc: dict, folder: Path) -> Path:
     context["toc"] = [(sid, title) for sid, title, key in (
         ("summary", "Summary", "summary"), ("laws", "Inverse square and cosine law", "laws"),
         ("energy", "Energy conservation", "energy"), ("images", "Image comparisons", "images"),
-        ("shading", "Shading models", "shading"), ("error-vs-time", "Error against run time", "error_vs_time"),
-        ("stability", "Numerical stability", "stability"), ("environment", "Environment", "environment")) if context[key]]
+        ("colour", "Colour & photometry", "colour"), ("shading", "Shading models", "shading"),
+        ("error-vs-time", "Error against run time", "error_vs_time"), ("stability", "Numerical stability", "stability"),
+        ("environment", "Environment", "environment")) if context[key]]
     html = render_html(context)
     previews.write_previews(folder, pending)
     out = folder / "index.html"

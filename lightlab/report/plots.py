@@ -13,7 +13,7 @@ blue circles, Mitsuba vermilion crosses, closed forms black lines.
 
 - :func:`to_svg`, :func:`power_label`; :func:`falloff`, :func:`cosine_law`, :func:`residuals`, :func:`radiance_invariance`,
   :func:`albedo_curves`, :func:`normalisations`, :func:`max_albedo`, :func:`shading`,
-  :func:`error_vs_time`; :data:`ZERO_FLOOR`.
+  :func:`error_vs_time`, :func:`chromaticity` (the CIE 1931 xy diagram); :data:`ZERO_FLOOR`.
 
 References
 ----------
@@ -29,13 +29,15 @@ import re
 from typing import Iterator, Sequence
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 
 from matplotlib.figure import Figure  # noqa: E402  (after the backend is chosen)
 
 __all__ = ["to_svg", "power_label", "falloff", "cosine_law", "residuals", "radiance_invariance", "albedo_curves",
-           "normalisations", "max_albedo", "shading", "error_vs_time", "ZERO_FLOOR", "LIGHTLAB", "MITSUBA"]
+           "normalisations", "max_albedo", "shading", "error_vs_time", "chromaticity", "ZERO_FLOOR", "LOCUS_TICKS_NM",
+           "LIGHTLAB", "MITSUBA"]
 
 LIGHTLAB = "#0072B2"
 MITSUBA = "#D55E00"
@@ -84,7 +86,9 @@ def to_svg(fig: Figure) -> str:
     (True, False, False)
     """
     buf = io.StringIO()
-    with matplotlib.rc_context(_RC):
+    # numpy's print options too: matplotlib names clip paths by a hash of their bounds' repr, and
+    # colour-science (imported by lightlab.colour) switches numpy to its 1.13 repr process-wide
+    with matplotlib.rc_context(_RC), np.printoptions(legacy=False):
         fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None, "Format": None, "Type": None})
     text = buf.getvalue()
     text = text[text.find("<svg"):]
@@ -309,4 +313,234 @@ def error_vs_time(series: dict[str, tuple[Sequence[float], Sequence[float]]], th
         _log(ax, "x")
         _log(ax, "y")
         _finish(ax, "run time (s)", metric, title)
+        return to_svg(fig)
+
+
+# --- chromaticity --------------------------------------------------------------------------------
+
+LOCUS_TICKS_NM = (460, 480, 500, 520, 540, 560, 580, 600, 620, 700)
+"""Wavelengths labelled along the spectral locus of the chromaticity diagram."""
+FLAG = "#C00000"
+"""Outline and label colour of the colours outside sRGB."""
+LIGHT_MARKER, SURFACE_MARKER = "*", "o"
+
+
+def _locus_point(locus_xy: Sequence, wavelengths: Sequence[float], nm: float) -> tuple[float, float] | None:
+    """The locus chromaticity at ``nm``, linear between the two nearest tabulated wavelengths;
+    None outside the table.
+
+    Examples
+    --------
+    >>> _locus_point([(0.0, 0.0), (1.0, 2.0)], [500.0, 510.0], 505.0), _locus_point([(0, 0), (1, 1)], [1, 2], 3)
+    ((0.5, 1.0), None)
+    """
+    for k in range(len(wavelengths) - 1):
+        w0, w1 = float(wavelengths[k]), float(wavelengths[k + 1])
+        if w0 <= nm <= w1 and w1 > w0:
+            t = (nm - w0) / (w1 - w0)
+            (x0, y0), (x1, y1) = locus_xy[k], locus_xy[k + 1]
+            return float(x0) + t * (float(x1) - float(x0)), float(y0) + t * (float(y1) - float(y0))
+    return None
+
+
+_BOUNDS = (0.004, 0.796, 0.004, 0.896)
+"""Where text may go in the diagram (data units; the axes are 0..0.8 by 0..0.9)."""
+_CHAR_W, _TEXT_H = 0.0105, 0.026
+"""Rough size of the diagram's 7-7.5 pt text in data units: width per character, line height."""
+
+_Box = tuple[float, float, float, float]
+"""(x0, x1, y0, y1) in data units."""
+
+
+def _box(x: float, y: float, dx: float, dy: float, w: float, h: float) -> tuple[_Box, str, str]:
+    """The box of a ``w`` x ``h`` text anchored at (x, y) that extends away from its point in the
+    direction (dx, dy), with the matching horizontal and vertical alignment."""
+    ha = "left" if dx > 0.35 else ("right" if dx < -0.35 else "center")
+    va = "bottom" if dy > 0.35 else ("top" if dy < -0.35 else "center")
+    x0 = x if ha == "left" else (x - w if ha == "right" else x - w / 2)
+    y0 = y if va == "bottom" else (y - h if va == "top" else y - h / 2)
+    return (x0, x0 + w, y0, y0 + h), ha, va
+
+
+def _inside(b: _Box) -> bool:
+    return b[0] >= _BOUNDS[0] and b[1] <= _BOUNDS[1] and b[2] >= _BOUNDS[2] and b[3] <= _BOUNDS[3]
+
+
+def _overlaps(b: _Box, others: Sequence[_Box]) -> bool:
+    return any(b[0] < o[1] and o[0] < b[1] and b[2] < o[3] and o[2] < b[3] for o in others)
+
+
+def _outward_normal(locus: Sequence[tuple[float, float]], wavelengths: Sequence[float], nm: float,
+                    white: tuple[float, float]) -> tuple[float, float] | None:
+    """Unit normal of the locus at ``nm`` (from the points 4 nm either side), pointing away from
+    the white point."""
+    a = _locus_point(locus, wavelengths, max(nm - 4.0, float(wavelengths[0])))
+    b = _locus_point(locus, wavelengths, min(nm + 4.0, float(wavelengths[-1])))
+    p = _locus_point(locus, wavelengths, nm)
+    if a is None or b is None or p is None:
+        return None
+    tx, ty = b[0] - a[0], b[1] - a[1]
+    r = math.hypot(tx, ty)
+    if r < 1e-6:  # a stationary stretch of the locus (beyond about 700 nm): away from the white point
+        r = math.hypot(p[0] - white[0], p[1] - white[1])
+        return ((p[0] - white[0]) / r, (p[1] - white[1]) / r) if r > 0 else None
+    nx, ny = -ty / r, tx / r
+    if nx * (p[0] - white[0]) + ny * (p[1] - white[1]) < 0:
+        nx, ny = -nx, -ny
+    return nx, ny
+
+
+def chromaticity(items: Sequence[dict], locus_xy: Sequence, locus_wavelengths: Sequence[float], primaries_xy: Sequence,
+                 white_xy: Sequence[float], title: str) -> str:
+    """The CIE 1931 xy chromaticity diagram with the colours of a run.
+
+    Parameters
+    ----------
+    items
+        One dictionary per colour: ``xy`` (x, y) or None (black: not drawn), ``kind`` ("light" or
+        "surface": a star or a circle), ``flagged`` (outside sRGB: a red outline, a red ring and a
+        label ``#K label``, K = index + 1, the row of the page's table), ``label``, optional
+        ``fill`` (a display colour ``#rrggbb``; light grey without).
+    locus_xy, locus_wavelengths
+        The spectral locus: (N, 2) chromaticities of monochromatic light and their wavelengths in
+        nm, increasing; drawn as the horseshoe, closed by the line of purples (last to first point),
+        with the wavelengths of :data:`LOCUS_TICKS_NM` marked on it (those inside the table).
+    primaries_xy
+        (3, 2) chromaticities of the sRGB primaries R, G, B: the gamut triangle.
+    white_xy
+        The white point (D65): a white cross.
+    title
+        The plot's title.
+
+    Axes x 0..0.8, y 0..0.9 at equal aspect. Elements carry SVG ids (for the page's tests):
+    ``chromaticity-axes`` (the axes' background), ``chromaticity-horseshoe``, ``chromaticity-locus``,
+    ``chromaticity-purples``, ``chromaticity-srgb``, ``chromaticity-white``, ``chromaticity-point-K``
+    (K: the item's index) and, for a flagged item, its ring ``chromaticity-flag-K``.
+    """
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Polygon
+
+    locus = [(float(x), float(y)) for x, y in locus_xy]
+    waves = [float(w) for w in locus_wavelengths]
+    prim = [(float(x), float(y)) for x, y in primaries_xy]
+    white = (float(white_xy[0]), float(white_xy[1]))
+    # where text already is: the legend (upper right) and, as they are placed, every label
+    taken: list[_Box] = [(0.40, 0.80, 0.63, 0.90)]
+    points: list[_Box] = []  # and the markers, which labels should rather not cover
+    with _figure(5.2, 5.5) as fig:
+        ax = fig.add_subplot()
+        ax.set_xlim(0.0, 0.8)
+        ax.set_ylim(0.0, 0.9)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xticks([k / 10 for k in range(9)])
+        ax.set_yticks([k / 10 for k in range(10)])
+        ax.set_axisbelow(True)
+        ax.patch.set_gid("chromaticity-axes")
+        if len(locus) >= 2:
+            horseshoe = Polygon(locus, closed=True, facecolor="#f0f2f5", edgecolor="none", zorder=0.5)
+            horseshoe.set_gid("chromaticity-horseshoe")
+            ax.add_patch(horseshoe)
+            (curve,) = ax.plot([p[0] for p in locus], [p[1] for p in locus], "-", color=CLOSED, lw=1.1, zorder=2)
+            curve.set_gid("chromaticity-locus")
+            (purples,) = ax.plot([locus[-1][0], locus[0][0]], [locus[-1][1], locus[0][1]], "--", color="#7b3294",
+                                 lw=1.0, zorder=2)
+            purples.set_gid("chromaticity-purples")
+            for nm in LOCUS_TICKS_NM:
+                p = _locus_point(locus, waves, nm)
+                n = _outward_normal(locus, waves, nm, white)
+                if p is None or n is None:
+                    continue
+                text = f"{nm:g}"
+                w, h = _CHAR_W * 0.93 * len(text), _TEXT_H * 0.9
+                box, ha, va = _box(p[0] + 0.026 * n[0], p[1] + 0.026 * n[1], n[0], n[1], w, h)
+                anchor = (p[0] + 0.026 * n[0], p[1] + 0.026 * n[1])
+                if not _inside(box):
+                    # shift a label that leaves the axes by a little back in; one that would need
+                    # more goes inside the horseshoe
+                    sx = max(_BOUNDS[0] - box[0], 0.0) - max(box[1] - _BOUNDS[1], 0.0)
+                    sy = max(_BOUNDS[2] - box[2], 0.0) - max(box[3] - _BOUNDS[3], 0.0)
+                    if math.hypot(sx, sy) <= 0.02:
+                        anchor = (anchor[0] + sx, anchor[1] + sy)
+                        box = (box[0] + sx, box[1] + sx, box[2] + sy, box[3] + sy)
+                    else:
+                        anchor = (p[0] - 0.022 * n[0], p[1] - 0.022 * n[1])
+                        box, ha, va = _box(anchor[0], anchor[1], -n[0], -n[1], w, h)
+                ax.plot([p[0], p[0] + 0.014 * n[0]], [p[1], p[1] + 0.014 * n[1]], "-", color=CLOSED, lw=0.8, zorder=2)
+                ax.text(anchor[0], anchor[1], text, fontsize=7, color="#333333", ha=ha, va=va, zorder=3)
+                taken.append(box)
+        tri = Polygon(prim, closed=True, facecolor="none", edgecolor="#444444", lw=1.1, zorder=2.5)
+        tri.set_gid("chromaticity-srgb")
+        ax.add_patch(tri)
+        for name, (x, y) in zip("RGB", prim):
+            # the primary's letter just inside its corner, towards the white point
+            dx, dy = white[0] - x, white[1] - y
+            r = math.hypot(dx, dy) or 1.0
+            lx, ly = x + 0.03 * dx / r, y + 0.03 * dy / r
+            ax.text(lx, ly, name, fontsize=7.5, fontweight="bold", color="#444444", ha="center", va="center", zorder=3)
+            taken.append((lx - 0.008, lx + 0.008, ly - 0.012, ly + 0.012))
+        (wp,) = ax.plot([white[0]], [white[1]], "P", color=CLOSED, mfc="white", ms=7, mew=1.0, zorder=4)
+        wp.set_gid("chromaticity-white")
+        flagged: dict[tuple[float, float], list[int]] = {}
+        for k, it in enumerate(items):
+            xy = it.get("xy")
+            if xy is None:
+                continue
+            x, y = float(xy[0]), float(xy[1])
+            light = it.get("kind") == "light"
+            edge, width = (FLAG, 1.6) if it.get("flagged") else ("#333333", 0.8)
+            (pt,) = ax.plot([x], [y], LIGHT_MARKER if light else SURFACE_MARKER, ms=10 if light else 6.5,
+                            mfc=it.get("fill") or "#cccccc", mec=edge, mew=width, ls="none", zorder=6 if light else 5)
+            pt.set_gid(f"chromaticity-point-{k}")
+            points.append((x - 0.008, x + 0.008, y - 0.008, y + 0.008))
+            if it.get("flagged"):
+                (ring,) = ax.plot([x], [y], "o", ms=15, mfc="none", mec=FLAG, mew=1.4, ls="none", zorder=7)
+                ring.set_gid(f"chromaticity-flag-{k}")
+                flagged.setdefault((round(x, 3), round(y, 3)), []).append(k)
+                points.append((x - 0.012, x + 0.012, y - 0.012, y + 0.012))
+        for (x, y), ks in sorted(flagged.items(), key=lambda kv: (-kv[0][1], kv[0][0])):
+            names = sorted({str(items[k].get("label", "")) for k in ks})
+            text = ", ".join(f"#{k + 1}" for k in ks) + " " + (names[0] if len(names) == 1 else "(several)")
+            w, h = _CHAR_W * len(text), _TEXT_H
+            ox, oy = x - white[0], y - white[1]
+            base = math.atan2(oy, ox)
+            # the first free place near the point, away from the white point first; else the
+            # place covering the fewest other texts, then the fewest markers
+            best, fewest = None, None
+            for radius in (0.05, 0.08, 0.12, 0.16):
+                for turn in (0, 35, -35, 70, -70, 110, -110, 145, -145, 180):
+                    a = base + math.radians(turn)
+                    dx, dy = math.cos(a), math.sin(a)
+                    anchor = (x + radius * dx, y + radius * dy)
+                    box, ha, va = _box(anchor[0], anchor[1], dx, dy, w, h)
+                    if not _inside(box):
+                        continue
+                    cost = (sum(_overlaps(box, [o]) for o in taken), sum(_overlaps(box, [o]) for o in points))
+                    if fewest is None or cost < fewest:
+                        best, fewest = (anchor, box, ha, va), cost
+                    if cost == (0, 0):
+                        break
+                else:
+                    continue
+                break
+            if best is None:  # nowhere inside the axes: beside the point, clipped by the page
+                best = ((x, y + 0.04), (x, x + w, y + 0.04, y + 0.04 + h), "center", "bottom")
+            anchor, box, ha, va = best
+            taken.append(box)
+            ax.annotate(text, (x, y), xytext=anchor, fontsize=7.5, color=FLAG, fontweight="bold", ha=ha, va=va,
+                        arrowprops={"arrowstyle": "-", "color": FLAG, "lw": 0.8, "shrinkA": 1, "shrinkB": 7}, zorder=8)
+        handles = [
+            Line2D([], [], color=CLOSED, lw=1.1, label="spectral locus (nm)"),
+            Line2D([], [], color="#7b3294", lw=1.0, ls="--", label="line of purples"),
+            Line2D([], [], color="#444444", lw=1.1, label="sRGB gamut"),
+            Line2D([], [], marker="P", color=CLOSED, mfc="white", ls="none", ms=7, label="D65 white"),
+            Line2D([], [], marker=LIGHT_MARKER, color="#333333", mfc="#cccccc", ls="none", ms=10, label="light"),
+            Line2D([], [], marker=SURFACE_MARKER, color="#333333", mfc="#cccccc", ls="none", ms=6.5, label="surface"),
+            Line2D([], [], marker="o", color=FLAG, mfc="none", ls="none", ms=12, mew=1.4,
+                   label="outside sRGB (not clipped)"),
+        ]
+        legend = ax.legend(handles=handles, loc="upper right", fontsize=7.5)
+        legend.set_zorder(10)
+        ax.set_xlabel("x")
+        ax.set_ylabel("y")
+        ax.set_title(title)
         return to_svg(fig)

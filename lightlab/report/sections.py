@@ -14,6 +14,9 @@ the page leaves that section out.
 - :func:`shading_models` error against tessellation per shading model.
 - :func:`error_vs_time` error against run time (present only when a scene has the data).
 - :func:`stability` the extreme-case suite (present only when the document has it).
+- :func:`colour` chromaticity diagram of the run's light and surface colours, sRGB gamut flags,
+  photometry per light, the radiometric/photometric quantities, published-value checks (present
+  only when the document has ``colour``); :func:`spectral_info` the badge text of spectral scenes.
 - :func:`environment` versions, variant, LLVM, CPU, threads, phases, options.
 - :func:`fmt` the page's number format; :func:`as_float`.
 
@@ -28,8 +31,8 @@ from typing import Any
 
 from lightlab.report import plots
 
-__all__ = ["summary", "laws", "energy", "shading_models", "error_vs_time", "stability", "environment", "fmt", "as_float",
-           "scene_notes", "THRESHOLDS"]
+__all__ = ["summary", "laws", "energy", "shading_models", "error_vs_time", "stability", "colour", "environment", "fmt",
+           "as_float", "scene_notes", "spectral_info", "THRESHOLDS"]
 
 THRESHOLDS = (1e-2, 1e-3, 1e-4)
 """Error levels at which the error-against-time section compares the renderers."""
@@ -116,10 +119,40 @@ def _checks(doc: dict, name: str) -> list[tuple[dict, dict]]:
     return [(s, c) for s in doc.get("scenes", []) for c in s.get("checks", []) if c.get("name") == name]
 
 
+def spectral_info(scene: dict) -> dict | None:
+    """What the badge of a spectral scene says (``scene["spectral"]`` true): its wavelength nodes,
+    step, Mitsuba variant and note, and all of it as one line; None for an RGB scene.
+
+    Examples
+    --------
+    >>> spectral_info({"spectral": True, "spectral_info": {"nodes": 95, "step_nm": 5.0,
+    ...                "mitsuba_variant": "llvm_ad_spectral", "note": "no upsampling"}})["text"]
+    '95 wavelength nodes, 5 nm step, Mitsuba llvm_ad_spectral; no upsampling'
+    >>> spectral_info({"spectral": False}), spectral_info({})
+    (None, None)
+    """
+    if scene.get("spectral") is not True:
+        return None
+    info = scene.get("spectral_info") if isinstance(scene.get("spectral_info"), dict) else {}
+    parts = []
+    if info.get("nodes") is not None:
+        parts.append(f"{fmt(info['nodes'])} wavelength nodes")
+    if as_float(info.get("step_nm")) is not None:
+        parts.append(f"{as_float(info['step_nm']):g} nm step")
+    if info.get("mitsuba_variant"):
+        parts.append(f"Mitsuba {info['mitsuba_variant']}")
+    text = ", ".join(parts) or "spectral rendering"
+    if info.get("note"):
+        text += f"; {info['note']}"
+    return {"nodes": info.get("nodes"), "step_nm": info.get("step_nm"), "mitsuba_variant": info.get("mitsuba_variant"),
+            "note": info.get("note"), "text": text}
+
+
 def scene_notes(scene: dict) -> dict:
-    """The analytic-only reason and the notes of a scene, for the notes shown beside its figures."""
+    """The analytic-only reason, the notes and the spectral badge (:func:`spectral_info`) of a
+    scene, for the notes shown beside its figures."""
     return {"name": scene.get("name", "?"), "analytic_only": scene.get("analytic_only"),
-            "notes": list(scene.get("notes") or [])}
+            "notes": list(scene.get("notes") or []), "spectral": spectral_info(scene)}
 
 
 def _status(c: dict) -> str:
@@ -157,7 +190,8 @@ def summary(doc: dict) -> dict:
                        "status": "fail" if n_fail else ("pass" if checks else "n/e"),
                        "passed": len(checks) - n_fail, "failed": n_fail, "checks": len(checks),
                        "analytic_only": s.get("analytic_only"), "notes": list(s.get("notes") or []),
-                       "images": len(s.get("images") or []), "timings": s.get("timings") or {}, "order": (0 if n_fail else 1, si)})
+                       "spectral": spectral_info(s), "images": len(s.get("images") or []),
+                       "timings": s.get("timings") or {}, "order": (0 if n_fail else 1, si)})
     rows.sort(key=lambda r: r["order"])
     scenes.sort(key=lambda r: r["order"])
     counted = {"passed": sum(1 for r in rows if r["status"] != "fail"), "failed": sum(1 for r in rows if r["status"] == "fail"),
@@ -709,3 +743,100 @@ def stability(doc: dict) -> dict | None:
              "finding": c.get("finding")} for c in cases]
     findings = (st.get("summary") or {}).get("findings") or []
     return {"rows": rows, "counts": counts, "findings": findings, "mitsuba": (st.get("summary") or {}).get("mitsuba")}
+
+
+# --- colour and photometry -------------------------------------------------------------------------
+
+def _numbers(v: Any, n: int) -> list[float] | None:
+    """``v`` as a list of ``n`` finite floats, else None.
+
+    Examples
+    --------
+    >>> _numbers([0.3, 1], 2), _numbers(None, 2), _numbers([1, "x"], 2), _numbers([1, 2, 3], 2)
+    ([0.3, 1.0], None, None, None)
+    """
+    if not isinstance(v, (list, tuple)) or len(v) != n:
+        return None
+    out = [as_float(x) for x in v]
+    return out if all(x is not None and math.isfinite(x) for x in out) else None
+
+
+def _display_colour(rgb: list[float] | None, encode) -> str | None:
+    """A swatch for the diagram: the linear sRGB value with its negative components set to 0,
+    scaled so that its largest component is 1, through the sRGB transfer curve (display only: the
+    document's values are never clipped)."""
+    if rgb is None:
+        return None
+    pos = [max(c, 0.0) for c in rgb]
+    top = max(pos)
+    if not top > 0:
+        return "#000000"
+    enc = [min(max(float(c), 0.0), 1.0) for c in encode([c / top for c in pos])]
+    return "#" + "".join(f"{round(255 * c):02x}" for c in enc)
+
+
+def colour(doc: dict) -> dict | None:
+    """The colour and photometry of a run (``doc["colour"]``, written by :mod:`lightlab.suite`):
+    every light and surface colour of the run's scenes with its CIE XYZ, xy and sRGB gamut check
+    (colours outside sRGB flagged, their linear sRGB shown unclipped), the chromaticity diagram
+    (spectral locus, sRGB triangle and D65 from :mod:`lightlab.colour`), the photometric table of
+    each light (an RGB light's basis is the stated assumption), the seed's table of radiometric and
+    photometric quantities, the published values lightlab reproduces, and the run's spectral scenes.
+    None when the document has no ``colour`` (older files).
+
+    Examples
+    --------
+    >>> colour({"scenes": []}) is None
+    True
+    """
+    part = doc.get("colour")
+    if not isinstance(part, dict):
+        return None
+    from lightlab import colour as cie  # the CIE tables; only lightlab.colour imports colour-science
+
+    items, drawn = [], []
+    for k, it in enumerate(i for i in part.get("items") or [] if isinstance(i, dict)):
+        xy = _numbers(it.get("xy"), 2)
+        rgb = _numbers(it.get("rgb"), 3)
+        inside = it.get("inside_srgb")
+        kind = it.get("kind") if it.get("kind") in ("light", "surface") else str(it.get("kind", "?"))
+        row = {"n": k + 1, "scene": it.get("scene", "?"), "element": it.get("element", ""), "kind": kind,
+               "label": it.get("label", ""), "source": it.get("source", ""), "XYZ": it.get("XYZ"), "xy": xy,
+               "inside": inside, "flagged": inside is False, "distance_xy": it.get("distance_xy"),
+               "min_rgb": it.get("min_rgb"), "rgb": it.get("rgb"), "fill": _display_colour(rgb, cie.sRGB_encode)}
+        items.append(row)
+        drawn.append({"xy": xy, "kind": kind, "flagged": row["flagged"], "label": row["label"], "fill": row["fill"]})
+    plot = plots.chromaticity(drawn, cie.spectral_locus_xy(1.0), cie.spectral_locus_wavelengths(1.0),
+                              cie.SRGB_PRIMARIES_XY, cie.D65_XY, "CIE 1931 xy: the run's light and surface colours")
+    lights = []
+    for entry in part.get("photometry") or []:
+        if not isinstance(entry, dict):
+            continue
+        rows = [{"quantity": r.get("quantity", ""), "radiometric": r.get("radiometric"),
+                 "radiometric_unit": r.get("radiometric_unit", ""), "photometric": r.get("photometric"),
+                 "photometric_unit": r.get("photometric_unit", ""), "basis": str(r.get("basis", "")),
+                 "assumed": "assumed" in str(r.get("basis", "")).lower()}
+                for r in entry.get("rows") or [] if isinstance(r, dict)]
+        lights.append({"scene": entry.get("scene", "?"), "light": entry.get("light", "?"), "rows": rows,
+                       "assumed": any(r["assumed"] for r in rows)})
+    keys = ("radiometric", "symbol", "unit", "photometric", "photometric_symbol", "photometric_unit")
+    quantities = [{k: q.get(k, "") for k in keys} for q in part.get("quantities") or [] if isinstance(q, dict)]
+    checks = [{"name": c.get("name", "?"), "quantity": c.get("quantity", ""), "value": c.get("value"),
+               "expected": c.get("expected"), "rel_error": c.get("rel_error"), "tolerance": c.get("tolerance"),
+               "passed": c.get("passed"), "source": c.get("source", "")}
+              for c in part.get("checks") or [] if isinstance(c, dict)]
+    spectral = [{"name": s.get("name", "?"), "info": spectral_info(s),
+                 "images": sum(1 for e in s.get("images") or [] if isinstance(e, dict) and e.get("mitsuba")),
+                 "checks": len(s.get("checks") or []),
+                 "failed": sum(1 for c in s.get("checks") or [] if not c.get("passed"))}
+                for s in doc.get("scenes", []) if spectral_info(s)]
+    white = _numbers(part.get("white_point_xy"), 2)
+    counts = {"items": len(items), "lights": sum(1 for r in items if r["kind"] == "light"),
+              "surfaces": sum(1 for r in items if r["kind"] == "surface"),
+              "outside": sum(1 for r in items if r["flagged"]), "black": sum(1 for r in items if r["xy"] is None),
+              "checks_failed": sum(1 for c in checks if c["passed"] is False),
+              "checks_passed": sum(1 for c in checks if c["passed"] is True),
+              "assumed": sum(1 for light in lights if light["assumed"])}
+    return {"observer": part.get("observer", ""), "white_point_xy": white, "items": items, "plot": plot,
+            "outside": [r for r in items if r["flagged"]], "photometry": lights, "quantities": quantities,
+            "checks": checks, "spectral": spectral, "counts": counts, "ticks_nm": plots.LOCUS_TICKS_NM}
