@@ -27,7 +27,7 @@ Deterministic quantities (probes under delta lights) compare with a relative tol
 (:data:`DETERMINISTIC_RTOL`).
 
 - :class:`ImageComparison`, :func:`compare_image`; :class:`ProbeComparison`, :func:`compare_probe`;
-  :data:`SRGB_TO_XYZ`, :func:`rgb_to_xyz`.
+  :data:`SRGB_TO_XYZ`, :func:`rgb_to_xyz`, :func:`xyz_to_rgb`.
 """
 
 from __future__ import annotations
@@ -40,6 +40,7 @@ import numpy as np
 __all__ = [
     "SRGB_TO_XYZ",
     "rgb_to_xyz",
+    "xyz_to_rgb",
     "ImageComparison",
     "compare_image",
     "ProbeComparison",
@@ -90,6 +91,19 @@ def rgb_to_xyz(rgb: np.ndarray) -> np.ndarray:
     [0.9505, 1.0, 1.0888]
     """
     return np.asarray(rgb, dtype=float) @ SRGB_TO_XYZ.T
+
+
+def xyz_to_rgb(xyz: np.ndarray) -> np.ndarray:
+    """CIE XYZ (..., 3) to linear sRGB (..., 3): the inverse of :data:`SRGB_TO_XYZ` (Mitsuba's
+    ``xyz_to_srgb`` to its 7 printed digits), so ``rgb_to_xyz(xyz_to_rgb(x))`` returns x.
+
+    Examples
+    --------
+    >>> x = np.array([0.3, 0.2, 0.7])
+    >>> bool(np.allclose(rgb_to_xyz(xyz_to_rgb(x)), x, rtol=1e-14, atol=0.0))
+    True
+    """
+    return np.asarray(xyz, dtype=float) @ np.linalg.inv(SRGB_TO_XYZ).T
 
 
 def _phi_upper(z: np.ndarray) -> np.ndarray:

@@ -137,7 +137,15 @@ def _scene_result(scene: Scene, out: Path, refresh: bool, variant: str | None, r
     t0 = time.perf_counter()
     validation = validate_scene(scene, refresh=refresh, refs=refs, variant=variant) if with_mitsuba else None
     t_val = time.perf_counter() - t0
-    ours = Renderer(scene).probes() if scene.probes else []
+    ours = Renderer(scene).probes() if scene.probes and not scene.is_spectral else []
+    if scene.is_spectral:
+        from lightlab.render.spectral import scene_nodes
+
+        entry["spectral"] = True
+        entry["spectral_info"] = {"nodes": len(scene_nodes(scene)), "step_nm": scene.spectral_step,
+                                  "mitsuba_variant": _spectral_variant(validation),
+                                  "note": "every colour is sent to Mitsuba as a spectrum (no RGB upsampling); Mitsuba's "
+                                          "spectral results divided by its CMF normalisation bias 1.0010"}
     mitsuba_probes = None
     if validation is not None:
         entry["analytic_only"] = validation.analytic_only
@@ -169,7 +177,12 @@ def _scene_result(scene: Scene, out: Path, refresh: bool, variant: str | None, r
         # the lightlab images still go in the report
         r = Renderer(scene)
         for cam in scene.cameras:
-            img = r.render(cam)
+            if scene.is_spectral:
+                from lightlab.render.spectral import render_spectral
+
+                img = render_spectral(scene, cam)
+            else:
+                img = r.render(cam)
             paths = _write_artefacts(out, scene.name, cam.name, {"lightlab": img.radiance})
             entry["images"].append({"camera": cam.name, **paths, "lightlab_s": img.seconds})
     for c in scene.checks:
@@ -194,6 +207,15 @@ def _scene_result(scene: Scene, out: Path, refresh: bool, variant: str | None, r
                         "mitsuba_s": validation.timings.get("mitsuba_s") if validation else None,
                         "wall_s": time.perf_counter() - t0, "validation_s": t_val}
     return entry
+
+
+def _spectral_variant(validation: Any) -> str | None:
+    """The Mitsuba variant that rendered a spectral scene's references (None without Mitsuba)."""
+    if validation is None or validation.analytic_only:
+        return None
+    from lightlab.mitsuba_bridge.runtime import choose_variant
+
+    return choose_variant(None, spectral=True)
 
 
 BENCH_SCENES = ("lambert_sphere", "radiance_invariance", "spotlight", "area_light", "phong_vs_blinn", "fog_exponential")
@@ -296,6 +318,13 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
         update(1, 1)
     t_stability = time.perf_counter() - t0
     t0 = time.perf_counter()
+    from lightlab.scene_colours import colour_document
+
+    with progress_bar("colour", 1, progress) as update:
+        colour_doc = colour_document(loaded)
+        update(1, 1)
+    t_colour = time.perf_counter() - t0
+    t0 = time.perf_counter()
     energy_curve = None
     bench_scenes = [s.name for s in loaded if s.name in BENCH_SCENES]
     if (not quick if bench is None else bench) and bench_scenes and with_mitsuba:
@@ -316,7 +345,9 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
         "scenes": results,
         "energy": energy,
         "stability": stability_doc,
-        "phases": {"scenes_s": t_scenes, "energy_s": t_energy, "stability_s": t_stability, "error_vs_time_s": t_bench,
+        "colour": colour_doc,
+        "phases": {"scenes_s": t_scenes, "energy_s": t_energy, "stability_s": t_stability, "colour_s": t_colour,
+                   "error_vs_time_s": t_bench,
                    "total_s": time.perf_counter() - t_start},
     }
     if with_mitsuba:

@@ -28,7 +28,20 @@ from lightlab.errors import LightlabError
 from lightlab.render.renderer import Renderer
 from lightlab.scene.schema import Camera, Mesh, Scene
 
-__all__ = ["ImageResult", "SceneValidation", "validate_scene", "comparable_scene"]
+__all__ = ["ImageResult", "SceneValidation", "validate_scene", "comparable_scene", "spectral_note"]
+
+
+def spectral_note(scene: Scene) -> str:
+    """How a spectral scene is compared (for the report and ``lightlab compare``)."""
+    from lightlab.render.spectral import scene_nodes
+
+    return (f"spectral scene: lightlab renders {len(scene_nodes(scene))} wavelengths "
+            f"(a {scene.spectral_step:g} nm grid over 360-830 nm and the samples of sampled spectra) integrated against the CIE 1931 CMFs; Mitsuba renders "
+            "in its spectral variant; compared in CIE XYZ. Every colour goes to Mitsuba as a spectrum (grey RGB "
+            "as a 'uniform' spectrum), so Mitsuba's RGB upsampling (Jakob & Hanika 2019; emitters also "
+            "multiplied by D65) never applies. Mitsuba's spectral results are divided by 1.0010 "
+            "(lightlab.mitsuba_bridge.render.spectral_y_bias): its MI_CIE_Y_NORMALIZATION = 1/106.7503 while its own "
+            "CMF table integrates to 106.857, so a flat spectrum renders Y = 1.0010 there")
 
 
 def comparable_scene(scene: Scene) -> tuple[Scene, list[str]]:
@@ -112,12 +125,17 @@ def validate_scene(scene: Scene, refresh: bool = False, spp: int | None = None, 
     comparable, notes = comparable_scene(scene)
     result.notes.extend(notes)
     renderer = Renderer(comparable)
+    if comparable.is_spectral:  # colour-science is imported by spectral scenes only
+        from lightlab.render.spectral import probe_spectral, render_spectral
+
+        result.notes.append(spectral_note(comparable))
     t_ll = t_mi = 0.0
     try:
         for camera in cameras if cameras is not None else comparable.cameras:
             ref = ensure_reference(comparable, camera, spp, refresh, refs, variant)
             t0 = time.perf_counter()
-            image = renderer.render(camera, lightlab_spp)
+            image = (render_spectral(comparable, camera, lightlab_spp) if comparable.is_spectral
+                     else renderer.render(camera, lightlab_spp))
             t_ll += time.perf_counter() - t0
             t_mi += ref.image.seconds + ref.image.first_pass_seconds
             cmp = compare_image(image.radiance, ref.image.mean, ref.image.mean_xyz, ref.image.var_xyz, ref.image.spp)
@@ -128,10 +146,11 @@ def validate_scene(scene: Scene, refresh: bool = False, spp: int | None = None, 
             mitsuba_probes, meta, status = ensure_probe_reference(comparable, refresh, refs, variant)
             result.probe_reference_status = status
             t0 = time.perf_counter()
-            ours = renderer.probes()
+            ours = probe_spectral(comparable) if comparable.is_spectral else renderer.probes()
             t_ll += time.perf_counter() - t0
             t_mi += float(meta.get("seconds", 0.0))
-            deterministic = not comparable.area_lights and comparable.ambient is None
+            # Mitsuba's spectral variants sample wavelengths: even delta lights give noisy probes there
+            deterministic = not comparable.area_lights and comparable.ambient is None and not comparable.is_spectral
             extra, why = translation_tolerance(comparable)
             result.notes.extend(why)
             n = 2 * len(ours)

@@ -81,12 +81,19 @@ def register(mi: Any) -> None:
         def __init__(self, props: Any) -> None:
             mi.BSDF.__init__(self, props)
             self.brdf = None
+            self.textures: dict[str, Any] = {}
             flags = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide
             self.m_flags = flags
             self.m_components = [flags]
 
-        def _f(self, wi: Any, wo: Any) -> Any:
+        def _f(self, si: Any, wi: Any, wo: Any) -> Any:
             b = self.brdf
+            tex = self.textures
+            if tex:  # spectral variants: kd and ks are spectra, evaluated at the ray's wavelengths
+                f = tex["kd"].eval(si) / math.pi
+                if b.has_lobe:
+                    f = f + tex["ks"].eval(si) * b.lobe(Vec3(wi.x, wi.y, wi.z), Vec3(wo.x, wo.y, wo.z), _drjit())
+                return f
             f = mi.Color3f(*[k / math.pi for k in b.kd])
             if b.has_lobe and any(b.ks):
                 lobe = b.lobe(Vec3(wi.x, wi.y, wi.z), Vec3(wo.x, wo.y, wo.z), _drjit())
@@ -102,14 +109,14 @@ def register(mi: Any) -> None:
             bs.sampled_type = mi.UInt32(+mi.BSDFFlags.DiffuseReflection)
             bs.sampled_component = mi.UInt32(0)
             ok = (cos_i > 0) & (bs.pdf > 0) & (mi.Frame3f.cos_theta(bs.wo) > 0)
-            value = self._f(si.wi, bs.wo) * mi.Frame3f.cos_theta(bs.wo) / dr.maximum(bs.pdf, 1e-30)
+            value = self._f(si, si.wi, bs.wo) * mi.Frame3f.cos_theta(bs.wo) / dr.maximum(bs.pdf, 1e-30)
             bs.pdf = dr.select(ok, bs.pdf, 0.0)
             return bs, dr.select(ok, value, 0.0)
 
         def eval(self, ctx: Any, si: Any, wo: Any, active: Any = True) -> Any:
             cos_i = mi.Frame3f.cos_theta(si.wi)
             cos_o = mi.Frame3f.cos_theta(wo)
-            return dr.select((cos_i > 0) & (cos_o > 0), self._f(si.wi, wo) * cos_o, 0.0)
+            return dr.select((cos_i > 0) & (cos_o > 0), self._f(si, si.wi, wo) * cos_o, 0.0)
 
         def pdf(self, ctx: Any, si: Any, wo: Any, active: Any = True) -> Any:
             cos_i = mi.Frame3f.cos_theta(si.wi)
@@ -129,12 +136,16 @@ def register(mi: Any) -> None:
     _NAMESPACE[f"class:{mi.variant()}"] = LightlabBSDF
 
 
-def bsdf_object(mi: Any, brdf: Any) -> Any:
-    """A Mitsuba BSDF instance evaluating ``brdf`` (register first: :func:`register`)."""
+def bsdf_object(mi: Any, brdf: Any, textures: dict[str, Any] | None = None) -> Any:
+    """A Mitsuba BSDF instance evaluating ``brdf`` (register first: :func:`register`).
+
+    ``textures``: in spectral variants, Mitsuba spectrum objects for ``kd`` and ``ks`` (evaluated at
+    the sampled wavelengths in place of the BRDF's RGB values)."""
     key = f"class:{mi.variant()}"
     if key not in _NAMESPACE:  # the variant changed since registration (a class per variant)
         register(mi)
     cls = _NAMESPACE[key]
     obj = cls(mi.Properties(PLUGIN_NAME))
     obj.brdf = brdf
+    obj.textures = dict(textures or {})
     return obj

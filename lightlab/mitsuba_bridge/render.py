@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Any
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -68,6 +69,27 @@ class MitsubaImage:
     threads: int
 
 
+def spectral_y_bias(mi: Any) -> float:
+    """How much brighter Mitsuba's spectral variants render than their own CMF table says: the
+    integral of Mitsuba's ybar over 360..830 nm times ``MI_CIE_Y_NORMALIZATION``.
+
+    Mitsuba 3.9.1 normalises by 1/106.7502594 while its tabulated CIE 1931 ybar (5 nm, linearly
+    interpolated) integrates to 106.857, so a flat spectrum of radiance 1 renders Y = 1.0010 instead
+    of 1: every spectral render is 0.1 % too bright in X, Y and Z alike. lightlab divides Mitsuba's
+    spectral results by this factor (and variances by its square) and says so in the comparison's
+    notes; RGB variants are not affected (1.0 there).
+    """
+    if "spectral" not in mi.variant():
+        return 1.0
+    wl = np.linspace(360.0, 830.0, 9401)  # 0.05 nm: the table is piecewise linear at 5 nm, trapezoid is exact
+    if mi.variant().startswith("scalar_"):
+        y = np.array([float(mi.cie1931_y(float(w))) for w in wl])
+    else:
+        y = np.array(mi.cie1931_y(mi.Float(wl.astype(np.float32))), dtype=np.float64).reshape(-1)
+    integral = float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(wl)))
+    return integral * float(mi.MI_CIE_Y_NORMALIZATION)
+
+
 def _passes(spp: int, pass_spp: int) -> list[int]:
     n = max(1, math.ceil(spp / pass_spp))
     base = spp // n
@@ -88,7 +110,7 @@ def render_image(scene: Scene, camera: Camera, spp: int, seed: int = 0, pass_spp
     lightlab.mitsuba_bridge.translate.Untranslatable
         The scene has no Mitsuba counterpart.
     """
-    mi = mitsuba(variant)
+    mi = mitsuba(variant, spectral=scene.is_spectral)
     counts = _passes(spp, pass_spp)
     scenes: dict[int, object] = {}
     total = np.zeros((camera.height, camera.width, 9))
@@ -108,6 +130,9 @@ def render_image(scene: Scene, camera: Camera, spp: int, seed: int = 0, pass_spp
         total += img * n
         seeds.append(seed + i)
     total /= sum(counts)
+    bias = spectral_y_bias(mi)
+    total[..., 0:6] /= bias
+    total[..., 6:9] /= bias * bias
     mean = total[..., 0:3]
     mean_xyz = total[..., 3:6]
     var_xyz = np.maximum(total[..., 6:9] - mean_xyz * mean_xyz, 0.0)
@@ -157,6 +182,9 @@ def _measure(mi, d: dict, spp: int, pass_spp: int, seed: int) -> tuple[np.ndarra
             scenes[n] = mi.load_dict(d)
         total += np.array(mi.render(scenes[n], seed=seed + i), dtype=np.float64).reshape(-1)[:9] * n
     total /= sum(counts)
+    bias = spectral_y_bias(mi)
+    total[0:6] /= bias
+    total[6:9] /= bias * bias
     return total[0:3], total[3:6], np.maximum(total[6:9] - total[3:6] ** 2, 0.0)
 
 
@@ -167,14 +195,18 @@ def render_probes(scene: Scene, spp: int | None = None, seed: int = 0, pass_spp:
     Mitsuba's integrators pick one emitter at random per sample, so each delta light (point, spot,
     directional) is measured in a scene of its own, where every sample gives the same value
     (deterministic, 16 samples), and the results are summed (radiance is linear in the lights).
-    Area lights and ambient are measured together with ``spp`` samples (default 65536).
+    Area lights and ambient are measured together with ``spp`` samples (default 65536), and so is
+    every light of a spectral scene (the spectral variants sample wavelengths: nothing is
+    deterministic there).
     """
     from lightlab.lights import AmbientLight
     from lightlab.scene.schema import AreaLight
 
-    mi = mitsuba(variant)
+    mi = mitsuba(variant, spectral=scene.is_spectral)
     delta = [k for k, light in enumerate(scene.lights) if not isinstance(light, (AreaLight, AmbientLight))]
     stochastic = [k for k, light in enumerate(scene.lights) if isinstance(light, (AreaLight, AmbientLight))]
+    if scene.is_spectral:  # wavelengths are sampled: every light is Monte Carlo, measured together with its variance
+        delta, stochastic = [], list(range(len(scene.lights)))
     spp_mc = spp or 65536
     out = []
     for probe in scene.probes:

@@ -65,8 +65,13 @@ def mitsuba(variant: str | None = None, spectral: bool = False) -> Any:
         Prefer a spectral variant (scenes with spectra).
     """
     chosen = choose_variant(variant, spectral) if variant or "variant" not in _STATE else _STATE["variant"]
-    if spectral and "spectral" not in chosen:
-        chosen = choose_variant(None, spectral=True)
+    if spectral != ("spectral" in chosen):
+        # a spectral scene needs a spectral variant, an RGB scene an RGB one: the same backend if usable
+        twin = chosen.replace("_rgb", "_spectral") if spectral else chosen.replace("_spectral", "_rgb")
+        try:
+            chosen = choose_variant(twin, spectral)
+        except LightlabError:
+            chosen = choose_variant(None, spectral)
     import mitsuba as mi
 
     # compare with Mitsuba's own active variant: other code in the process may have switched it

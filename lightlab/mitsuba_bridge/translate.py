@@ -76,22 +76,53 @@ def _rgb(c: Any) -> dict:
     return {"type": "rgb", "value": [float(v) for v in c]}
 
 
+def spectrum_dict(spectrum: Any, scale: float = 1.0) -> dict:
+    """A :class:`lightlab.colour.Spectrum` as Mitsuba's ``irregular`` spectrum (linear interpolation
+    between samples, 0 outside them: the same rule as lightlab's). Values go as 7 significant digits
+    (float32 holds about 7; Mitsuba's parser rejects some 17-digit strings)."""
+    wl = [float(w) for w in spectrum.wavelengths]
+    values = [float(v) * scale for v in spectrum.values]
+    return {"type": "irregular", "wavelengths": ", ".join(f"{w:.9g}" for w in wl),
+            "values": ", ".join(f"{v:.7g}" for v in values)}
+
+
+def _colour(scene: Scene, owner: str, index: int, attr: str, rgb: Any, scale: float = 1.0) -> dict:
+    """A colour of the scene for Mitsuba: RGB in RGB scenes; in spectral scenes the spectrum, or a grey
+    value as a ``uniform`` spectrum (not ``rgb``: Mitsuba's spectral variants would upsample an RGB value
+    with Jakob & Hanika's sigmoid model and, for emitters, multiply it by D65)."""
+    if not scene.is_spectral:
+        return _rgb(np.asarray(rgb, dtype=float) * scale)
+    spectrum = scene.spectrum_of(owner, index, attr)
+    if spectrum is not None:
+        return spectrum_dict(spectrum, scale)
+    return {"type": "uniform", "value": float(rgb[0]) * scale}
+
+
 def _matrix(columns: tuple[np.ndarray, np.ndarray, np.ndarray], origin: Any) -> list[list[float]]:
     x, y, z = (np.asarray(c, dtype=float) for c in columns)
     o = np.asarray(origin, dtype=float)
     return [[x[0], y[0], z[0], o[0]], [x[1], y[1], z[1], o[1]], [x[2], y[2], z[2], o[2]], [0.0, 0.0, 0.0, 1.0]]
 
 
-def _bsdf(mi: Any, brdf: BRDF) -> Any:
+def _bsdf(mi: Any, brdf: BRDF, scene: Scene | None = None, index: int = -1) -> Any:
+    def colour(attr: str) -> dict:
+        value = getattr(brdf, attr)
+        return _rgb(value) if scene is None else _colour(scene, "shapes", index, attr, value)
+
+    spectral = scene is not None and scene.is_spectral
+    kd_zero = not any(brdf.kd) and not (spectral and scene.spectrum_of("shapes", index, "kd") is not None)
+    ks_zero = not any(brdf.ks) and not (spectral and scene.spectrum_of("shapes", index, "ks") is not None)
     if isinstance(brdf, Lambert) or (not brdf.has_lobe):
-        return {"type": "diffuse", "reflectance": _rgb(brdf.kd)}
-    if isinstance(brdf, Beckmann) and not any(brdf.kd):
+        return {"type": "diffuse", "reflectance": colour("kd")}
+    if isinstance(brdf, Beckmann) and kd_zero:
         return {"type": "roughconductor", "material": "none", "distribution": "beckmann",
-                "alpha": float(brdf.alpha), "sample_visible": True, "specular_reflectance": _rgb(brdf.ks)}
-    if not any(brdf.ks):
-        return {"type": "diffuse", "reflectance": _rgb(brdf.kd)}
+                "alpha": float(brdf.alpha), "sample_visible": True, "specular_reflectance": colour("ks")}
+    if ks_zero:
+        return {"type": "diffuse", "reflectance": colour("kd")}
     from lightlab.mitsuba_bridge.plugin import bsdf_object
 
+    if spectral:  # the plugin evaluates kd and ks as Mitsuba spectra at the sampled wavelengths
+        return bsdf_object(mi, brdf, {attr: mi.load_dict(colour(attr)) for attr in ("kd", "ks")})
     return bsdf_object(mi, brdf)
 
 
@@ -172,7 +203,7 @@ def _spot_texture(mi: Any, m: float) -> tuple[dict, float]:
     return tex, cutoff
 
 
-def _light(mi: Any, light: Any) -> dict:
+def _light(mi: Any, light: Any, scene: Scene | None = None, index: int = -1) -> dict:
     if isinstance(light, (PointLight, SpotLight)) and light.attenuation is not None:
         a = light.attenuation
         if a.kc != 0 or a.kl != 0:
@@ -181,18 +212,25 @@ def _light(mi: Any, light: Any) -> dict:
         scale = 1.0 / a.kq
     else:
         scale = 1.0
+
+    def colour(attr: str, factor: float = 1.0) -> dict:
+        value = getattr(light, attr)
+        if scene is None:
+            return _rgb(np.asarray(value, dtype=float) * factor)
+        return _colour(scene, "lights", index, attr, value, factor)
+
     if isinstance(light, PointLight):
         return {"type": "point", "position": [float(c) for c in light.position],
-                "intensity": _rgb(np.asarray(light.intensity) * scale)}
+                "intensity": colour("intensity", scale)}
     if isinstance(light, DirectionalLight):
         return {"type": "directional", "direction": [float(c) for c in light.direction],
-                "irradiance": _rgb(light.irradiance)}
+                "irradiance": colour("irradiance")}
     if isinstance(light, SpotLight):
         target = np.asarray(light.position) + np.asarray(light.direction)
         up = np.asarray(orthonormal_basis(light.direction)[0])
         to_world = mi.ScalarTransform4f().look_at(origin=[float(c) for c in light.position],
                                                   target=[float(c) for c in target], up=[float(c) for c in up])
-        d = {"type": "spot", "to_world": to_world, "intensity": _rgb(np.asarray(light.intensity) * scale)}
+        d = {"type": "spot", "to_world": to_world, "intensity": colour("intensity", scale)}
         if isinstance(light.profile, MitsubaProfile):
             d["cutoff_angle"] = float(light.profile.cutoff_angle)
             d["beam_width"] = float(light.profile.beam_width)
@@ -202,7 +240,7 @@ def _light(mi: Any, light: Any) -> dict:
             d.update({"cutoff_angle": cutoff, "beam_width": cutoff, "texture": tex})
         return d
     if isinstance(light, AmbientLight):
-        return {"type": "constant", "radiance": _rgb(np.asarray(light.irradiance) / math.pi)}
+        return {"type": "constant", "radiance": colour("irradiance", 1.0 / math.pi)}
     raise Untranslatable(f"light {light!r} has no Mitsuba counterpart")
 
 
@@ -262,14 +300,15 @@ def _base(mi: Any, scene: Scene, replace_bsdf: dict[str, Any] | None = None,
     def wanted(k: int) -> bool:
         return lights is None or k in lights
 
-    emitters = {light.shape: light for k, light in enumerate(scene.lights)
+    emitters = {light.shape: (k, light) for k, light in enumerate(scene.lights)
                 if isinstance(light, AreaLight) and wanted(k)}
     for k, s in enumerate(scene.shapes):
-        bsdf = (replace_bsdf or {}).get(s.name) or _bsdf(mi, s.bsdf)
+        bsdf = (replace_bsdf or {}).get(s.name) or _bsdf(mi, s.bsdf, scene, k)
         entry = _shape(mi, s, bsdf)
         if isinstance(entry, dict):
             if s.name in emitters:
-                entry["emitter"] = {"type": "area", "radiance": _rgb(emitters[s.name].radiance)}
+                j, emitter = emitters[s.name]
+                entry["emitter"] = {"type": "area", "radiance": _colour(scene, "lights", j, "radiance", emitter.radiance)}
         else:  # an in-memory mesh: BSDF and emitter are set through a dict wrapper
             if s.name in emitters:
                 raise Untranslatable("area lights on meshes are not supported")
@@ -278,7 +317,7 @@ def _base(mi: Any, scene: Scene, replace_bsdf: dict[str, Any] | None = None,
     for k, light in enumerate(scene.lights):
         if isinstance(light, AreaLight) or not wanted(k):
             continue
-        d[f"light_{k}"] = _light(mi, light)
+        d[f"light_{k}"] = _light(mi, light, scene, k)
     if isinstance(scene.fog, ExponentialFog):
         # The seed's fog attenuates the camera ray only (L = f(d) L_surface + ...), not the light's
         # path to the surface: the camera sits in an absorbing medium, and every surface hands the
@@ -361,7 +400,8 @@ def probe_scene_dict(mi: Any, scene: Scene, probe: Probe, spp: int, irradiance: 
     L of a white diffuse stand-in, from which E = pi L. ``lights``: indices of the scene's lights
     to include (default all). Mitsuba picks one emitter at random per sample, so a probe under
     several delta lights is deterministic only when each light is measured on its own."""
-    replace = {probe.shape: {"type": "diffuse", "reflectance": 1.0}} if irradiance else None
+    white = {"type": "uniform", "value": 1.0} if scene.is_spectral else 1.0
+    replace = {probe.shape: {"type": "diffuse", "reflectance": white}} if irradiance else None
     d = _base(mi, scene, replace, lights)
     d["integrator"] = integrator(scene, moment=True)
     view = np.asarray(probe.view)

@@ -12,6 +12,7 @@ The format is documented in ``reference_scenes/README.md``.
 
 from __future__ import annotations
 
+import contextvars
 import hashlib
 import math
 import tomllib
@@ -34,7 +35,18 @@ from lightlab.lights import (
     SpotLight,
 )
 from lightlab.scene.checks import CHECKS
-from lightlab.scene.schema import AreaLight, Camera, Disk, Mesh, Probe, Rectangle, Scene, Sphere, orthonormal_basis
+from lightlab.scene.schema import (
+    AreaLight,
+    Camera,
+    Disk,
+    Mesh,
+    Probe,
+    Rectangle,
+    Scene,
+    SpectralColour,
+    Sphere,
+    orthonormal_basis,
+)
 
 __all__ = ["load_scene", "reference_scene_paths", "REFERENCE_SCENES_DIR", "MAX_PIXELS", "MAX_SPP"]
 
@@ -51,6 +63,20 @@ MAX_FILE_BYTES = 4 << 20
 """Largest scene file (a scene states only what it needs; 4 MiB is far beyond any)."""
 PROBE_TOLERANCE = 1e-9
 """How far (relative to 1 + |p|) a probe may lie from its surface."""
+SPECTRUM_TYPES = ("samples", "illuminant", "blackbody", "constant")
+"""The kinds of spectrum table a colour may be (see reference_scenes/README.md)."""
+MAX_SPECTRUM_SAMPLES = 100_000
+"""Most samples a sampled spectrum may have."""
+SPECTRAL_CHECKS = ("images",)
+"""The checks a spectral scene may declare (the analytic checks are written for RGB values)."""
+SPECTRAL_STEPS = (1.0, 2.0, 5.0, 10.0)
+"""Allowed wavelength steps (nm) of lightlab's spectral rendering (they divide 360..830 nm)."""
+
+_SPECTRA_OF: dict[int, dict[str, Any]] = {}
+"""Spectral fields of the objects built while loading (id -> {attr: Spectrum}); cleared per file."""
+
+_COLOURS: contextvars.ContextVar[list] = contextvars.ContextVar("lightlab_scene_colours")
+"""Every colour read while loading one file: (key, RGB tuple or Spectrum, role, owner object)."""
 
 
 class _Reader:
@@ -131,7 +157,28 @@ class _Reader:
         return v  # type: ignore[return-value]
 
     def colour(self, key: str, default: Any = ...) -> tuple[float, float, float]:
+        """An RGB colour: a number (grey) or a list of 3 numbers >= 0."""
         value = self.raw(key, default)
+        if isinstance(value, dict):
+            self.fail("must be a number or a list of 3 numbers (RGB); spectra are allowed for light colours and "
+                      "BRDF kd / ks only", key)
+        rgb = self._rgb(key, value)
+        _record(self.where(key), rgb)
+        return rgb
+
+    def colour_or_spectrum(self, key: str, role: str, default: Any = ...) -> Any:
+        """An RGB colour, or a spectrum table (``{ type = "blackbody", ... }``) as a
+        :class:`lightlab.colour.Spectrum`; ``role`` is ``"emission"`` or ``"reflectance"``."""
+        value = self.raw(key, default)
+        if isinstance(value, dict):
+            spectrum = _spectrum(_Reader(self.file, self.where(key), value), role)
+            _record(self.where(key), spectrum)
+            return spectrum
+        rgb = self._rgb(key, value)
+        _record(self.where(key), rgb)
+        return rgb
+
+    def _rgb(self, key: str, value: Any) -> tuple[float, float, float]:
         if isinstance(value, list):
             if len(value) != 3:
                 self.fail(f"must be a number or a list of 3 numbers (RGB), got {len(value)} values", key)
@@ -140,6 +187,16 @@ class _Reader:
             g = _number(self, key, value, 0.0, math.inf, False)
             rgb = (g, g, g)
         return rgb  # type: ignore[return-value]
+
+    def numbers(self, key: str, lo: float, hi: float, lo_open: bool = False) -> list[float]:
+        """A non-empty list of numbers (at most :data:`MAX_SPECTRUM_SAMPLES`)."""
+        value = self.raw(key)
+        if not isinstance(value, list) or not value:
+            self.fail(f"must be a non-empty list of numbers, got {_kind(value) if not isinstance(value, list) else 'an empty list'}",
+                      key)
+        if len(value) > MAX_SPECTRUM_SAMPLES:
+            self.fail(f"has {len(value)} values, more than the {MAX_SPECTRUM_SAMPLES} allowed", key)
+        return [_number(self, f"{key}[{i}]", x, lo, hi, lo_open) for i, x in enumerate(value)]
 
     def table_list(self, key: str) -> list[Any]:
         value = self.raw(key, [])
@@ -185,6 +242,84 @@ def _number(r: _Reader, key: str, value: Any, lo: float, hi: float, lo_open: boo
     return value
 
 
+def _record(key: str, value: Any) -> None:
+    colours = _COLOURS.get(None)
+    if colours is not None:
+        colours.append((key, value))
+
+
+def _spectrum(r: _Reader, role: str) -> Any:
+    """A spectrum table -> :class:`lightlab.colour.Spectrum` (imports colour-science: only spectral scenes pay)."""
+    from lightlab.colour import Spectrum
+
+    kind = r.string("type", allowed=SPECTRUM_TYPES)
+    try:
+        if kind == "samples":
+            wavelengths = r.numbers("wavelengths", 0.0, 1e5, lo_open=True)
+            values = r.numbers("values", 0.0, math.inf)
+            if len(values) != len(wavelengths):
+                r.fail(f"must have as many values as wavelengths ({len(wavelengths)}), got {len(values)}", "values")
+            scale = r.number("scale", 1.0, lo=0.0)
+            spectrum = Spectrum.from_samples(wavelengths, values)
+            if scale != 1.0:
+                spectrum = spectrum.scaled(scale)
+        elif kind == "illuminant":
+            spectrum = Spectrum.illuminant(r.string("name"), r.number("scale", 1.0, lo=0.0))
+        elif kind == "blackbody":
+            spectrum = Spectrum.blackbody(r.number("temperature", lo=0.0, hi=1e6, lo_open=True),
+                                          r.number("scale", 1.0, lo=0.0))
+        else:
+            spectrum = Spectrum.constant(r.number("value", lo=0.0))
+    except ValueError as exc:
+        r.fail(str(exc))
+    r.finish()
+    if role == "reflectance" and max(spectrum.values) > 1.0:
+        r.fail(f"a reflectance spectrum must lie in [0, 1], its largest value is {max(spectrum.values):g}")
+    if not math.isfinite(max(spectrum.values)):
+        r.fail("the spectrum's values overflow (use a smaller scale)")
+    return spectrum
+
+
+def _emission(r: _Reader, radiometric: str, photometric: str) -> Any:
+    """A light's colour: ``radiometric`` (RGB or spectrum) or ``photometric`` (cd, lx or cd/m^2), the
+    latter shaped by an optional ``spectrum`` table (else RGB white under the D65 assumption of
+    :func:`lightlab.photometry.luminous_from_rgb`)."""
+    if not r.has(photometric):
+        if r.has("spectrum"):
+            r.fail(f"'spectrum' gives the spectral shape of '{photometric}'; for a spectral {radiometric} write "
+                   f"{radiometric} = {{ type = ... }}", "spectrum")
+        return r.colour_or_spectrum(radiometric, "emission")
+    if r.has(radiometric):
+        r.fail(f"give one of '{radiometric}' (radiometric) and '{photometric}' (photometric), not both", photometric)
+    from lightlab import photometry
+
+    value = r.number(photometric, lo=0.0)
+    if r.has("spectrum"):
+        shape = _spectrum(_Reader(r.file, r.where("spectrum"), r.raw("spectrum")), "emission")
+        visible = photometry.luminous(shape)
+        if not visible > 0.0:
+            r.fail("the spectrum has no visible light (its luminous value is 0): it cannot carry a photometric value",
+                   "spectrum")
+        spectrum = shape.scaled(value / visible)
+        _record(r.where(photometric), spectrum)
+        return spectrum
+    g = value / photometry.luminous_from_rgb((1.0, 1.0, 1.0))
+    rgb = (g, g, g)
+    _record(r.where(photometric), rgb)
+    return rgb
+
+
+def _placeholder(value: Any) -> tuple[float, float, float]:
+    """The RGB field of a spectral colour: its luminance Y (relative) as grey. Only spectral code reads
+    spectral scenes, and it replaces the field per wavelength (:meth:`Scene.at_wavelengths`)."""
+    if isinstance(value, tuple):
+        return value
+    from lightlab.colour import spectrum_to_XYZ
+
+    y = float(spectrum_to_XYZ(value)[1])
+    return (y, y, y)
+
+
 # -- sections --------------------------------------------------------------------------------
 
 def _camera(r: _Reader, index: int | None) -> Camera:
@@ -217,16 +352,20 @@ def _bsdf(r: _Reader) -> Any:
         if not r.has(key):
             continue
         if key in ("kd", "ks"):
-            params[key] = r.colour(key)
+            params[key] = r.colour_or_spectrum(key, "reflectance")
         elif key == "alpha":
             params[key] = r.number(key, lo=0.0, lo_open=True)
         else:
             params[key] = r.number(key, lo=0.0)
     r.finish()
+    spectra = {k: v for k, v in params.items() if k in ("kd", "ks") and not isinstance(v, tuple)}
+    params.update({k: _placeholder(v) for k, v in spectra.items()})
     try:
-        return make_brdf(name, **params)
+        brdf = make_brdf(name, **params)
     except ValueError as exc:
         r.fail(str(exc))
+    _SPECTRA_OF[id(brdf)] = spectra
+    return brdf
 
 
 def _shape(r: _Reader, index: int, base: Path, hashes: list[bytes]) -> Any:
@@ -312,15 +451,17 @@ def _light(r: _Reader, shapes: dict[str, Any]) -> Any:
     kind = r.string("type", allowed=("point", "directional", "spot", "area", "ambient"))
     try:
         if kind == "point":
-            light = PointLight(r.vector("position"), _intensity(r), _attenuation(r))
+            colour = _emission(r, "intensity", "luminous_intensity")
+            light = PointLight(r.vector("position"), _placeholder(colour), _attenuation(r))
         elif kind == "directional":
-            light = DirectionalLight(r.vector("direction", unit=True), r.colour("irradiance"))
+            colour = _emission(r, "irradiance", "illuminance")
+            light = DirectionalLight(r.vector("direction", unit=True), _placeholder(colour))
         elif kind == "spot":
             position = r.vector("position")
             target = r.vector("target")
             if np.linalg.norm(np.subtract(target, position)) < 1e-300:
                 r.fail("must differ from position", "target")
-            intensity = _intensity(r)
+            colour = _emission(r, "intensity", "luminous_intensity")
             profile_kind = r.string("profile", "mitsuba", allowed=("mitsuba", "cosine"))
             if profile_kind == "cosine":
                 profile = CosineProfile(r.number("exponent", lo=0.0))
@@ -328,24 +469,26 @@ def _light(r: _Reader, shapes: dict[str, Any]) -> Any:
                 cutoff = r.number("cutoff_angle", 20.0, lo=0.0, hi=90.0, lo_open=True)
                 beam = r.number("beam_width", 0.75 * cutoff, lo=0.0, hi=cutoff)
                 profile = MitsubaProfile(cutoff, beam)
-            light = SpotLight(position, target, intensity, profile, _attenuation(r))
+            light = SpotLight(position, target, _placeholder(colour), profile, _attenuation(r))
         elif kind == "area":
             name = r.string("shape")
             if name not in shapes:
                 r.fail(f"no shape named {name!r} (shapes: {', '.join(shapes) or 'none'})", "shape")
             if shapes[name].type not in ("rectangle", "disk", "sphere"):
                 r.fail(f"area lights attach to a rectangle, disk or sphere, {name!r} is a {shapes[name].type}", "shape")
-            light = AreaLight(name, r.colour("radiance"), r.integer("samples", 16, hi=1024))
+            colour = _emission(r, "radiance", "luminance")
+            light = AreaLight(name, _placeholder(colour), r.integer("samples", 16, hi=1024))
         else:
-            light = AmbientLight(r.colour("irradiance"))
+            colour = r.colour("irradiance")
+            light = AmbientLight(colour)
     except ValueError as exc:
         r.fail(str(exc))
     r.finish()
+    if not isinstance(colour, tuple):
+        attr = {PointLight: "intensity", SpotLight: "intensity", DirectionalLight: "irradiance",
+                AreaLight: "radiance"}[type(light)]
+        _SPECTRA_OF[id(light)] = {attr: colour}
     return light
-
-
-def _intensity(r: _Reader) -> tuple[float, float, float]:
-    return r.colour("intensity")
 
 
 def _fog(r: _Reader) -> Any:
@@ -442,6 +585,17 @@ def load_scene(path: str | Path) -> Scene:
     except tomllib.TOMLDecodeError as exc:
         raise LightlabError(f"{file}: malformed TOML: {exc}") from None
 
+    colours: list = []
+    token = _COLOURS.set(colours)
+    _SPECTRA_OF.clear()
+    try:
+        return _load(file, path, data, data_bytes, colours)
+    finally:
+        _COLOURS.reset(token)
+        _SPECTRA_OF.clear()
+
+
+def _load(file: str, path: Path, data: dict, data_bytes: bytes, colours: list) -> Scene:
     top = _Reader(file, "", data)
     name = top.string("name", path.stem)
     description = top.string("description", "")
@@ -485,6 +639,7 @@ def load_scene(path: str | Path) -> Scene:
     fog = _fog(_Reader(file, "fog", top.raw("fog"))) if top.has("fog") else None
     seen: set[str] = set()
     probes = [_probe(_Reader(file, f"probes[{i}]", t), i, shapes, seen) for i, t in enumerate(top.table_list("probes"))]
+    step_given = top.number("spectral_step", None, lo=0.0, lo_open=True)
     top.finish()
 
     kinds = {getattr(light, "kind", "") for light in lights}
@@ -501,11 +656,45 @@ def load_scene(path: str | Path) -> Scene:
     if not lights and (cameras or probes):
         top.fail("the scene has no lights: nothing would be lit", "lights")
 
+    spectra = _spectral_colours(lights, list(shapes.values()))
+    step = 5.0 if step_given is None else step_given
+    if spectra:
+        _check_spectral(top, colours, checks_raw)
+        if step not in SPECTRAL_STEPS:
+            top.fail(f"must be one of {', '.join(f'{v:g}' for v in SPECTRAL_STEPS)} (nm), got {step:g}", "spectral_step")
+    elif step_given is not None:
+        top.fail("applies to spectral scenes only (no colour of this scene is a spectrum)", "spectral_step")
+
     digest = hashlib.sha256()
     for h in hashes:
         digest.update(hashlib.sha256(h).digest())
     return Scene(name, description, tuple(checks_raw), tuple(cameras), tuple(lights), tuple(shapes.values()),
-                 tuple(probes), fog, shadows, clamp, path.resolve(), digest.hexdigest(), data)
+                 tuple(probes), fog, shadows, clamp, path.resolve(), digest.hexdigest(), data,
+                 spectra=spectra, spectral_step=step)
+
+
+def _spectral_colours(lights: list, shapes: list) -> tuple[SpectralColour, ...]:
+    out = []
+    for owner, items in (("lights", lights), ("shapes", shapes)):
+        for index, item in enumerate(items):
+            target = item if owner == "lights" else item.bsdf
+            for attr, spectrum in _SPECTRA_OF.get(id(target), {}).items():
+                key = f"lights[{index}].{attr}" if owner == "lights" else f"shapes[{index}].bsdf.{attr}"
+                out.append(SpectralColour(owner, index, attr, spectrum, key))
+    return tuple(out)
+
+
+def _check_spectral(top: _Reader, colours: list, checks: list) -> None:
+    """A spectral scene's other colours must be grey (flat spectra), and it has no analytic checks."""
+    for key, value in colours:
+        if isinstance(value, tuple) and len(set(value)) != 1:
+            raise LightlabError(f"{top.file}: {key}: in a spectral scene (some colour is a spectrum) every RGB colour "
+                                f"must be grey, got {list(value)}: give it as a spectrum "
+                                "({ type = \"samples\", wavelengths = [...], values = [...] })")
+    analytic = [c for c in checks if c not in SPECTRAL_CHECKS]
+    if analytic:
+        top.fail(f"check {analytic[0]!r} applies to RGB scenes; a spectral scene is checked against Mitsuba's spectral "
+                 f"variant (allowed: {', '.join(SPECTRAL_CHECKS)})", "checks")
 
 
 def reference_scene_paths() -> list[Path]:

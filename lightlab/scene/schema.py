@@ -6,6 +6,7 @@ Validated, frozen value types of a scene file. Everything here is already checke
 range, unit vectors normalised); renderers take it as it is.
 
 - :class:`Scene` the whole file; :class:`Camera`; :class:`Probe`; :class:`AreaLight`.
+- :class:`SpectralColour` a light's or a surface's colour given as a spectrum (spectral scenes).
 - Shapes: :class:`Rectangle`, :class:`Disk`, :class:`Sphere`, :class:`Mesh`, each with its BRDF.
 - :func:`orthonormal_basis` the tangent frame used for rectangles (shared with the Mitsuba bridge).
 
@@ -16,9 +17,10 @@ Lights, fog and BRDFs are the physics core's own types (:mod:`lightlab.lights`,
 from __future__ import annotations
 
 import math
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -26,6 +28,9 @@ from lightlab.brdfs import BRDF
 from lightlab.fog import ExponentialFog, LinearFog
 from lightlab.lights import AmbientLight, DirectionalLight, PointLight, SpotLight
 from lightlab.mesh import TriangleMesh
+
+if TYPE_CHECKING:  # the colour module (colour-science) is imported only by scenes that use spectra
+    from lightlab.colour import Spectrum
 
 __all__ = [
     "Camera",
@@ -37,6 +42,7 @@ __all__ = [
     "AreaLight",
     "Probe",
     "Scene",
+    "SpectralColour",
     "orthonormal_basis",
 ]
 
@@ -270,6 +276,43 @@ class Probe:
 
 Light = PointLight | DirectionalLight | SpotLight | AmbientLight | AreaLight
 
+SPECTRAL_FIELDS = {
+    PointLight: "intensity", SpotLight: "intensity", DirectionalLight: "irradiance", AreaLight: "radiance",
+}
+"""The colour field of each light type that may be a spectrum (ambient light and fog stay RGB)."""
+
+
+@dataclass(frozen=True)
+class SpectralColour:
+    """One colour of a spectral scene given as a spectrum.
+
+    Attributes
+    ----------
+    owner
+        ``"lights"`` or ``"shapes"``.
+    index
+        Position in ``Scene.lights`` or ``Scene.shapes``.
+    attr
+        The field: a light's ``intensity`` / ``irradiance`` / ``radiance``, a shape's BRDF ``kd`` / ``ks``.
+    spectrum
+        The spectrum (:class:`lightlab.colour.Spectrum`): spectral intensity W/(sr nm), irradiance
+        W/(m^2 nm) or radiance W/(m^2 sr nm) for lights; a reflectance in [0, 1] per wavelength for
+        ``kd``, a specular scale for ``ks``.
+    key
+        Where it was given in the file (``"lights[0].intensity"``, ``"shapes[1].bsdf.kd"``).
+    """
+
+    owner: str
+    index: int
+    attr: str
+    spectrum: "Spectrum"
+    key: str
+
+    @property
+    def role(self) -> str:
+        """``"emission"`` or ``"reflectance"``."""
+        return "emission" if self.owner == "lights" else "reflectance"
+
 
 @dataclass(frozen=True)
 class Scene:
@@ -310,6 +353,39 @@ class Scene:
     path: Path | None = None
     content_hash: str = ""
     raw: dict = field(default_factory=dict, repr=False, compare=False)
+    spectra: tuple[SpectralColour, ...] = ()
+    spectral_step: float = 5.0
+
+    @property
+    def is_spectral(self) -> bool:
+        """True when some colour is a spectrum: the scene is rendered per wavelength (lightlab) and in a
+        spectral variant (Mitsuba); every other colour of such a scene is grey (a flat spectrum)."""
+        return bool(self.spectra)
+
+    def spectrum_of(self, owner: str, index: int, attr: str) -> "Spectrum | None":
+        """The spectrum given for ``owner[index].attr`` (``"lights"``/``"shapes"``), or None (RGB/grey)."""
+        for sc in self.spectra:
+            if (sc.owner, sc.index, sc.attr) == (owner, index, attr):
+                return sc.spectrum
+        return None
+
+    def at_wavelengths(self, wavelengths: tuple[float, float, float]) -> "Scene":
+        """This scene as an RGB scene whose three channels are the wavelengths ``wavelengths`` (nm).
+
+        Every spectral colour becomes its three values at those wavelengths; grey colours stay as they
+        are (a flat spectrum has the same value everywhere). Rendering the result gives the spectral
+        radiance at the three wavelengths: direct lighting is linear in each colour, channel by channel.
+        """
+        lights = list(self.lights)
+        shapes = list(self.shapes)
+        for sc in self.spectra:
+            values = tuple(float(v) for v in sc.spectrum(np.asarray(wavelengths, dtype=float)))
+            if sc.owner == "lights":
+                lights[sc.index] = dataclasses.replace(lights[sc.index], **{sc.attr: values})
+            else:
+                shape = shapes[sc.index]
+                shapes[sc.index] = dataclasses.replace(shape, bsdf=dataclasses.replace(shape.bsdf, **{sc.attr: values}))
+        return dataclasses.replace(self, lights=tuple(lights), shapes=tuple(shapes), spectra=())
 
     def shape(self, name: str) -> Shape:
         """The shape called ``name``."""
