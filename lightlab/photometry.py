@@ -69,6 +69,7 @@ __all__ = [
     "RGB_LUMINANCE",
     "luminous_from_rgb",
     "Quantity",
+    "is_photometric",
     "QUANTITIES",
     "quantity",
     "convert",
@@ -324,6 +325,17 @@ def _unit(unit: Any) -> str:
         if u in _UNITS:
             return u
     raise ValueError(f"unknown unit {unit!r} (known: {', '.join(_UNITS)})")
+
+
+def is_photometric(unit: str) -> bool:
+    """Whether ``unit`` is a photometric unit (lm, cd, lx, lm/m^2, cd/m^2, lm s).
+
+    Examples
+    --------
+    >>> is_photometric("cd"), is_photometric("W/m^2/sr")
+    (True, False)
+    """
+    return _UNITS[_unit(unit)][1]
 
 
 def quantity(name: str) -> Quantity:
