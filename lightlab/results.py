@@ -68,16 +68,19 @@ def jsonable(value: Any) -> Any:
     return value
 
 
-def summarise(scenes: list[dict]) -> dict:
-    """Passed/failed counts over every scene's checks.
+def summarise(scenes: list[dict], colour_checks: list[dict] | None = None) -> dict:
+    """Passed/failed counts over every scene's checks and the published colour values (``colour.checks``).
 
     Examples
     --------
     >>> summarise([{"checks": [{"passed": True}, {"passed": False}], "analytic_only": None}])
     {'passed': 1, 'failed': 1, 'analytic_only': 0}
+    >>> summarise([], [{"passed": True}])["passed"]
+    1
     """
-    passed = sum(1 for s in scenes for c in s["checks"] if c["passed"])
-    failed = sum(1 for s in scenes for c in s["checks"] if not c["passed"])
+    checks = [c for s in scenes for c in s["checks"]] + list(colour_checks or [])
+    passed = sum(1 for c in checks if c["passed"])
+    failed = sum(1 for c in checks if not c["passed"])
     return {"passed": passed, "failed": failed, "analytic_only": sum(1 for s in scenes if s.get("analytic_only"))}
 
 

@@ -79,7 +79,7 @@ def _item(scene: Scene, element: str, kind: str, value: Any, spectrum: Spectrum 
         label, source = spectrum.label, "spectrum"
     else:
         XYZ = linear_sRGB_to_XYZ(np.asarray(value, dtype=float))
-        label, source = f"RGB {[float(v) for v in value]}", "rgb"
+        label, source = "RGB [" + ", ".join(f"{float(v):.4g}" for v in value) + "]", "rgb"
     check = gamut_check(XYZ)
     black = not np.any(XYZ)
     return {"scene": scene.name, "element": element, "kind": kind, "label": label, "source": source,

@@ -341,7 +341,7 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
         "options": {"quick": quick, "refresh": refresh, "variant": variant, "scenes": [s.name for s in loaded],
                     "left_out": [{"scene": Path(p).stem, "why": "--quick leaves out the slowest scenes; run "
                                   "without --quick (or name them with --scenes)"} for p in skipped]},
-        "summary": summarise(results),
+        "summary": summarise(results, colour_doc["checks"]),
         "scenes": results,
         "energy": energy,
         "stability": stability_doc,

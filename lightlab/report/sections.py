@@ -192,6 +192,14 @@ def summary(doc: dict) -> dict:
                        "analytic_only": s.get("analytic_only"), "notes": list(s.get("notes") or []),
                        "spectral": spectral_info(s), "images": len(s.get("images") or []),
                        "timings": s.get("timings") or {}, "order": (0 if n_fail else 1, si)})
+    for ci, c in enumerate((doc.get("colour") or {}).get("checks") or []):
+        # the published colour values count as checks too (failures first, like every other)
+        st = "pass" if c.get("passed") else "fail"
+        rows.append({"scene": "(colour)", "check": "published value", "status": st,
+                     "metric": f"{c.get('name', '?')}: relative error ({c.get('quantity', '')})",
+                     "value": c.get("rel_error"), "tolerance": c.get("tolerance"), "unit": "relative",
+                     "renderer": "lightlab", "detail": f"{fmt(c.get('value'), 6)} vs {fmt(c.get('expected'), 6)}; "
+                     f"{c.get('source', '')}", "expected": None, "order": (order[st], 10**6, ci)})
     rows.sort(key=lambda r: r["order"])
     scenes.sort(key=lambda r: r["order"])
     counted = {"passed": sum(1 for r in rows if r["status"] != "fail"), "failed": sum(1 for r in rows if r["status"] == "fail"),
