@@ -209,7 +209,8 @@ def summary(doc: dict) -> dict:
     return {"checks": rows, "scenes": scenes, "counts": counted, "document_summary": doc.get("summary", {}),
             "left_out": [{"scene": r.get("scene", "?"), "why": r.get("why", "")} for r in left_out],
             "analytic_only": [s for s in scenes if s["analytic_only"]],
-            "failed_scenes": sum(1 for s in scenes if s["status"] == "fail")}
+            "failed_scenes": sum(1 for s in scenes if s["status"] == "fail"),
+            "failed_colour": sum(1 for r in rows if r["scene"] == "(colour)" and r["status"] == "fail")}
 
 
 # --- radiometric laws ----------------------------------------------------------------------------
