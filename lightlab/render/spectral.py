@@ -20,11 +20,12 @@ render is that XYZ through the matrix Mitsuba 3 uses (:func:`lightlab.compare.xy
 two renderers' RGB images are comparable channel by channel.
 
 The nodes are the regular grid plus every sample wavelength of the scene's sampled spectra
-(``type = "samples"``) inside 360..830 nm, so a spectrum given by a few samples -- a narrow line, a
-reflectance with a sharp edge -- is represented exactly by the interpolant: with one sampled spectrum
-times smooth ones the only error is the grid's on the smooth factors. Measured in
-``tests/test_spectral.py``: a blackbody light on a sampled reflectance, 5 nm grid, within 2e-4 of
-the continuous integral.
+(``type = "samples"``) inside 360..830 nm, and a node just outside each non-zero end of one (a
+sampled spectrum is 0 outside its samples: a step), so a spectrum given by a few samples -- a narrow
+line, a reflectance with a sharp edge -- is represented exactly by the interpolant: with one sampled
+spectrum times smooth ones the only error is the grid's on the smooth factors. Measured in
+``tests/test_spectral.py``: a 3000 K blackbody light on a sampled reflectance, 3.6e-4 of the
+continuous integral at 5 nm, 1.9e-5 at 1 nm (the error falls as the step squared).
 
 - :class:`SpectralImage`, :func:`render_spectral`, :func:`probe_spectral`, :func:`scene_nodes`,
   :func:`wavelength_passes`.
@@ -68,6 +69,10 @@ class SpectralImage(Image):
     nodes: int = 0
 
 
+EDGE_NM = 1e-6
+"""How far outside a sampled spectrum's non-zero end its extra node lies (nm)."""
+
+
 def scene_nodes(scene: Scene) -> np.ndarray:
     """The wavelength nodes (nm) of a spectral scene: the ``spectral_step`` grid over 360..830 nm
     plus the sample wavelengths of its sampled spectra in that range.
@@ -79,7 +84,18 @@ def scene_nodes(scene: Scene) -> np.ndarray:
     >>> len(nodes), [float(x) for x in nodes if 690 <= x <= 710]
     (50, [690.0, 695.0, 700.0, 705.0, 710.0])
     """
-    extra = [float(w) for sc in scene.spectra if sc.spectrum.kind == "samples" for w in sc.spectrum.wavelengths]
+    extra = []
+    for sc in scene.spectra:
+        sp = sc.spectrum
+        if sp.kind != "samples":
+            continue
+        extra += [float(w) for w in sp.wavelengths]
+        # a spectrum is 0 outside its samples: a non-zero end is a step, which a node just outside it
+        # (EDGE_NM beyond the end) reproduces to EDGE_NM x the value
+        if sp.values[0] != 0.0:
+            extra.append(float(sp.wavelengths[0]) - EDGE_NM)
+        if sp.values[-1] != 0.0:
+            extra.append(float(sp.wavelengths[-1]) + EDGE_NM)
     nodes = np.union1d(spectral_nodes(scene.spectral_step), np.asarray(extra, dtype=float))
     return nodes[(nodes >= CMF_RANGE[0]) & (nodes <= CMF_RANGE[1])]
 

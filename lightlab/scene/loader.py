@@ -160,8 +160,8 @@ class _Reader:
         """An RGB colour: a number (grey) or a list of 3 numbers >= 0."""
         value = self.raw(key, default)
         if isinstance(value, dict):
-            self.fail("must be a number or a list of 3 numbers (RGB); spectra are allowed for light colours and "
-                      "BRDF kd / ks only", key)
+            self.fail("must be a number or a list of 3 numbers (RGB); spectra are allowed only for the colours of "
+                      "point, spot, directional and area lights and for BRDF kd / ks", key)
         rgb = self._rgb(key, value)
         _record(self.where(key), rgb)
         return rgb
@@ -305,8 +305,13 @@ def _emission(r: _Reader, radiometric: str, photometric: str) -> Any:
         return spectrum
     g = value / photometry.luminous_from_rgb((1.0, 1.0, 1.0))
     rgb = (g, g, g)
-    _record(r.where(photometric), rgb)
+    _record(r.where(photometric), _PhotometricRGB(rgb))
     return rgb
+
+
+class _PhotometricRGB(tuple):
+    """An RGB white light converted from a photometric value (the D65 assumption): fine in an RGB scene,
+    meaningless in a spectral one, where a grey light is a flat spectrum per nanometre."""
 
 
 def _placeholder(value: Any) -> tuple[float, float, float]:
@@ -352,7 +357,7 @@ def _bsdf(r: _Reader) -> Any:
         if not r.has(key):
             continue
         if key in ("kd", "ks"):
-            params[key] = r.colour_or_spectrum(key, "reflectance")
+            params[key] = r.colour_or_spectrum(key, "reflectance" if key == "kd" else "scale")
         elif key == "alpha":
             params[key] = r.number(key, lo=0.0, lo_open=True)
         else:
@@ -687,6 +692,10 @@ def _spectral_colours(lights: list, shapes: list) -> tuple[SpectralColour, ...]:
 def _check_spectral(top: _Reader, colours: list, checks: list) -> None:
     """A spectral scene's other colours must be grey (flat spectra), and it has no analytic checks."""
     for key, value in colours:
+        if isinstance(value, _PhotometricRGB):
+            raise LightlabError(f"{top.file}: {key}: in a spectral scene a photometric value needs its spectral shape: "
+                                "add spectrum = { type = ... } to this light (without one it is RGB white under the "
+                                "D65 assumption, which a spectral render cannot use)")
         if isinstance(value, tuple) and len(set(value)) != 1:
             raise LightlabError(f"{top.file}: {key}: in a spectral scene (some colour is a spectrum) every RGB colour "
                                 f"must be grey, got {list(value)}: give it as a spectrum "
