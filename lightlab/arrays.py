@@ -9,6 +9,18 @@ Mitsuba's JIT (a BRDF is written once and runs in both renderers).
 - :data:`NUMPY` the numpy implementation (float64 unless the inputs are float32).
 - :class:`Vec3` three components of a direction or point, ``x, y, z`` (arrays of one shape).
 - :func:`vec3` split an (..., 3) array into a :class:`Vec3`; :func:`dot`, :func:`length`.
+- :func:`float_dtype` the working precision of lightlab's float64 / float32 modes, checked;
+  :func:`as_float_array` a value in that precision (clipped to its range, never Inf);
+  :func:`float_dtype_of` the precision of an array argument; :func:`float_max`, :func:`float_tiny`.
+
+Precision modes
+---------------
+Everything numerical in lightlab runs in float64 by default. The renderer and the energy engine
+also take ``dtype=np.float32``: then every array is float32 and every constant enters as a Python
+float (numpy >= 2 keeps ``float32 array * python float`` in float32, where a ``np.float64``
+scalar or a float64 array would silently promote the whole expression to float64). A parameter
+beyond float32's range enters as the largest float32 (:func:`as_float_array`), and results are
+capped there: never Inf, never NaN.
 
 A namespace offers ``sqrt, exp, log1p, power, maximum, minimum, where, abs, clip, erf, pi``; nothing
 else may be assumed by a formula that must also run in Mitsuba.
@@ -21,7 +33,93 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["NumpyNamespace", "NUMPY", "Vec3", "vec3", "dot", "length"]
+__all__ = [
+    "NumpyNamespace",
+    "NUMPY",
+    "Vec3",
+    "vec3",
+    "dot",
+    "length",
+    "FLOAT_DTYPES",
+    "float_dtype",
+    "float_dtype_of",
+    "as_float_array",
+    "float_max",
+    "float_tiny",
+]
+
+FLOAT_DTYPES = (np.dtype(np.float64), np.dtype(np.float32))
+"""The working precisions lightlab supports: float64 (the default) and float32."""
+
+
+def float_dtype(dtype: Any) -> np.dtype:
+    """The working precision ``dtype`` names, checked: float64 or float32, else a ValueError.
+
+    Accepts ``np.float64``, ``np.float32``, their ``np.dtype`` and names (``"float32"``, ``float``).
+
+    Examples
+    --------
+    >>> float_dtype(np.float32), float_dtype("float64")
+    (dtype('float32'), dtype('float64'))
+    >>> float_dtype(np.float16)
+    Traceback (most recent call last):
+    ...
+    ValueError: dtype must be numpy.float64 or numpy.float32, got float16
+    """
+    if dtype is None or isinstance(dtype, (bool, np.bool_)):
+        raise ValueError(f"dtype must be numpy.float64 or numpy.float32, got {dtype!r}")
+    try:
+        dt = np.dtype(dtype)
+    except (TypeError, ValueError):
+        raise ValueError(f"dtype must be numpy.float64 or numpy.float32, got {dtype!r}") from None
+    if dt not in FLOAT_DTYPES:
+        raise ValueError(f"dtype must be numpy.float64 or numpy.float32, got {dt.name if dt.isnative else dt.str}")
+    return dt
+
+
+def float_dtype_of(a: Any) -> np.dtype:
+    """float32 for a float32 array or scalar, float64 for anything else (lists, ints, floats).
+
+    How lightlab's helpers follow the precision of the arrays they are handed.
+
+    Examples
+    --------
+    >>> float_dtype_of(np.zeros(2, np.float32)), float_dtype_of([1, 2])
+    (dtype('float32'), dtype('float64'))
+    """
+    dt = getattr(a, "dtype", None)
+    return FLOAT_DTYPES[1] if dt == FLOAT_DTYPES[1] else FLOAT_DTYPES[0]
+
+
+def float_max(dtype: Any) -> float:
+    """The largest finite number of the precision (1.8e308, 3.4e38), as a Python float."""
+    return float(np.finfo(dtype).max)
+
+
+def float_tiny(dtype: Any) -> float:
+    """The smallest positive normal number of the precision (2.2e-308, 1.2e-38), as a Python float."""
+    return float(np.finfo(dtype).tiny)
+
+
+def as_float_array(x: Any, dtype: Any = np.float64) -> np.ndarray:
+    """``x`` as an array of the precision, finite values clipped to its range.
+
+    float64: exactly ``np.asarray(x, dtype=np.float64)``. float32: values beyond +-3.4e38 become
+    +-3.4e38 (not Inf), values below its smallest subnormal (1.4e-45) round to 0.
+
+    Examples
+    --------
+    >>> as_float_array([1e39, -2.0, 1e-50], np.float32).tolist()
+    [3.4028234663852886e+38, -2.0, 0.0]
+    """
+    dt = float_dtype(dtype)
+    if isinstance(x, np.ndarray) and x.dtype == dt:
+        return x
+    if dt == FLOAT_DTYPES[0]:
+        return np.asarray(x, dtype=dt)
+    big = float_max(dt)
+    a = np.asarray(x, dtype=np.float64)
+    return np.clip(a, -big, big).astype(dt)
 
 
 class NumpyNamespace:

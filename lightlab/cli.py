@@ -8,15 +8,17 @@ with status 2; ``--debug`` shows the traceback.
 
 - ``lightlab doctor [--json] [--no-cache]``: the environment a validation run depends on.
 - ``lightlab scenes [--json]``: the reference scenes and their checks.
-- ``lightlab render SCENE [--out FILE.exr] [--spp N] [--camera NAME] [--renderer lightlab|mitsuba]``:
-  radiance images.
+- ``lightlab render SCENE [--out FILE.exr] [--spp N] [--camera NAME] [--renderer lightlab|mitsuba]
+  [--dtype float64|float32]``: radiance images.
 - ``lightlab probe SCENE [--json] [--renderer lightlab|mitsuba]``: irradiance and radiance at the
   scene's probes.
 - ``lightlab reference SCENE... | --all [--spp N] [--refs DIR]``: (re)generate Mitsuba references.
 - ``lightlab compare SCENE [--json] [--out DIR] [--refresh]``: lightlab against Mitsuba.
-- ``lightlab energy BRDF [--param k=v ...] [--angles 0,30,60,89] [--json]``: energy conservation.
+- ``lightlab energy BRDF [--param k=v ...] [--angles 0,30,60,89] [--json] [--dtype float64|float32]``:
+  energy conservation.
 - ``lightlab bench [--json] [--scenes a,b] [--budget N] [--seeds K] [--tiny]``: error against run time.
 - ``lightlab stability [--json] [--no-mitsuba]``: stiff and extreme cases, lightlab and Mitsuba.
+- ``lightlab units SCENE | VALUE UNIT [--spectrum S] | --table [--json]``: photometric values.
 - ``lightlab report [--out DIR] [--scenes a,b] [--quick] [--refresh-references] [--from results.json]``:
   the validation report (results.json + a self-contained index.html).
 """
@@ -108,17 +110,46 @@ def cmd_render(args: argparse.Namespace) -> int:
             raise LightlabError(f"--camera {args.camera}: no such camera in {scene.name} (cameras: {names})")
     paths = _output_paths(scene, cameras, args.out)
     if args.renderer == "mitsuba":
+        if args.dtype is not None:
+            raise LightlabError("--dtype: only for --renderer lightlab (Mitsuba's rgb variants compute in float32)")
         return _render_mitsuba(args, scene, cameras, paths)
-    renderer = Renderer(scene)
+    if scene.is_spectral:
+        return _render_spectral(args, scene, cameras, paths)
+    renderer = Renderer(scene, dtype=args.dtype or "float64")
     images = []
     for camera in cameras:
         with progress_bar(f"{scene.name} [{camera.name}]", camera.height) as update:
             images.append(renderer.render(camera, args.spp, progress=update))
     for camera, image, path in zip(cameras, images, paths):
-        meta = image_metadata(scene, camera.name, "lightlab", image.spp, image.seconds)
+        meta = image_metadata(scene, camera.name, "lightlab", image.spp, image.seconds, dtype=image.dtype)
         exr, png = write_image(path, image.radiance, meta)
         print(f"{exr}  ({camera.width}x{camera.height}, {image.spp} footprint nodes/pixel, "
-              f"{image.seconds:.2f} s; preview {png})")
+              f"{'' if image.dtype == 'float64' else image.dtype + ', '}{image.seconds:.2f} s; preview {png})")
+        if image.overflow:
+            print(f"lightlab: warning: {exr}: some radiance lies beyond {image.dtype}'s range "
+                  "(capped at its largest float; a scene value was clipped or flushed to 0)", file=sys.stderr)
+    return 0
+
+
+def _render_spectral(args: argparse.Namespace, scene, cameras, paths) -> int:
+    """A spectral scene: per-wavelength renders integrated to XYZ; the EXR holds linear RGB (Mitsuba's
+    matrix) and the XYZ image beside it (``NAME.xyz.exr``)."""
+    from lightlab.io.exr import write_exr
+    from lightlab.progress import progress_bar
+    from lightlab.render.products import image_metadata, write_image
+    from lightlab.render.spectral import render_spectral
+
+    if args.dtype not in (None, "float64"):
+        raise LightlabError(f"--dtype {args.dtype}: spectral scenes render in float64 only")
+    for camera, path in zip(cameras, paths):
+        with progress_bar(f"{scene.name} [{camera.name}] wavelengths", 1) as update:
+            image = render_spectral(scene, camera, args.spp, progress=update)
+        meta = image_metadata(scene, camera.name, "lightlab", image.spp, image.seconds, spectral_nodes=image.nodes,
+                              spectral_step_nm=scene.spectral_step)
+        exr, png = write_image(path, image.radiance, meta)
+        xyz = write_exr(path.with_suffix(".xyz.exr"), image.xyz, meta | {"lightlab_units": "CIE XYZ (relative: flat 1 -> Y = 1)"})
+        print(f"{exr}  ({camera.width}x{camera.height}, {image.nodes} wavelengths, {image.spp} footprint nodes/pixel, "
+              f"{image.seconds:.2f} s; XYZ {xyz}; preview {png})")
     return 0
 
 
@@ -173,6 +204,14 @@ def cmd_probe(args: argparse.Namespace) -> int:
         positions = {p.name: p for p in scene.probes}
         rows = [r.to_dict() | {"position": list(positions[r.name].position)} for r in results]
         doc = probes_document(scene, "mitsuba", rows, variant=active_variant())
+    elif scene.is_spectral:
+        from lightlab.compare import rgb_to_xyz
+        from lightlab.render.spectral import probe_spectral, scene_nodes
+
+        results = probe_spectral(scene)
+        rows = [r.to_dict() | {"E_xyz": rgb_to_xyz(r.E).tolist(), "L_xyz": rgb_to_xyz(r.L).tolist()} for r in results]
+        doc = probes_document(scene, "lightlab", rows, spectral={"nodes": len(scene_nodes(scene)),
+                                                                  "step_nm": scene.spectral_step})
     else:
         results = Renderer(scene).probes()
         doc = probes_document(scene, "lightlab", [r.to_dict() for r in results])
@@ -180,7 +219,8 @@ def cmd_probe(args: argparse.Namespace) -> int:
         print(json.dumps(doc, indent=2))
         return 0
     width = max(len(r.name) for r in results)
-    print(f"{scene.name} ({doc['renderer']}): E in W/m^2, L in W/(m^2 sr), RGB")
+    space = "linear RGB of the spectral XYZ (Mitsuba's matrix)" if scene.is_spectral else "RGB"
+    print(f"{scene.name} ({doc['renderer']}): E in W/m^2, L in W/(m^2 sr), {space}")
     for r in results:
         E = " ".join(f"{v:.9g}" for v in r.E)
         L = " ".join(f"{v:.9g}" for v in r.L)
@@ -306,7 +346,8 @@ def cmd_report(args: argparse.Namespace) -> int:
 
         doc = read_results(args.from_results)
         source = Path(args.from_results).resolve().parent
-        doc["summary"] = summarise(doc["scenes"])  # recounted: the page shows what the checks say
+        # recounted: the page shows what the checks say
+        doc["summary"] = summarise(doc["scenes"], (doc.get("colour") or {}).get("checks"))
     else:
         doc = None
         source = None
@@ -348,6 +389,13 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0 if s["failed"] == 0 else 1
 
 
+def _dtype_name(text: str) -> str:
+    """``--dtype``: float64 or float32 (the precision of lightlab's computation)."""
+    if text not in ("float64", "float32"):
+        raise argparse.ArgumentTypeError(f"must be float64 or float32, got {text!r}")
+    return text
+
+
 def _parse_params(items: list[str] | None) -> dict[str, str]:
     params: dict[str, str] = {}
     for item in items or []:
@@ -384,7 +432,7 @@ def cmd_energy(args: argparse.Namespace) -> int:
     from lightlab.energy import analyse_brdf
 
     brdf = load_brdf(args.brdf, _parse_params(args.param))
-    report = analyse_brdf(brdf, angles_deg=_parse_angles(args.angles))
+    report = analyse_brdf(brdf, angles_deg=_parse_angles(args.angles), dtype=args.dtype)
     doc = report.to_dict()
     if args.furnace:
         from lightlab.mitsuba_bridge.furnace import white_furnace
@@ -451,6 +499,100 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _spectrum_arg(text: str):
+    """``--spectrum``: ``555nm`` (a line), ``D65`` / ``A`` / ... (a CIE illuminant), ``3000K`` (a
+    blackbody) or ``flat``."""
+    import re
+
+    from lightlab.colour import Spectrum
+
+    t = text.strip()
+    try:
+        if m := re.fullmatch(r"([0-9.]+(?:[eE][-+]?[0-9]+)?)\s*nm", t):
+            return Spectrum.monochromatic(float(m.group(1)))
+        if m := re.fullmatch(r"([0-9.]+(?:[eE][-+]?[0-9]+)?)\s*K", t):
+            return Spectrum.blackbody(float(m.group(1)))
+        if t.lower() == "flat":
+            return Spectrum.constant(1.0)
+        return Spectrum.illuminant(t)
+    except ValueError as exc:
+        raise LightlabError(f"--spectrum {text}: {exc} (give e.g. 555nm, D65, A, 3000K or flat)") from None
+
+
+def cmd_units(args: argparse.Namespace) -> int:
+    """Photometric and radiometric values: a scene's lights, one conversion, or the table of quantities."""
+    from lightlab import photometry
+
+    if args.table or not args.what:
+        rows = [q.to_dict() for q in photometry.QUANTITIES]
+        if args.json:
+            print(json.dumps(rows, indent=2))
+        else:
+            for q in photometry.QUANTITIES:
+                print(f"{q.radiometric:<18} {q.symbol:<5} {q.unit:<11} <-> {q.photometric:<19} "
+                      f"{q.photometric_symbol:<6} {q.photometric_unit}")
+            print(f"K_m = {photometry.K_m:g} lm/W; an RGB light is taken as D65-white light: K_D65 = "
+                  f"{photometry.K_D65:.4g} lm/W")
+        return 0
+    if len(args.what) == 1:
+        return _units_scene(args)
+    if len(args.what) != 2:
+        raise LightlabError("units: give a scene file, or VALUE UNIT (e.g. 'lightlab units 1 W --spectrum 555nm')")
+    text, unit = args.what
+    try:
+        value = float(text)
+    except ValueError:
+        raise LightlabError(f"units: {text!r} is not a number (give VALUE UNIT, e.g. 100 cd)") from None
+    if not value == value or value in (float("inf"), float("-inf")):
+        raise LightlabError(f"units: {text!r} must be a finite number")
+    try:
+        q = photometry.quantity(unit)
+    except ValueError as exc:
+        raise LightlabError(f"units: {exc}") from None
+    radiometric = not photometry.is_photometric(unit)
+    to = q.photometric_unit if radiometric else q.unit
+    spectrum = _spectrum_arg(args.spectrum) if args.spectrum else None
+    try:
+        out = photometry.convert(value, unit, to, spectrum)
+    except ValueError as exc:
+        raise LightlabError(f"units: {exc}") from None
+    efficacy = (photometry.luminous_efficacy(spectrum) if spectrum is not None else photometry.K_D65)
+    basis = f"spectrum {spectrum.label}" if spectrum is not None else "no spectrum: RGB white, assumed D65"
+    doc = {"value": value, "unit": unit, "quantity": q.radiometric if radiometric else q.photometric,
+           "converted": out, "converted_unit": to, "converted_quantity": q.photometric if radiometric else q.radiometric,
+           "basis": basis, "luminous_efficacy_lm_per_W": efficacy}
+    if args.json:
+        print(json.dumps(doc, indent=2))
+    else:
+        print(f"{value:g} {unit} ({doc['quantity']}) = {out:.6g} {to} ({doc['converted_quantity']}); {basis}, "
+              f"luminous efficacy {efficacy:.6g} lm/W")
+    return 0
+
+
+def _units_scene(args: argparse.Namespace) -> int:
+    from lightlab.scene import load_scene
+    from lightlab.scene_colours import colour_items, photometry_rows
+
+    scene = load_scene(args.what[0])
+    rows = photometry_rows(scene)
+    items = colour_items(scene)
+    if args.json:
+        print(json.dumps({"scene": scene.name, "photometry": rows, "colours": items}, indent=2))
+        return 0
+    if not rows:
+        print(f"{scene.name}: no lights")
+    for light in rows:
+        print(f"{scene.name}: {light['light']}")
+        for r in light["rows"]:
+            print(f"  {r['quantity']:<18} {r['radiometric']:>12.6g} {r['radiometric_unit']:<11} "
+                  f"{r['photometric']:>12.6g} {r['photometric_unit']:<7} ({r['basis']})")
+    for it in items:
+        where = "inside sRGB" if it["inside_srgb"] else f"OUTSIDE sRGB by {it['distance_xy']:.3g} in xy (not clipped)"
+        xy = "black" if it["xy"] is None else f"xy ({it['xy'][0]:.4f}, {it['xy'][1]:.4f})"
+        print(f"  colour {it['element']}: {it['label']}: {xy}, {where}")
+    return 0
+
+
 def cmd_stability(args: argparse.Namespace) -> int:
     """The extreme-case suite: lightlab (float64) and Mitsuba (float32) against high-precision truths."""
     from lightlab.results import jsonable
@@ -464,7 +606,7 @@ def cmd_stability(args: argparse.Namespace) -> int:
     else:
         for line in summary_lines(result):
             print(line)
-    bad = [c for c in result["cases"] if c.get("verdict") not in ("ok", None)]
+    bad = [c for c in result["cases"] if c.get("verdict") == "fail"]  # "data" is a finding, not a failure
     return 0 if not bad else 1
 
 
@@ -502,6 +644,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--spp", type=_positive_int, help="pixel-footprint samples (default: the camera's)")
     p.add_argument("--camera", help="render only the camera of this name")
     p.add_argument("--renderer", choices=("lightlab", "mitsuba"), default="lightlab", help="which renderer")
+    p.add_argument("--dtype", type=_dtype_name, metavar="float64|float32",
+                   help="precision of the lightlab renderer's computation (default float64)")
     _mitsuba_options(p)
     p.set_defaults(func=cmd_render)
 
@@ -540,6 +684,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--html", help="also write a small HTML page with the albedo curve")
     p.add_argument("--furnace", action="store_true", help="also render the BRDF in Mitsuba's white furnace")
     p.add_argument("--furnace-spp", type=_positive_int, default=65536, help="white-furnace samples per angle")
+    p.add_argument("--dtype", type=_dtype_name, default="float64", metavar="float64|float32",
+                   help="precision of the quadrature (default float64)")
     _mitsuba_options(p)
     p.set_defaults(func=cmd_energy)
 
@@ -557,6 +703,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tiny", action="store_true", help="a tiny budget (seconds): checks that it runs")
     _mitsuba_options(p)
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("units", help="photometric and radiometric values: a scene's lights, a conversion, the table")
+    p.add_argument("what", nargs="*", help="a scene file, or VALUE UNIT (e.g. 1 W, 100 cd, 50 lx)")
+    p.add_argument("--spectrum", help="spectral shape of a conversion: 555nm, D65, A, 3000K or flat "
+                   "(default: RGB white, assumed D65)")
+    p.add_argument("--table", action="store_true", help="the table of radiometric and photometric quantities")
+    p.add_argument("--json", action="store_true", help="emit JSON")
+    p.set_defaults(func=cmd_units)
 
     p = sub.add_parser("stability", help="numerical stability on stiff and extreme cases")
     p.add_argument("--json", action="store_true", help="emit JSON")

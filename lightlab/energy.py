@@ -48,6 +48,18 @@ coordinates (a, phi) are integrated by adaptive cubature on rectangles in (a, t)
 :data:`ADAPTIVE_TARGET` per incidence, or :data:`ADAPTIVE_MAX_EVALUATIONS` are spent (then the
 estimate reports what was reached: a jump of f across a curve converges slowly).
 
+Precision
+---------
+Every entry point (:func:`directional_albedo`, :func:`hemispherical_albedo`,
+:func:`albedo_maximum`, :func:`reciprocity`, :func:`positivity`, :func:`analyse_brdf`) takes
+``dtype``: ``np.float64`` (the default, as above) or ``np.float32``. In float32 the rule is built
+as in float64 (panel breaks, Gauss nodes and weights, a user BRDF's lobe search: the rule's
+geometry), rounded to float32, and everything the integrand does -- directions, the BRDF, cosines,
+Jacobians, weights and the sums -- runs in float32; the rounding floor of the error estimate is
+then 64 float32 ulps (7.6e-6). That shows what single precision costs an albedo (measured in
+:mod:`lightlab.stability`, group ``float32``). A user BRDF gets float32 directions; what its own
+code does with them is its business (its result is taken in float32).
+
 Public names: :func:`directional_albedo`, :func:`hemispherical_albedo`, :func:`albedo_maximum`,
 :func:`reciprocity`, :func:`positivity`, :func:`closed_form_albedo`, :func:`analyse_brdf`,
 :class:`EnergyReport`, :class:`AlbedoMaximum`, :class:`Reciprocity`, :class:`Positivity`,
@@ -71,7 +83,7 @@ import numpy as np
 from numpy.polynomial import polynomial as npoly
 from numpy.polynomial.legendre import leggauss
 
-from lightlab.arrays import NUMPY, Vec3
+from lightlab.arrays import NUMPY, Vec3, as_float_array, float_dtype
 from lightlab.errors import LightlabError
 
 __all__ = [
@@ -103,6 +115,10 @@ ENERGY_TOLERANCE = 1e-7
 
 ADAPTIVE_TARGET = 1e-9
 """Absolute error estimate the adaptive cubature (user BRDFs) refines to, per incidence."""
+
+ADAPTIVE_TARGET_FLOAT32 = 1e-6
+"""The target in float32 mode: 1e-9 lies below float32's rounding (6e-8 of each rectangle's
+value), which would refine until the evaluation budget is spent."""
 
 DEFAULT_ANGLES_DEG = tuple(float(d) for d in range(90)) + (89.9,)
 """The default incidence sweep: 0, 1, ..., 89 and 89.9 degrees (91 angles)."""
@@ -152,6 +168,25 @@ CHUNK = 1_500_000
 
 ROUNDING = 64 * float(np.finfo(float).eps)
 """Rounding floor added to every error estimate, relative to the albedo (a sum of ~1e4 terms)."""
+
+ROUNDING_FLOAT32 = 64 * float(np.finfo(np.float32).eps)
+"""The same floor in float32 mode: 64 float32 ulps, 7.6e-6."""
+
+_F64 = np.dtype(np.float64)
+
+
+def _rounding(dt: np.dtype) -> float:
+    return ROUNDING if dt == _F64 else ROUNDING_FLOAT32
+
+
+def _sum_by(idx: np.ndarray, w: np.ndarray, T: int, dt: np.dtype) -> np.ndarray:
+    """Sum of w per index (T,): np.bincount in float64, an accumulation in float32 otherwise
+    (bincount always sums in float64)."""
+    if dt == _F64:
+        return np.bincount(idx, weights=w, minlength=T)
+    out = np.zeros(T, dtype=dt)
+    np.add.at(out, idx, w.astype(dt, copy=False))
+    return out
 
 HEMI_BREAKS = (0.0, 1e-4, 1e-3, 1e-2, 0.05, 0.2, 0.5, 0.8, 0.95, 0.99, 0.999, 1.0)
 """Panels in mu = cos(theta_i) for the hemispherical albedo, graded towards grazing and normal
@@ -208,7 +243,8 @@ def _graded(pl: int, pr: int, n: int) -> tuple[np.ndarray, np.ndarray]:
 def _ratio_arccos(num: np.ndarray, den: np.ndarray) -> np.ndarray:
     """arccos(clip(num / den)) for den >= 0, with num / 0 read as +-inf."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        r = np.where(den > 0, num / np.where(den > 0, den, 1.0), np.where(num > 0, np.inf, -np.inf))
+        signed_inf = np.where(num > 0, np.inf, -np.inf).astype(np.result_type(num, den), copy=False)
+        r = np.where(den > 0, num / np.where(den > 0, den, 1.0), signed_inf)
     return np.arccos(np.clip(r, -1.0, 1.0))
 
 
@@ -395,18 +431,19 @@ def _layout_panels(layout: LobeLayout, ti: np.ndarray) -> tuple[np.ndarray, ...]
     return _pad(lists)
 
 
-def _lobe_albedo_fixed(brdf: Any, layout: LobeLayout, ti: np.ndarray, panels: tuple[np.ndarray, ...], rule: tuple[int, int]) -> np.ndarray:
-    """Albedo of ``brdf.lobe`` (ks = 1) at incidences ti (T,) with one tensor rule."""
+def _lobe_albedo_fixed(brdf: Any, layout: LobeLayout, ti: np.ndarray, panels: tuple[np.ndarray, ...], rule: tuple[int, int],
+                       dt: np.dtype = _F64) -> np.ndarray:
+    """Albedo of ``brdf.lobe`` (ks = 1) at incidences ti (T,) with one tensor rule, in precision dt."""
     na, n_ring, n_g1 = rule
     lo, hi, pl, pr = panels
     segments = 2 if layout.switch_theta is not None else 1
     per_angle = lo.shape[1] * na * (n_ring + (n_g1 if segments == 2 else 0))
     chunk = max(1, CHUNK // per_angle)
-    out = np.empty(ti.size)
+    out = np.empty(ti.size, dtype=dt)
     for start in range(0, ti.size, chunk):
         sl = slice(start, start + chunk)
-        t = ti[sl]
-        a, wa = _radial_nodes(lo[sl], hi[sl], pl[sl], pr[sl], na)  # (T, N)
+        t = ti[sl].astype(dt, copy=False)
+        a, wa = (x.astype(dt, copy=False) for x in _radial_nodes(lo[sl], hi[sl], pl[sl], pr[sl], na))  # (T, N)
         st, ct = np.sin(t)[:, None], np.cos(t)[:, None]
         ca, sa = np.cos(a), np.sin(a)
         phi0 = _ratio_arccos(-ca * ct, sa * st)
@@ -419,9 +456,9 @@ def _lobe_albedo_fixed(brdf: Any, layout: LobeLayout, ti: np.ndarray, panels: tu
             bounds = [(np.zeros_like(phi0), phi0, n_ring)]
         st3, ct3 = st[..., None], ct[..., None]
         wi = Vec3(st3, np.zeros_like(st3), ct3)
-        total = np.zeros(t.size)
+        total = np.zeros(t.size, dtype=dt)
         for p_lo, p_hi, nphi in bounds:
-            s, ws = _gauss(nphi)
+            s, ws = (x.astype(dt, copy=False) for x in _gauss(nphi))
             width = (p_hi - p_lo)[..., None]
             phi = p_lo[..., None] + width * s
             cp, sp = np.cos(phi), np.sin(phi)
@@ -438,44 +475,53 @@ def _lobe_albedo_fixed(brdf: Any, layout: LobeLayout, ti: np.ndarray, panels: tu
                 wih = st3 * hx + ct3 * cth
                 wo = Vec3(2.0 * wih * hx - st3, 2.0 * wih * hy, 2.0 * wih * cth - ct3)
                 jac = 2.0 * wih * sth
-            lobe = brdf.lobe(wi, wo, NUMPY)
+            if dt == _F64:
+                lobe = brdf.lobe(wi, wo, NUMPY)
+            else:
+                with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                    lobe = brdf.lobe(wi, wo, NUMPY)
             g = np.where(wo.z > 0, lobe * wo.z * jac, 0.0)
             total += np.einsum("tnk,tn,k->t", g * width, wa, ws)
         out[sl] = 2.0 * total  # the integrand is even in phi
     return out
 
 
-def _builtin_albedo(brdf: Any, ti: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(T, 3) albedo and error estimate of a built-in BRDF: kd + ks rho_lobe."""
-    kd = np.asarray(brdf.kd, dtype=float)
-    ks = np.asarray(brdf.ks, dtype=float)
+def _builtin_albedo(brdf: Any, ti: np.ndarray, dt: np.dtype = _F64) -> tuple[np.ndarray, np.ndarray]:
+    """(T, 3) albedo and error estimate of a built-in BRDF: kd + ks rho_lobe (in precision dt)."""
+    kd = as_float_array(brdf.kd, dt)
+    ks = as_float_array(brdf.ks, dt)
     rho = np.broadcast_to(kd, (ti.size, 3)).copy()
-    err = np.zeros((ti.size, 3))
+    err = np.zeros((ti.size, 3), dtype=dt)
     layout = lobe_layout(brdf)
+    rounding = _rounding(dt)
     if layout is not None and brdf.has_lobe and np.any(ks > 0):
         panels = _layout_panels(layout, ti)
-        high = _lobe_albedo_fixed(brdf, layout, ti, panels, RULE_HIGH)
-        low = _lobe_albedo_fixed(brdf, layout, ti, panels, RULE_LOW)
-        e = np.abs(high - low) + ROUNDING * np.abs(high)
+        high = _lobe_albedo_fixed(brdf, layout, ti, panels, RULE_HIGH, dt)
+        low = _lobe_albedo_fixed(brdf, layout, ti, panels, RULE_LOW, dt)
+        e = np.abs(high - low) + rounding * np.abs(high)
         rho += ks * high[:, None]
         err += ks * e[:, None]
-    err += ROUNDING * kd
+    err += rounding * kd
     return rho, err
 
 
 # ---------------------------------------------------------------------------------------------
 # Generic BRDFs: peak search and adaptive cubature
 # ---------------------------------------------------------------------------------------------
-def _evaluator(brdf: Any) -> tuple[Any, int]:
-    """(f(wi (N,3), wo (N,3)) -> (N, C), C) for any BRDF-like object."""
+def _evaluator(brdf: Any, dt: np.dtype = _F64) -> tuple[Any, int]:
+    """(f(wi (N,3), wo (N,3)) -> (N, C), C) for any BRDF-like object, evaluated in precision dt."""
     from lightlab.brdfs.base import BRDF
     from lightlab.brdfs.user import UserBRDF, wrap_brdf
 
     if isinstance(brdf, UserBRDF):
-        return brdf.eval_channels, brdf.channels
+        if dt == _F64:
+            return brdf.eval_channels, brdf.channels
+        return (lambda wi, wo: brdf.eval_channels(wi, wo, dtype=dt)), brdf.channels
     if isinstance(brdf, BRDF):
-        return (lambda wi, wo: np.asarray(brdf.eval(wi, wo), dtype=float)), 3
-    return _evaluator(wrap_brdf(brdf))
+        if dt == _F64:
+            return (lambda wi, wo: np.asarray(brdf.eval(wi, wo), dtype=float)), 3
+        return (lambda wi, wo: brdf.eval(wi, wo, dtype=dt)), 3
+    return _evaluator(wrap_brdf(brdf), dt)
 
 
 def _as_analysable(brdf: Any) -> Any:
@@ -618,14 +664,23 @@ def _find_lobe(evaluate: Any, brdf: Any, wi: np.ndarray) -> tuple[np.ndarray, np
     return half, p, sigma
 
 
-def _adaptive_albedo(brdf: Any, ti: np.ndarray, target: float = ADAPTIVE_TARGET) -> tuple[np.ndarray, np.ndarray]:
-    """(T, C) albedo and error estimate by adaptive cubature around the lobe."""
+def _adaptive_albedo(brdf: Any, ti: np.ndarray, target: float = ADAPTIVE_TARGET,
+                     dt: np.dtype = _F64) -> tuple[np.ndarray, np.ndarray]:
+    """(T, C) albedo and error estimate by adaptive cubature around the lobe.
+
+    In float32 (``dt``) the lobe search and the rectangles stay float64 (the rule's geometry),
+    the integrand runs in float32, and the target is at least :data:`ADAPTIVE_TARGET_FLOAT32`.
+    """
     evaluate, C = _evaluator(brdf)
     T = ti.size
     wi = np.stack([np.sin(ti), np.zeros(T), np.cos(ti)], axis=-1)
     half, p, sigma = _find_lobe(evaluate, brdf, wi)
     tp, e1, e2, p = _frame(p)
     tp = np.where(half, ti, tp)  # half-vector rings: wo.z = cos a cos ti + sin a sin ti cos phi
+    if dt != _F64:
+        evaluate, C = _evaluator(brdf, dt)
+        target = max(target, ADAPTIVE_TARGET_FLOAT32)
+        wi, tp, e1, e2, p = (x.astype(dt) for x in (wi, tp, e1, e2, p))
     rects = []
     for t in range(T):
         a_end = math.pi / 2 + float(tp[t])
@@ -642,15 +697,16 @@ def _adaptive_albedo(brdf: Any, ti: np.ndarray, target: float = ADAPTIVE_TARGET)
 
     def integrate(idx, lo, hi, pl, pr, tl, th, n):
         """Tensor Gauss rule of order n on each rectangle (a, t), phi = t phi0(a): (M, C)."""
-        a, wa = _radial_nodes(lo[:, None], hi[:, None], pl[:, None], pr[:, None], n)  # (M, n)
-        s, ws = _gauss(n)
+        a, wa = (x.astype(dt, copy=False) for x in _radial_nodes(lo[:, None], hi[:, None], pl[:, None], pr[:, None], n))  # (M, n)
+        s, ws = (x.astype(dt, copy=False) for x in _gauss(n))
+        tl, th = tl.astype(dt, copy=False), th.astype(dt, copy=False)
         cos_tp, sin_tp = np.cos(tp[idx])[:, None], np.sin(tp[idx])[:, None]
         phi0 = _ratio_arccos(-np.cos(a) * cos_tp, np.sin(a) * sin_tp)  # (M, n)
         tt = tl[:, None] + (th - tl)[:, None] * s
         phi = phi0[:, :, None] * tt[:, None, :]  # (M, n, n)
         A = np.broadcast_to(a[:, :, None], phi.shape)
-        wo = np.empty(phi.shape + (3,))
-        jac = np.empty(phi.shape)
+        wo = np.empty(phi.shape + (3,), dtype=dt)
+        jac = np.empty(phi.shape, dtype=dt)
         hm = half[idx]
         if np.any(~hm):
             m = ~hm
@@ -669,8 +725,8 @@ def _adaptive_albedo(brdf: Any, ti: np.ndarray, target: float = ADAPTIVE_TARGET)
     cost = nh * nh + nl * nl
 
     def evaluate_all(idx, lo, hi, pl, pr, tl, th):
-        qh = np.empty((idx.size, C))
-        ql = np.empty((idx.size, C))
+        qh = np.empty((idx.size, C), dtype=dt)
+        ql = np.empty((idx.size, C), dtype=dt)
         step = max(1, CHUNK // cost)
         for s0 in range(0, idx.size, step):
             sl = slice(s0, s0 + step)
@@ -682,7 +738,7 @@ def _adaptive_albedo(brdf: Any, ti: np.ndarray, target: float = ADAPTIVE_TARGET)
     q, e = evaluate_all(idx, lo, hi, pl, pr, tl, th)
     spent = np.bincount(idx, minlength=T) * cost
     for _ in range(ADAPTIVE_MAX_ROUNDS):
-        total = np.bincount(idx, weights=e, minlength=T)
+        total = _sum_by(idx, e, T, dt)
         counts = np.bincount(idx, minlength=T)
         todo = (total > target) & (spent < ADAPTIVE_MAX_EVALUATIONS)
         if not np.any(todo):
@@ -710,8 +766,8 @@ def _adaptive_albedo(brdf: Any, ti: np.ndarray, target: float = ADAPTIVE_TARGET)
         pl, pr = np.concatenate([pl[keep], n_pl]), np.concatenate([pr[keep], n_pr])
         tl, th = np.concatenate([tl[keep], n_tl]), np.concatenate([th[keep], n_th])
         q, e = np.concatenate([q[keep], nq]), np.concatenate([e[keep], ne])
-    rho = np.stack([np.bincount(idx, weights=q[:, c], minlength=T) for c in range(C)], axis=-1)
-    err = np.bincount(idx, weights=e, minlength=T)[:, None] + ROUNDING * np.abs(rho)
+    rho = np.stack([_sum_by(idx, q[:, c], T, dt) for c in range(C)], axis=-1)
+    err = _sum_by(idx, e, T, dt)[:, None] + _rounding(dt) * np.abs(rho)
     return rho, np.broadcast_to(err, rho.shape).copy()
 
 
@@ -730,7 +786,7 @@ def _check_angles(theta: np.ndarray, unit: str = "rad") -> None:
         raise LightlabError(f"incidence angles must lie in [0, 90] degrees, got {shown:g}")
 
 
-def _albedo_channels(brdf: Any, ti: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _albedo_channels(brdf: Any, ti: np.ndarray, dt: np.dtype = _F64) -> tuple[np.ndarray, np.ndarray]:
     """(T, C) albedo and error at incidences ti (rad, flat); rho = 0 at ti = pi/2 (f = 0 there)."""
     from lightlab.brdfs import BRDFS
     from lightlab.brdfs.base import BRDF
@@ -738,19 +794,19 @@ def _albedo_channels(brdf: Any, ti: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     brdf = _as_analysable(brdf)
     builtin = isinstance(brdf, BRDF) and type(brdf) in BRDFS.values()
     C = 3 if isinstance(brdf, BRDF) else brdf.channels
-    rho = np.zeros((ti.size, C))
-    err = np.zeros((ti.size, C))
+    rho = np.zeros((ti.size, C), dtype=dt)
+    err = np.zeros((ti.size, C), dtype=dt)
     inside = ti < math.pi / 2
     if np.any(inside):
         if builtin:
-            r, e = _builtin_albedo(brdf, ti[inside])
+            r, e = _builtin_albedo(brdf, ti[inside], dt)
         else:
-            r, e = _adaptive_albedo(brdf, ti[inside])
+            r, e = _adaptive_albedo(brdf, ti[inside], dt=dt)
         rho[inside], err[inside] = r, e
     return rho, err
 
 
-def directional_albedo(brdf: Any, theta_i: Any) -> tuple[Any, Any]:
+def directional_albedo(brdf: Any, theta_i: Any, dtype: Any = np.float64) -> tuple[Any, Any]:
     """Directional albedo rho(theta_i) = integral of f cos(theta_o) d omega_o, and its error estimate.
 
     Parameters
@@ -762,6 +818,9 @@ def directional_albedo(brdf: Any, theta_i: Any) -> tuple[Any, Any]:
         Incidence angle(s) in radians, in [0, pi/2], any shape. wi = (sin theta_i, 0, cos theta_i)
         (azimuth 0; an anisotropic user BRDF is measured in that plane). At exactly pi/2 the albedo
         is 0 (f is 0 on the horizon).
+    dtype
+        ``np.float64`` (default) or ``np.float32``: the precision of the integrand and the sums
+        (module docstring, "Precision"); the arrays returned have it.
 
     Returns
     -------
@@ -780,11 +839,15 @@ def directional_albedo(brdf: Any, theta_i: Any) -> tuple[Any, Any]:
     >>> rho, _ = directional_albedo(make_brdf("blinn-phong-exact", exponent=1e4, kd=0.0), math.radians(60))
     >>> round(rho, 12) == round((1e4 * 0.25 + 2 * 0.75) / 1e4, 12)
     True
+    >>> rho, _ = directional_albedo(make_brdf("modified-phong", exponent=100.0), np.array([0.0]), dtype=np.float32)
+    >>> rho.dtype, bool(abs(rho[0] - 1.0) < 1e-5)
+    (dtype('float32'), True)
     """
+    dt = float_dtype(dtype)
     theta = np.asarray(theta_i, dtype=float)
     _check_angles(theta)
     b = _as_analysable(brdf)
-    rho, err = _albedo_channels(b, theta.ravel())
+    rho, err = _albedo_channels(b, theta.ravel(), dt)
     if _is_achromatic(b):
         c = 0 if rho.shape[1] == 1 else 1
         rho, err = rho[:, c].reshape(theta.shape), err[:, c].reshape(theta.shape)
@@ -796,9 +859,9 @@ def directional_albedo(brdf: Any, theta_i: Any) -> tuple[Any, Any]:
     return rho, err
 
 
-def _rgb_albedo(brdf: Any, ti: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _rgb_albedo(brdf: Any, ti: np.ndarray, dt: np.dtype = _F64) -> tuple[np.ndarray, np.ndarray]:
     """(T, 3) albedo and error (grey BRDFs repeated)."""
-    rho, err = _albedo_channels(brdf, ti)
+    rho, err = _albedo_channels(brdf, ti, dt)
     return np.broadcast_to(rho, (ti.size, 3)).copy(), np.broadcast_to(err, (ti.size, 3)).copy()
 
 
@@ -813,7 +876,7 @@ def _hemi_rule(n: int) -> tuple[np.ndarray, np.ndarray]:
     return mu, wm
 
 
-def hemispherical_albedo(brdf: Any) -> tuple[np.ndarray, np.ndarray]:
+def hemispherical_albedo(brdf: Any, dtype: Any = np.float64) -> tuple[np.ndarray, np.ndarray]:
     """Hemispherical-hemispherical albedo 2 integral_0^{pi/2} rho(theta) cos(theta) sin(theta) dtheta.
 
     The integral runs over mu = cos(theta) on panels graded towards grazing and normal incidence
@@ -831,10 +894,13 @@ def hemispherical_albedo(brdf: Any) -> tuple[np.ndarray, np.ndarray]:
     >>> h.round(12).tolist()
     [0.5, 0.5, 0.5]
     """
+    dt = float_dtype(dtype)
     b = _as_analysable(brdf)
     (mu_h, w_h), (mu_l, w_l) = _hemi_rule(HEMI_ORDERS[0]), _hemi_rule(HEMI_ORDERS[1])
     mu = np.concatenate([mu_h, mu_l])
-    rho, err = _rgb_albedo(b, np.arccos(np.clip(mu, 0.0, 1.0)))
+    rho, err = _rgb_albedo(b, np.arccos(np.clip(mu, 0.0, 1.0)), dt)
+    if dt != _F64:  # the rule's nodes and weights, rounded to the working precision
+        mu_h, w_h, mu_l, w_l = (x.astype(dt) for x in (mu_h, w_h, mu_l, w_l))
     n = mu_h.size
     h = np.einsum("k,kc->c", 2.0 * w_h * mu_h, rho[:n])
     h_low = np.einsum("k,kc->c", 2.0 * w_l * mu_l, rho[n:])
@@ -916,7 +982,7 @@ def _brent_max(fun: Any, lo: float, hi: float, xtol: float) -> tuple[float, floa
     return x, -fx
 
 
-def albedo_maximum(brdf: Any, angles_deg: Any = None) -> AlbedoMaximum:
+def albedo_maximum(brdf: Any, angles_deg: Any = None, dtype: Any = np.float64) -> AlbedoMaximum:
     """The maximum of rho over incidence: a dense sweep, then Brent's method around the best angle.
 
     Parameters
@@ -925,6 +991,8 @@ def albedo_maximum(brdf: Any, angles_deg: Any = None) -> AlbedoMaximum:
         Any BRDF :func:`directional_albedo` takes.
     angles_deg
         Extra sweep angles (degrees) besides :data:`DEFAULT_ANGLES_DEG`.
+    dtype
+        ``np.float64`` (default) or ``np.float32``: the precision of every albedo evaluated.
 
     Examples
     --------
@@ -933,11 +1001,12 @@ def albedo_maximum(brdf: Any, angles_deg: Any = None) -> AlbedoMaximum:
     >>> round(mx.value, 6), mx.theta_deg
     (1.075, 0.0)
     """
+    dt = float_dtype(dtype)
     b = _as_analysable(brdf)
     sweep = sorted(set(DEFAULT_ANGLES_DEG) | {float(x) for x in np.atleast_1d(angles_deg if angles_deg is not None else [])
                                                if float(x) <= GRAZING_LIMIT_DEG})
     sweep_arr = np.asarray(sweep)
-    rho, err = _rgb_albedo(b, np.radians(sweep_arr))
+    rho, err = _rgb_albedo(b, np.radians(sweep_arr), dt)
     best = np.unravel_index(int(np.argmax(rho)), rho.shape)
     k, c = int(best[0]), int(best[1])
     value, theta, e = float(rho[k, c]), float(sweep_arr[k]), float(err[k, c])
@@ -945,12 +1014,12 @@ def albedo_maximum(brdf: Any, angles_deg: Any = None) -> AlbedoMaximum:
     hi = sweep_arr[min(k + 1, len(sweep) - 1)]
     if hi > lo:
         def channel_max(deg: float) -> float:
-            r, _ = _rgb_albedo(b, np.radians([deg]))
+            r, _ = _rgb_albedo(b, np.radians([deg]), dt)
             return float(np.max(r))
 
         x, fx = _brent_max(channel_max, float(lo), float(hi), BRENT_XTOL_DEG)
         if fx > value:
-            r, er = _rgb_albedo(b, np.radians([x]))
+            r, er = _rgb_albedo(b, np.radians([x]), dt)
             c = int(np.argmax(r[0]))
             value, theta, e = float(r[0, c]), float(x), float(er[0, c])
     if _is_achromatic(b):
@@ -1042,15 +1111,17 @@ class Positivity:
     channel: int
 
 
-def _pair_values(brdf: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _pair_values(brdf: Any, dt: np.dtype = _F64) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     wi, wo = _pairs()
-    evaluate, _ = _evaluator(_as_analysable(brdf))
+    if dt != _F64:  # the pair set, rounded to the working precision
+        wi, wo = wi.astype(dt), wo.astype(dt)
+    evaluate, _ = _evaluator(_as_analysable(brdf), dt)
     f_io = evaluate(wi, wo)
     f_oi = evaluate(wo, wi)
     return wi, wo, f_io, f_oi
 
 
-def reciprocity(brdf: Any, _values: Any = None) -> Reciprocity:
+def reciprocity(brdf: Any, _values: Any = None, dtype: Any = np.float64) -> Reciprocity:
     """Reciprocity error max |f(wi, wo) - f(wo, wi)| over a dense deterministic pair set.
 
     The set: every ordered pair of 256 spherical-Fibonacci directions (theta 3.6 .. 89.9 deg), and
@@ -1062,17 +1133,19 @@ def reciprocity(brdf: Any, _values: Any = None) -> Reciprocity:
     >>> reciprocity(make_brdf("beckmann", alpha=0.01)).relative < 1e-12
     True
     """
-    wi, wo, f_io, f_oi = _values if _values is not None else _pair_values(brdf)
+    wi, wo, f_io, f_oi = _values if _values is not None else _pair_values(brdf, float_dtype(dtype))
     diff = np.abs(f_io - f_oi)
     scale = np.maximum(np.abs(f_io), np.abs(f_oi))
     floor = RECIPROCITY_FLOOR * max(float(np.max(scale)), 1e-300)
+    if diff.dtype != _F64:  # 1e-300 is 0 in float32: keep the floor a normal number
+        floor = max(floor, float(np.finfo(diff.dtype).tiny))
     rel = diff / np.maximum(scale, floor)
     k = np.unravel_index(int(np.argmax(rel)), rel.shape)[0]
     return Reciprocity(absolute=float(np.max(diff)), relative=float(np.max(rel)), at=_angles_dict(wi[k], wo[k]),
                        pairs=int(wi.shape[0]))
 
 
-def positivity(brdf: Any, _values: Any = None) -> Positivity:
+def positivity(brdf: Any, _values: Any = None, dtype: Any = np.float64) -> Positivity:
     """The minimum of f over the pair set of :func:`reciprocity` (both orders), and where.
 
     Examples
@@ -1081,7 +1154,7 @@ def positivity(brdf: Any, _values: Any = None) -> Positivity:
     >>> positivity(make_brdf("lambert", kd=0.5)).min_value * math.pi
     0.5
     """
-    wi, wo, f_io, f_oi = _values if _values is not None else _pair_values(brdf)
+    wi, wo, f_io, f_oi = _values if _values is not None else _pair_values(brdf, float_dtype(dtype))
     both = np.concatenate([f_io, f_oi])
     k, c = np.unravel_index(int(np.argmin(both)), both.shape)
     n = wi.shape[0]
@@ -1203,6 +1276,8 @@ class EnergyReport:
         ``closed_form``, ``quadrature``, ``difference``, ``formula``.
     seconds
         Wall time of the analysis (s).
+    dtype
+        ``"float64"`` or ``"float32"``: the precision of the quadrature (:func:`analyse_brdf`).
     """
 
     brdf: str
@@ -1226,6 +1301,7 @@ class EnergyReport:
     tolerance: float
     seconds: float
     checks: tuple[dict[str, Any], ...] = field(default=())
+    dtype: str = "float64"
 
     def to_dict(self) -> dict[str, Any]:
         """The report as JSON-ready data (the keys of the ``lightlab energy --json`` output).
@@ -1252,7 +1328,7 @@ class EnergyReport:
             "verdict": self.verdict,
             "excess": self.excess,
             "seconds": self.seconds,
-        }
+        } | ({} if self.dtype == "float64" else {"dtype": self.dtype})
 
     def to_text(self) -> str:
         """The same as :meth:`summary`."""
@@ -1271,6 +1347,8 @@ class EnergyReport:
         """
         params = ", ".join(f"{k}={v}" for k, v in self.params.items())
         head = f"{self.brdf} ({params})" if params else self.brdf
+        if self.dtype != "float64":
+            head += f" [{self.dtype}]"
         if self.verdict == "conserving" and self.excess > 0:
             verdict = (f"conserving (max albedo {self.max_albedo:.10g} at {self.argmax_deg:.6g} deg, above 1 by "
                        f"{self.excess:.2g}, within the tolerance {self.tolerance:.1g})")
@@ -1328,7 +1406,7 @@ def parse_angles(text: str) -> list[float]:
     return angles
 
 
-def analyse_brdf(brdf: Any, angles_deg: Any = None) -> EnergyReport:
+def analyse_brdf(brdf: Any, angles_deg: Any = None, dtype: Any = np.float64) -> EnergyReport:
     """Energy analysis of a BRDF: albedo per angle, maximum over incidence, hemispherical albedo,
     reciprocity, positivity, closed-form checks and the verdict.
 
@@ -1340,6 +1418,9 @@ def analyse_brdf(brdf: Any, angles_deg: Any = None) -> EnergyReport:
     angles_deg
         Incidences to report (degrees, in [0, 90]); default :data:`DEFAULT_ANGLES_DEG`. The
         maximum is always searched over the dense default sweep as well.
+    dtype
+        ``np.float64`` (default) or ``np.float32``: the precision of every quadrature, reciprocity
+        and positivity evaluation (``lightlab energy --dtype float32``); anything else a ValueError.
 
     Raises
     ------
@@ -1354,14 +1435,15 @@ def analyse_brdf(brdf: Any, angles_deg: Any = None) -> EnergyReport:
     ('gains energy', 0.075, 0.0)
     """
     t0 = time.perf_counter()
+    dt = float_dtype(dtype)
     b = _as_analysable(brdf)
     angles = np.asarray(DEFAULT_ANGLES_DEG if angles_deg is None else angles_deg, dtype=float).ravel()
     _check_angles(angles, "deg")
     grey = _is_achromatic(b)
-    rho, err = _rgb_albedo(b, np.radians(angles))
-    mx = albedo_maximum(b, angles)
-    h, h_err = hemispherical_albedo(b)
-    values = _pair_values(b)
+    rho, err = _rgb_albedo(b, np.radians(angles), dt)
+    mx = albedo_maximum(b, angles, dt)
+    h, h_err = hemispherical_albedo(b, dt)
+    values = _pair_values(b, dt)
     rec = reciprocity(b, values)
     pos = positivity(b, values)
     tolerance = max(mx.error_estimate, ENERGY_TOLERANCE)
@@ -1396,4 +1478,5 @@ def analyse_brdf(brdf: Any, angles_deg: Any = None) -> EnergyReport:
         tolerance=tolerance,
         seconds=time.perf_counter() - t0,
         checks=tuple(checks),
+        dtype=dt.name,
     )

@@ -16,6 +16,9 @@ with a fog factor f in [0, 1] (1: no fog, 0: only fog) that falls with the dista
 - :class:`LinearFog`, :class:`ExponentialFog` the two as small value types with ``factor(d)``
   and ``apply(L, d)``.
 
+Precision: float32 distances and radiances give float32 results, computed in float32 (the
+renderer's float32 mode); anything else is computed in float64.
+
 ``c_fog`` is a radiance (W/m^2/sr, RGB) like L. Distances d are >= 0 (negative ones count as 0);
 ``d = inf`` gives f = 0 exactly (f = 1 for density 0), never NaN.
 
@@ -35,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from lightlab.arrays import float_dtype_of
 from lightlab.brdfs.base import as_colour
 
 __all__ = [
@@ -91,7 +95,7 @@ def linear_fog_factor(d: Any, start: float, end: float) -> np.ndarray:
     [1.0, 1.0, 0.5, 0.0, 0.0]
     """
     start, end = _check_linear(start, end)
-    d = np.asarray(d, dtype=float)
+    d = np.asarray(d, dtype=float_dtype_of(d))
     return np.clip((end - d) / (end - start), 0.0, 1.0)
 
 
@@ -114,7 +118,7 @@ def exponential_fog_factor(d: Any, density: float) -> np.ndarray:
     1.0
     """
     density = _check_density(density)
-    d = np.asarray(d, dtype=float)
+    d = np.asarray(d, dtype=float_dtype_of(d))
     if density == 0.0:
         return np.ones_like(d)
     return np.exp(-density * np.maximum(d, 0.0))
@@ -143,14 +147,19 @@ def apply_fog(L: Any, f: Any, colour: Any) -> np.ndarray:
     >>> [float(c) for c in apply_fog([1.0, 0.0, 0.5], 0.5, [0.0, 1.0, 0.5])]
     [0.5, 0.5, 0.5]
     """
-    c = np.asarray(as_colour(colour, "colour"))
-    L = np.asarray(L, dtype=float)
+    L = np.asarray(L, dtype=float_dtype_of(L))
+    c = np.asarray(as_colour(colour, "colour"), dtype=L.dtype)
     if L.shape[-1:] != (3,):
         raise ValueError(f"L must have shape (..., 3), got {L.shape}")
-    f = np.asarray(f, dtype=float)[..., None]
+    f = np.asarray(f, dtype=L.dtype)[..., None]
     with np.errstate(invalid="ignore"):
         fL = np.where(f > 0.0, f * L, 0.0)
-    return fL + (1.0 - f) * c
+    if L.dtype == np.float64:
+        return fL + (1.0 - f) * c
+    # float32: a radiance saturated at the largest float stays saturated where it shows through
+    big = float(np.finfo(L.dtype).max)
+    with np.errstate(over="ignore"):
+        return np.where((L >= big) & (f > 0.0), big, np.minimum(fL + (1.0 - f) * c, big))
 
 
 @dataclass(frozen=True)

@@ -47,6 +47,7 @@ from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 
+from lightlab.arrays import float_dtype, float_dtype_of, float_max
 from lightlab.brdfs.base import BRDF, as_colour
 from lightlab.lights import AmbientLight
 
@@ -62,6 +63,10 @@ __all__ = [
 
 N_MIN = 1e-300
 """Normals shorter than this are zero normals: no hemisphere, no direct light (ambient only)."""
+
+N_MIN_FLOAT32 = float(np.finfo(np.float32).tiny)
+"""float32 counterpart of :data:`N_MIN`: its smallest normal number, 1.2e-38 (a shorter normal
+could not be scaled to unit length without losing its direction to subnormal rounding)."""
 
 _FLOAT_MAX = float(np.finfo(float).max)
 
@@ -89,7 +94,7 @@ class Frame(NamedTuple):
         >>> float(f.to_local([1.0, 0.0, 0.0])[2])
         1.0
         """
-        v = np.asarray(v, dtype=float)
+        v = np.asarray(v, dtype=self.n.dtype)
         return np.stack(
             [np.sum(v * self.s, axis=-1), np.sum(v * self.t, axis=-1), np.sum(v * self.n, axis=-1)], axis=-1
         )
@@ -103,11 +108,11 @@ class Frame(NamedTuple):
         >>> [round(float(c), 12) + 0.0 for c in f.to_world([0.0, 0.0, 2.0])]
         [0.0, 2.0, 0.0]
         """
-        v = np.asarray(v, dtype=float)
+        v = np.asarray(v, dtype=self.n.dtype)
         return v[..., 0:1] * self.s + v[..., 1:2] * self.t + v[..., 2:3] * self.n
 
 
-def shading_frame(n: Any) -> Frame:
+def shading_frame(n: Any, dtype: Any = np.float64) -> Frame:
     """Orthonormal frame around normals n (Duff et al. 2017, branchless, no singularity).
 
     ``sign = copysign(1, n_z)``, ``a = -1 / (sign + n_z)``, ``b = n_x n_y a``,
@@ -119,6 +124,8 @@ def shading_frame(n: Any) -> Frame:
     n
         (..., 3) normals; normalised here. Normals shorter than :data:`N_MIN` are replaced by
         (0, 0, 1) (the returned ``n`` is then (0, 0, 1), not the zero vector).
+    dtype
+        np.float64 (default) or np.float32: the precision of the frame (and of ``to_local``).
 
     Returns
     -------
@@ -131,7 +138,7 @@ def shading_frame(n: Any) -> Frame:
     >>> [float(c) + 0.0 for c in f.s], [float(c) + 0.0 for c in f.t]  # + 0.0: print -0.0 as 0.0
     ([1.0, 0.0, 0.0], [0.0, -1.0, 0.0])
     """
-    n = np.asarray(n, dtype=float)
+    n = np.asarray(n, dtype=float_dtype(dtype))
     n = _normalise(n)[0]
     x, y, z = n[..., 0], n[..., 1], n[..., 2]
     sign = np.copysign(1.0, z)
@@ -142,7 +149,7 @@ def shading_frame(n: Any) -> Frame:
     return Frame(s, t, n)
 
 
-def to_local(n: Any, v: Any) -> np.ndarray:
+def to_local(n: Any, v: Any, dtype: Any = np.float64) -> np.ndarray:
     """World directions v (..., 3) in the shading frame of normals n (z = normal).
 
     Examples
@@ -150,18 +157,19 @@ def to_local(n: Any, v: Any) -> np.ndarray:
     >>> [round(float(c), 12) + 0.0 for c in to_local([0.0, 0.0, -1.0], [0.0, 0.6, -0.8])]
     [0.0, -0.6, 0.8]
     """
-    return shading_frame(n).to_local(v)
+    return shading_frame(n, dtype).to_local(v)
 
 
 def _normalise(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit normals (scaled first, no overflow/underflow) and a mask of zero normals."""
+    low = float_dtype_of(n) == np.float32
     s = np.max(np.abs(n), axis=-1)
-    zero = ~(s >= N_MIN)
+    zero = ~(s >= (N_MIN_FLOAT32 if low else N_MIN))
     safe = np.where(zero, 1.0, s)
     u = n / safe[..., None]
     r = np.sqrt(np.sum(u * u, axis=-1))
     unit = u / np.where(zero, 1.0, r)[..., None]
-    return np.where(zero[..., None], np.array([0.0, 0.0, 1.0]), unit), zero
+    return np.where(zero[..., None], np.array([0.0, 0.0, 1.0], dtype=n.dtype), unit), zero
 
 
 def phong_illumination(
@@ -174,6 +182,7 @@ def phong_illumination(
     c_amb: Any = None,
     visibility: Sequence[Any] | None = None,
     clamp: float | None = None,
+    dtype: Any = np.float64,
 ) -> np.ndarray:
     """Outgoing radiance of the seed's Phong illumination model, W/m^2/sr (RGB).
 
@@ -205,6 +214,10 @@ def phong_illumination(
         that light's contribution (shadows; for an ambient entry, its ambient term).
     clamp
         Optional upper bound of the seed's clamping, W/m^2/sr (e.g. 1.0), >= 0; None: no clamping.
+    dtype
+        np.float64 (default) or np.float32: the precision every operation runs in (lights and
+        BRDF included). Radiance beyond the precision's range is capped at its largest float; in
+        float32 a saturated factor (an E_perp or f at the largest float) saturates its term.
 
     Returns
     -------
@@ -229,9 +242,11 @@ def phong_illumination(
     >>> round(float(L[1]), 12)  # kd E_amb / pi
     0.5
     """
-    x = np.asarray(x, dtype=float)
-    n = np.asarray(n, dtype=float)
-    wo = np.asarray(view_dir, dtype=float)
+    dt = float_dtype(dtype)
+    wide = dt == np.float64  # float64: the calls below keep their float64 defaults
+    x = np.asarray(x, dtype=dt)
+    n = np.asarray(n, dtype=dt)
+    wo = np.asarray(view_dir, dtype=dt)
     for name, a in (("x", x), ("n", n), ("view_dir", wo)):
         if a.shape[-1:] != (3,):
             raise ValueError(f"{name} must have shape (..., 3), got {a.shape}")
@@ -247,34 +262,42 @@ def phong_illumination(
             raise ValueError(f"clamp must be >= 0 or None, got {clamp!r}")
     c_amb_rgb = np.asarray(brdf.kd if c_amb is None else as_colour(c_amb, "c_amb"))
 
-    frame = shading_frame(n)
+    big = _FLOAT_MAX if wide else float_max(dt)
+    frame = shading_frame(n, dt)
     zero_normal = _normalise(n)[1]
     lit = ~zero_normal
     wo_local = frame.to_local(wo)
 
-    L = np.zeros(x.shape)
+    L = np.zeros(x.shape, dtype=dt)
     ambients = [(ambient, None)] if ambient is not None else []
     for k, light in enumerate(lights):
-        vis = None if visibility is None else np.asarray(visibility[k], dtype=float)
+        vis = None if visibility is None else np.asarray(visibility[k], dtype=dt)
         if isinstance(light, AmbientLight):
             ambients.append((light, vis))
             continue
-        ill = light.illuminate(x)
+        ill = light.illuminate(x) if wide else light.illuminate(x, dtype=dt)
         wi_local = frame.to_local(ill.wi)
         cos = np.maximum(wi_local[..., 2], 0.0)
         weight = np.where(lit, cos, 0.0)
         if vis is not None:
             weight = weight * vis
-        f = brdf.eval(wi_local, wo_local)
+        f = brdf.eval(wi_local, wo_local) if wide else np.asarray(brdf.eval(wi_local, wo_local, dtype=dt), dtype=dt)
         with np.errstate(invalid="ignore", over="ignore"):
             term = f * ill.E_perp * weight[..., None]
+            if not wide:  # float32: a saturated factor (at the largest float) saturates the term
+                term = np.where((ill.E_perp >= big) | (f >= big), big, term)
             # where the BRDF or the cosine is 0 the light contributes 0, even if E_perp is huge;
             # a sum beyond the largest float (a point at a light) stays at the largest float
-            L = np.minimum(L + np.where((weight[..., None] > 0) & (f > 0), term, 0.0), _FLOAT_MAX)
+            L = np.minimum(L + np.where((weight[..., None] > 0) & (f > 0), term, 0.0), big)
     for amb, vis in ambients:
-        term = amb.reflected_radiance(tuple(c_amb_rgb)) * np.ones(x.shape)
+        if wide:
+            term = amb.reflected_radiance(tuple(c_amb_rgb)) * np.ones(x.shape)
+        else:
+            term = amb.reflected_radiance(tuple(c_amb_rgb), dtype=dt) * np.ones(x.shape, dtype=dt)
+            beyond = np.asarray([abs(e) > big for e in amb.irradiance]) & (c_amb_rgb > 0)
+            term = np.where(beyond, big, term)  # an ambient irradiance beyond float32 saturates
         with np.errstate(over="ignore"):
-            L = np.minimum(L + (term if vis is None else term * vis[..., None]), _FLOAT_MAX)
+            L = np.minimum(L + (term if vis is None else term * vis[..., None]), big)
     if clamp is not None:
         L = np.clip(L, 0.0, clamp)
     return L

@@ -46,6 +46,13 @@ irradiance infinite. lightlab returns ``wi = (0, 0, 1)`` there and divides by
 ``max(d^2, D2_MIN)`` (or ``max(kc + kl d + kq d^2, D2_MIN)``) with ``D2_MIN = 1e-300``, capping the
 result at the largest float: huge but finite, never NaN or Inf, and no floating-point warnings.
 
+Precision: ``illuminate`` and ``irradiance_at`` take ``dtype=np.float32`` (float64 by default);
+every operation then runs in float32, D2_MIN becomes float32's smallest normal (1.2e-38) and
+results are capped at the largest float32 (3.4e38). A light whose intensity or irradiance is
+itself beyond float32's range saturates: every nonzero E_perp is that largest float (saturated
+values stay saturated downstream, and the renderer reports ``overflow``). The profiles follow the
+precision of the arrays they are given.
+
 Units relative to the lecture: the lecture's ``L = kd (n.l) E_L`` folds the Lambertian 1/pi into
 its light value, ``E_L = E_perp / pi``; here ``L = kd / pi * E_perp * cos(theta_i)`` (see
 :mod:`lightlab.illumination`).
@@ -71,6 +78,7 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
+from lightlab.arrays import as_float_array, float_dtype, float_dtype_of, float_max
 from lightlab.brdfs.base import as_colour, pow_cosine
 
 __all__ = [
@@ -127,8 +135,17 @@ def _as_scalar(value: Any, name: str, *, lower: float = 0.0, upper: float = math
     return v
 
 
-def _points(x: Any) -> np.ndarray:
-    x = np.asarray(x, dtype=float)
+D2_MIN_FLOAT32 = float(np.finfo(np.float32).tiny)
+"""float32 counterpart of :data:`D2_MIN` (float32's smallest normal, 1.2e-38 m^2)."""
+
+
+def _typed(x: Any) -> np.ndarray:
+    """x as an array of its own precision (float32 stays float32; anything else float64)."""
+    return np.asarray(x, dtype=float_dtype_of(x))
+
+
+def _points(x: Any, dtype: Any = np.float64) -> np.ndarray:
+    x = np.asarray(x, dtype=float_dtype(dtype))
     if x.shape[-1:] != (3,):
         raise ValueError(f"expected points of shape (..., 3), got {x.shape}")
     return x
@@ -140,13 +157,13 @@ def _towards(position: tuple[float, float, float], x: np.ndarray) -> tuple[np.nd
     The difference is scaled by its largest component before taking the length; where x is the
     position itself the direction is ``(0, 0, 1)`` and the distance 0.
     """
-    delta = np.asarray(position, dtype=float) - x
+    delta = np.asarray(position, dtype=x.dtype) - x
     s = np.max(np.abs(delta), axis=-1)
     at_light = s == 0.0
     safe_s = np.where(at_light, 1.0, s)
     u = delta / safe_s[..., None]
     r = np.sqrt(np.sum(u * u, axis=-1))  # in [1, sqrt(3)] away from the light
-    wi = np.where(at_light[..., None], np.asarray(_WI_AT_LIGHT), u / np.where(at_light, 1.0, r)[..., None])
+    wi = np.where(at_light[..., None], np.asarray(_WI_AT_LIGHT, dtype=x.dtype), u / np.where(at_light, 1.0, r)[..., None])
     with np.errstate(over="ignore"):
         d = np.where(at_light, 0.0, s * r)
     return wi, d
@@ -154,9 +171,26 @@ def _towards(position: tuple[float, float, float], x: np.ndarray) -> tuple[np.nd
 
 def _inverse_square(numerator: np.ndarray, denominator: np.ndarray) -> np.ndarray:
     """``numerator / max(denominator, D2_MIN)`` capped at the largest float (never Inf)."""
+    if float_dtype_of(denominator) == np.float32:
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            e = numerator / np.maximum(denominator, D2_MIN_FLOAT32)
+        return np.minimum(e, float_max(np.float32))
     with np.errstate(over="ignore", invalid="ignore"):
         e = numerator / np.maximum(denominator, D2_MIN)
     return np.minimum(e, _FLOAT_MAX)
+
+
+def _saturate(E: np.ndarray, magnitude: Any, dtype: np.dtype) -> np.ndarray:
+    """float32: where the light's own magnitude (intensity, irradiance) lies beyond the precision's
+    range, every nonzero E is saturated at its largest float (its true value cannot be known there:
+    it may lie in range or beyond). float64 (every valid magnitude fits): E unchanged."""
+    if dtype == np.float64:
+        return E
+    big = float_max(dtype)
+    sat = np.asarray([abs(float(c)) > big for c in magnitude])
+    if not sat.any():
+        return E
+    return np.where(sat & (E > 0), big, E).astype(dtype, copy=False)
 
 
 # -- value types ----------------------------------------------------------------------------------
@@ -225,8 +259,8 @@ class Attenuation:
         >>> float(Attenuation(0, 0, 1).denominator(3.0))
         9.0
         """
-        d = np.asarray(d, dtype=float)
-        den = np.full(d.shape, self.kc)
+        d = _typed(d)
+        den = np.full(d.shape, self.kc, dtype=d.dtype)
         with np.errstate(over="ignore"):
             # zero coefficients are skipped, so that 0 * inf never makes a NaN
             if self.kl:
@@ -243,7 +277,7 @@ class Attenuation:
         >>> float(Attenuation(2.0, 0.0, 0.0).factor(10.0))
         0.5
         """
-        return _inverse_square(np.ones_like(np.asarray(d, dtype=float)), self.denominator(d))
+        return _inverse_square(np.ones_like(_typed(d)), self.denominator(d))
 
 
 @dataclass(frozen=True)
@@ -260,8 +294,9 @@ class Light:
 
     kind: ClassVar[str] = "light"
 
-    def illuminate(self, x: Any) -> Illumination:
-        """Direction to the light, distance and perpendicular irradiance at world points x."""
+    def illuminate(self, x: Any, dtype: Any = np.float64) -> Illumination:
+        """Direction to the light, distance and perpendicular irradiance at world points x
+        (computed in ``dtype``: np.float64 or np.float32)."""
         raise NotImplementedError
 
     @property
@@ -269,7 +304,7 @@ class Light:
         """The light's homogeneous 4-vector (OpenGL ``GL_POSITION`` convention)."""
         raise NotImplementedError
 
-    def irradiance_at(self, x: Any, n: Any) -> np.ndarray:
+    def irradiance_at(self, x: Any, n: Any, dtype: Any = np.float64) -> np.ndarray:
         """Irradiance E = E_perp max(n.wi, 0) (W/m^2, RGB) on surfaces at x with unit normals n.
 
         Parameters
@@ -278,6 +313,8 @@ class Light:
             (..., 3) world points, m.
         n
             (..., 3) unit surface normals (not normalised here; a zero normal gives 0).
+        dtype
+            np.float64 (default) or np.float32: the precision of every operation.
 
         Returns
         -------
@@ -290,8 +327,9 @@ class Light:
         >>> round(float(light.irradiance_at([1.0, 0.0, 0.0], [0.0, 0.0, 1.0])[0]), 12)  # 2 cos45 / 2
         0.707106781187
         """
-        ill = self.illuminate(x)
-        n = np.asarray(n, dtype=float)
+        dt = float_dtype(dtype)
+        ill = self.illuminate(x) if dt == np.float64 else self.illuminate(x, dtype=dt)
+        n = np.asarray(n, dtype=dt)
         cos = np.maximum(np.sum(n * ill.wi, axis=-1), 0.0)
         return ill.E_perp * cos[..., None]
 
@@ -337,13 +375,16 @@ class PointLight(Light):
                 return d * d
         return self.attenuation.denominator(d)
 
-    def illuminate(self, x: Any) -> Illumination:
+    def illuminate(self, x: Any, dtype: Any = np.float64) -> Illumination:
         """Direction, distance and perpendicular irradiance ``I / d^2`` at world points x.
 
         Parameters
         ----------
         x
             (..., 3) world points, m.
+        dtype
+            np.float64 (default) or np.float32: the precision of every operation (float32:
+            an intensity beyond its range enters as 3.4e38, and E_perp is capped there).
 
         Returns
         -------
@@ -357,10 +398,10 @@ class PointLight(Light):
         >>> float(ill.distance[0]), float(ill.E_perp[0, 0])
         (5.0, 1.0)
         """
-        x = _points(x)
+        x = _points(x, dtype)
         wi, d = _towards(self.position, x)
-        E = _inverse_square(np.asarray(self.intensity), self._denominator(d)[..., None])
-        return Illumination(wi, d, E)
+        E = _inverse_square(as_float_array(self.intensity, x.dtype), self._denominator(d)[..., None])
+        return Illumination(wi, d, _saturate(E, self.intensity, x.dtype))
 
     @property
     def homogeneous(self) -> np.ndarray:
@@ -417,13 +458,15 @@ class DirectionalLight(Light):
         object.__setattr__(self, "direction", _as_direction(self.direction, "direction"))
         object.__setattr__(self, "irradiance", as_colour(self.irradiance, "irradiance"))
 
-    def illuminate(self, x: Any) -> Illumination:
+    def illuminate(self, x: Any, dtype: Any = np.float64) -> Illumination:
         """``wi = -direction``, ``distance = inf``, ``E_perp = irradiance`` at every point x.
 
         Parameters
         ----------
         x
             (..., 3) world points (only their shape matters).
+        dtype
+            np.float64 (default) or np.float32.
 
         Examples
         --------
@@ -431,12 +474,12 @@ class DirectionalLight(Light):
         >>> ill.wi.shape, ill.distance.shape, ill.E_perp.shape
         ((4, 3), (4,), (4, 3))
         """
-        x = _points(x)
+        x = _points(x, dtype)
         shape = x.shape[:-1]
-        wi = np.broadcast_to(0.0 - np.asarray(self.direction), shape + (3,)).copy()  # no -0.0
-        d = np.full(shape, np.inf)
-        E = np.broadcast_to(np.asarray(self.irradiance), shape + (3,)).copy()
-        return Illumination(wi, d, E)
+        wi = np.broadcast_to(0.0 - np.asarray(self.direction, dtype=x.dtype), shape + (3,)).copy()  # no -0.0
+        d = np.full(shape, np.inf, dtype=x.dtype)
+        E = np.broadcast_to(as_float_array(self.irradiance, x.dtype), shape + (3,)).copy()
+        return Illumination(wi, d, _saturate(E, self.irradiance, x.dtype))
 
     @property
     def homogeneous(self) -> np.ndarray:
@@ -513,7 +556,7 @@ class CosineProfile(SpotProfile):
         object.__setattr__(self, "exponent", _as_scalar(self.exponent, "exponent"))
 
     def _from_one_minus_cos(self, t: Any) -> np.ndarray:
-        t = np.asarray(t, dtype=float)
+        t = _typed(t)
         return np.where(t < 1.0, pow_cosine(t, self.exponent), 0.0)
 
     def factor(self, cos_angle: Any) -> np.ndarray:
@@ -524,7 +567,7 @@ class CosineProfile(SpotProfile):
         >>> float(CosineProfile(0.0).factor(0.0))
         0.0
         """
-        return self._from_one_minus_cos(1.0 - np.asarray(cos_angle, dtype=float))
+        return self._from_one_minus_cos(1.0 - _typed(cos_angle))
 
     def factor_at_angle(self, theta: Any) -> np.ndarray:
         """``max(cos theta, 0)^m`` for angles theta (rad), with ``1 - cos = 2 sin^2(theta / 2)``.
@@ -534,7 +577,7 @@ class CosineProfile(SpotProfile):
         >>> round(float(CosineProfile(1.0).factor_at_angle(math.pi / 3)), 12)
         0.5
         """
-        s = np.sin(0.5 * np.asarray(theta, dtype=float))
+        s = np.sin(0.5 * _typed(theta))
         return self._from_one_minus_cos(2.0 * s * s)
 
     def factor_from_directions(self, d: Any, axis: Any) -> np.ndarray:
@@ -545,7 +588,8 @@ class CosineProfile(SpotProfile):
         >>> float(CosineProfile(1e8).factor_from_directions([0.0, 0.0, 1.0], [0.0, 0.0, 1.0]))
         1.0
         """
-        diff = np.asarray(d, dtype=float) - np.asarray(axis, dtype=float)
+        d = _typed(d)
+        diff = d - np.asarray(axis, dtype=d.dtype)
         return self._from_one_minus_cos(0.5 * np.sum(diff * diff, axis=-1))
 
     def solid_angle(self) -> float:
@@ -625,7 +669,7 @@ class MitsubaProfile(SpotProfile):
         >>> float(MitsubaProfile(10.0, 10.0).factor_at_angle(math.radians(9.999)))  # hard edge
         1.0
         """
-        theta = np.asarray(theta, dtype=float)
+        theta = _typed(theta)
         b, c = self._radians
         return np.where(theta >= c, 0.0, np.where(theta <= b, 1.0, self._ramp(theta)))
 
@@ -637,7 +681,7 @@ class MitsubaProfile(SpotProfile):
         >>> float(MitsubaProfile(20.0).factor(math.cos(math.radians(20.0))))
         0.0
         """
-        cos = np.asarray(cos_angle, dtype=float)
+        cos = _typed(cos_angle)
         b, c = self._radians
         theta = np.arccos(np.clip(cos, -1.0, 1.0))
         return np.where(cos <= math.cos(c), 0.0, np.where(cos >= math.cos(b), 1.0, self._ramp(theta)))
@@ -651,8 +695,8 @@ class MitsubaProfile(SpotProfile):
         >>> round(float(MitsubaProfile(20.0).factor_from_directions([math.sin(t), 0, math.cos(t)], [0, 0, 1])), 12)
         0.5
         """
-        d = np.asarray(d, dtype=float)
-        axis = np.asarray(axis, dtype=float)
+        d = _typed(d)
+        axis = np.asarray(axis, dtype=d.dtype)
         sin = np.linalg.norm(np.cross(d, axis), axis=-1)
         cos = np.sum(d * axis, axis=-1)
         return self.factor_at_angle(np.arctan2(sin, cos))
@@ -750,8 +794,9 @@ class SpotLight(Light):
         if self.attenuation is not None and not isinstance(self.attenuation, Attenuation):
             raise ValueError(f"attenuation must be an Attenuation or None, got {self.attenuation!r}")
 
-    def illuminate(self, x: Any) -> Illumination:
-        """Direction, distance and ``E_perp = I profile / d^2`` at world points x.
+    def illuminate(self, x: Any, dtype: Any = np.float64) -> Illumination:
+        """Direction, distance and ``E_perp = I profile / d^2`` at world points x (in ``dtype``,
+        np.float64 or np.float32).
 
         At the light itself (d = 0) ``wi = (0, 0, 1)``, the profile is taken in the direction
         ``-wi`` and the division is clamped as for :class:`PointLight`.
@@ -762,16 +807,17 @@ class SpotLight(Light):
         >>> [float(e[0]) for e in spot.illuminate([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0]]).E_perp]
         [1.0, 0.0]
         """
-        x = _points(x)
+        x = _points(x, dtype)
         wi, d = _towards(self.position, x)
-        k = self.profile.factor_from_directions(-wi, np.asarray(self.direction))
+        k = self.profile.factor_from_directions(-wi, np.asarray(self.direction, dtype=x.dtype))
         if self.attenuation is None:
             with np.errstate(over="ignore"):
                 den = d * d
         else:
             den = self.attenuation.denominator(d)
-        E = _inverse_square(np.asarray(self.intensity) * k[..., None], den[..., None])
-        return Illumination(wi, d, E)
+        with np.errstate(over="ignore"):
+            E = _inverse_square(as_float_array(self.intensity, x.dtype) * k[..., None], den[..., None])
+        return Illumination(wi, d, _saturate(E, self.intensity, x.dtype))
 
     @property
     def homogeneous(self) -> np.ndarray:
@@ -843,15 +889,19 @@ class AmbientLight:
         """
         return np.asarray(self.irradiance) / math.pi
 
-    def reflected_radiance(self, c_amb: Any) -> np.ndarray:
-        """``c_amb E_amb / pi`` (W/m^2/sr, RGB) for an ambient reflectance c_amb (scalar or RGB).
+    def reflected_radiance(self, c_amb: Any, dtype: Any = np.float64) -> np.ndarray:
+        """``c_amb E_amb / pi`` (W/m^2/sr, RGB) for an ambient reflectance c_amb (scalar or RGB),
+        computed in ``dtype`` (np.float64 or np.float32).
 
         Examples
         --------
         >>> [round(float(c) * math.pi, 12) for c in AmbientLight(2.0).reflected_radiance([1, 0.5, 0])]
         [2.0, 1.0, 0.0]
         """
-        return np.asarray(as_colour(c_amb, "c_amb")) * self.radiance
+        dt = float_dtype(dtype)
+        if dt == np.float64:
+            return np.asarray(as_colour(c_amb, "c_amb")) * self.radiance
+        return as_float_array(as_colour(c_amb, "c_amb"), dt) * (as_float_array(self.irradiance, dt) / math.pi)
 
 
 def light_from_homogeneous(h: Any, colour: Any, attenuation: Attenuation | None = None) -> Light:

@@ -39,6 +39,10 @@ Conventions
 -----------
 - Points, normals and directions are ``(..., 3)`` arrays; scalars broadcast; every function is
   vectorised over the leading axes and returns float64 arrays of the broadcast shape.
+- The irradiance functions the renderer uses (:func:`irradiance_point`, :func:`irradiance_polygon`,
+  :func:`irradiance_rectangle`, :func:`irradiance_disk`, :func:`irradiance_sphere`) take
+  ``dtype=np.float32`` too: every operation then runs in float32 (inputs beyond its range enter
+  as its largest float) and they return float32 arrays.
 - Normals and directions need not be unit length (they are normalised); a zero-length one raises
   :class:`ValueError`.
 - An area emitter is one-sided: it emits into the open half-space its normal points into; a receiver
@@ -86,6 +90,8 @@ from typing import Any
 import numpy as np
 from numpy.polynomial.legendre import leggauss
 
+from lightlab.arrays import as_float_array, float_dtype
+
 __all__ = [
     "solid_angle_cap",
     "solid_angle_disk",
@@ -124,15 +130,22 @@ _CARLSON_MAX_ITERATIONS = 100
 # --------------------------------------------------------------------------------------------------
 
 
-def _f64(a: Any) -> np.ndarray:
-    return np.asarray(a, dtype=np.float64)
+def _f64(a: Any, dtype: Any = np.float64) -> np.ndarray:
+    """An array of the working precision (float64, or float32 in the renderer's float32 mode;
+    float32 values beyond its range are clipped to its largest float)."""
+    return np.asarray(a, dtype=np.float64) if dtype is np.float64 else as_float_array(a, dtype)
 
 
-def _vector(a: Any, name: str) -> np.ndarray:
-    a = _f64(a)
+def _vector(a: Any, name: str, dtype: Any = np.float64) -> np.ndarray:
+    a = _f64(a, dtype)
     if a.shape[-1:] != (3,):
         raise ValueError(f"{name}: expected an array of shape (..., 3), got shape {a.shape}")
     return a
+
+
+def _dtype(dtype: Any) -> Any:
+    """np.float64 or np.float32 (the scalar types, compared with ``is`` above), else ValueError."""
+    return np.float64 if float_dtype(dtype) == np.float64 else np.float32
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -143,16 +156,16 @@ def _norm(a: np.ndarray) -> np.ndarray:
     return np.sqrt(_dot(a, a))
 
 
-def _unit(a: Any, name: str) -> np.ndarray:
-    a = _vector(a, name)
+def _unit(a: Any, name: str, dtype: Any = np.float64) -> np.ndarray:
+    a = _vector(a, name, dtype)
     length = _norm(a)
     if np.any(length == 0) or not np.all(np.isfinite(length)):
         raise ValueError(f"{name}: directions and normals must be finite and non-zero")
     return a / length[..., None]
 
 
-def _non_negative(a: Any, name: str) -> np.ndarray:
-    a = _f64(a)
+def _non_negative(a: Any, name: str, dtype: Any = np.float64) -> np.ndarray:
+    a = _f64(a, dtype)
     if np.any(a < 0) or np.any(np.isnan(a)):
         raise ValueError(f"{name}: must be >= 0")
     return a
@@ -161,7 +174,7 @@ def _non_negative(a: Any, name: str) -> np.ndarray:
 def _basis(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit vectors ``u, v`` with ``(u, v, w)`` right-handed orthonormal (Duff et al. 2017)."""
     x, y, z = w[..., 0], w[..., 1], w[..., 2]
-    sign = np.where(z >= 0, 1.0, -1.0)
+    sign = np.where(z >= 0, 1.0, -1.0).astype(w.dtype, copy=False)
     a = -1.0 / (sign + z)
     b = x * y * a
     u = np.stack([1.0 + sign * x * x * a, sign * b, -sign * x], axis=-1)
@@ -274,7 +287,7 @@ def _atan_ratio(z: np.ndarray) -> np.ndarray:
 def _log1p_ratio(y: np.ndarray) -> np.ndarray:
     """log1p(y) / y, continuous at y = 0 (y > -1; callers mask y <= -1, evaluated here as if just above)."""
     small = np.abs(y) < 1e-4
-    safe = np.where(small, 1.0, np.maximum(y, np.nextafter(-1.0, 0.0)))
+    safe = np.where(small, 1.0, np.maximum(y, np.nextafter(y.dtype.type(-1.0), y.dtype.type(0.0))))
     return np.where(small, 1.0 - y / 2.0 + y * y / 3.0 - y**3 / 4.0, np.log1p(safe) / safe)
 
 
@@ -508,7 +521,7 @@ def solid_angle_polygon(p: Any, vertices: Any) -> np.ndarray:
 # --------------------------------------------------------------------------------------------------
 
 
-def irradiance_point(I: Any, light_position: Any, x: Any, n: Any) -> np.ndarray:
+def irradiance_point(I: Any, light_position: Any, x: Any, n: Any, dtype: Any = np.float64) -> np.ndarray:
     """Irradiance due to an isotropic point source: the inverse-square and cosine laws.
 
     :math:`E = I \\max(\\cos\\theta, 0) / d^2`, with :math:`d` the distance from the receiver to the
@@ -525,6 +538,8 @@ def irradiance_point(I: Any, light_position: Any, x: Any, n: Any) -> np.ndarray:
         Position of the receiver, in m, (..., 3).
     n
         Receiver's surface normal (need not be unit), (..., 3).
+    dtype
+        ``np.float64`` (default) or ``np.float32``: the precision of every operation and of the result.
 
     Returns
     -------
@@ -540,14 +555,15 @@ def irradiance_point(I: Any, light_position: Any, x: Any, n: Any) -> np.ndarray:
     >>> float(irradiance_point(100.0, [0, 2, 2], [0, 0, 0], [0, 0, 1]))  # 100 cos(45 deg) / 8
     8.838834764831
     """
-    I = _f64(I)
-    n = _unit(n, "n")
-    to_light = _vector(light_position, "light_position") - _vector(x, "x")
+    dt = _dtype(dtype)
+    I = _f64(I, dt)
+    n = _unit(n, "n", dt)
+    to_light = _vector(light_position, "light_position", dt) - _vector(x, "x", dt)
     d = _norm(to_light)
     d_safe = np.where(d > 0, d, 1.0)
     cos_theta = np.maximum(_dot(n, to_light) / d_safe, 0.0)
     E = I * cos_theta / d_safe**2
-    return np.where(d > 0, E, np.where(I > 0, np.inf, 0.0))
+    return np.where(d > 0, E, np.where(I > 0, np.inf, 0.0).astype(dt, copy=False))
 
 
 def irradiance_directional(E_perp: Any, direction: Any, n: Any) -> np.ndarray:
@@ -636,7 +652,7 @@ def intensity_lambertian(I0: Any, theta: Any) -> np.ndarray:
 # --------------------------------------------------------------------------------------------------
 
 
-def irradiance_polygon(Le: Any, x: Any, n: Any, vertices: Any) -> np.ndarray:
+def irradiance_polygon(Le: Any, x: Any, n: Any, vertices: Any, dtype: Any = np.float64) -> np.ndarray:
     """Irradiance due to a uniform, one-sided Lambertian planar polygon.
 
     Lambert's contour formula (Lambert 1760; Baum et al. 1989; Arvo 1995),
@@ -671,6 +687,8 @@ def irradiance_polygon(Le: Any, x: Any, n: Any, vertices: Any) -> np.ndarray:
         Receiver's surface normal (need not be unit), (..., 3).
     vertices
         Vertices of the planar emitter, in m, (..., k, 3) with ``k >= 3``.
+    dtype
+        ``np.float64`` (default) or ``np.float32``: the precision of every operation and of the result.
 
     Returns
     -------
@@ -698,12 +716,13 @@ def irradiance_polygon(Le: Any, x: Any, n: Any, vertices: Any) -> np.ndarray:
     >>> float(irradiance_polygon(1.0, [0, 0, 2], [0, 0, -1], square))  # behind it
     0.0
     """
-    V = _f64(vertices)
+    dt = _dtype(dtype)
+    V = _f64(vertices, dt)
     if V.ndim < 2 or V.shape[-1] != 3 or V.shape[-2] < 3:
         raise ValueError(f"vertices: expected shape (..., k, 3) with k >= 3, got {V.shape}")
-    x = _vector(x, "x")
-    n = _unit(n, "n")
-    Le = _f64(Le)
+    x = _vector(x, "x", dt)
+    n = _unit(n, "n", dt)
+    Le = _f64(Le, dt)
 
     g, N_hat, has_area = _polygon_plane(V)
     in_front = has_area & (_dot(N_hat, x - g) > 0)
@@ -740,7 +759,8 @@ def irradiance_polygon(Le: Any, x: Any, n: Any, vertices: Any) -> np.ndarray:
     return np.where(in_front, E, 0.0)
 
 
-def irradiance_rectangle(Le: Any, x: Any, n: Any, centre: Any, u_half: Any, v_half: Any) -> np.ndarray:
+def irradiance_rectangle(Le: Any, x: Any, n: Any, centre: Any, u_half: Any, v_half: Any,
+                         dtype: Any = np.float64) -> np.ndarray:
     """Irradiance due to a uniform, one-sided Lambertian rectangle (parallelogram).
 
     The emitter has vertices ``centre -/+ u_half -/+ v_half`` and emits along ``u_half x v_half``;
@@ -758,6 +778,8 @@ def irradiance_rectangle(Le: Any, x: Any, n: Any, centre: Any, u_half: Any, v_ha
         Centre of the rectangle, in m, (..., 3).
     u_half, v_half
         Half-edge vectors, in m, (..., 3); the rectangle is lit on the side of ``u_half x v_half``.
+    dtype
+        ``np.float64`` (default) or ``np.float32``: the precision of every operation and of the result.
 
     Returns
     -------
@@ -772,19 +794,26 @@ def irradiance_rectangle(Le: Any, x: Any, n: Any, centre: Any, u_half: Any, v_ha
     >>> float(E)  # pi times Howell's element-to-parallel-rectangle factor
     0.525824101541547
     """
-    c = _vector(centre, "centre")
-    u = _vector(u_half, "u_half")
-    v = _vector(v_half, "v_half")
+    dt = _dtype(dtype)
+    c = _vector(centre, "centre", dt)
+    u = _vector(u_half, "u_half", dt)
+    v = _vector(v_half, "v_half", dt)
     vertices = np.stack([c - u - v, c + u - v, c + u + v, c - u + v], axis=-2)
-    return irradiance_polygon(Le, x, n, vertices)
+    return irradiance_polygon(Le, x, n, vertices, dt)
 
 
 FAR_DISK = 1e60
 """Beyond this many radii a disk emitter is evaluated as the point source it then is."""
 
+FAR_DISK_FLOAT32 = 1e6
+"""float32 counterpart of :data:`FAR_DISK`: the exact form's w (a + w) grows as |q|^4 (in radii)
+and overflows float32 beyond about 1e9 radii; at 1e6 radii the point-source form is exact to
+(R / d)^2 = 1e-12, far below float32's rounding (6e-8)."""
+
 
 @np.errstate(over="ignore", invalid="ignore")  # the exact form overflows only where E_far replaces it
-def irradiance_disk(Le: Any, x: Any, n: Any, centre: Any, disk_normal: Any, radius: Any) -> np.ndarray:
+def irradiance_disk(Le: Any, x: Any, n: Any, centre: Any, disk_normal: Any, radius: Any,
+                    dtype: Any = np.float64) -> np.ndarray:
     """Irradiance due to a uniform, one-sided Lambertian disk.
 
     The disk emits into the half-space ``disk_normal`` points into. On its axis, for a receiver
@@ -837,6 +866,8 @@ def irradiance_disk(Le: Any, x: Any, n: Any, centre: Any, disk_normal: Any, radi
         Normal of the disk, pointing to the side it emits into (need not be unit), (..., 3).
     radius
         Radius of the disk, in m, ``>= 0``.
+    dtype
+        ``np.float64`` (default) or ``np.float32``: the precision of every operation and of the result.
 
     Returns
     -------
@@ -856,12 +887,13 @@ def irradiance_disk(Le: Any, x: Any, n: Any, centre: Any, disk_normal: Any, radi
     >>> float(irradiance_disk(1.0, [0, 0, 1], [1, 0, 0], [0, 0, 0], [0, 0, 1], 1.0))  # (pi - 2)/4
     0.285398163397448
     """
-    x = _vector(x, "x")
-    n = _unit(n, "n")
-    c = _vector(centre, "centre")
-    N = _unit(disk_normal, "disk_normal")
-    R = _non_negative(radius, "radius")
-    Le = _f64(Le)
+    dt = _dtype(dtype)
+    x = _vector(x, "x", dt)
+    n = _unit(n, "n", dt)
+    c = _vector(centre, "centre", dt)
+    N = _unit(disk_normal, "disk_normal", dt)
+    R = _non_negative(radius, "radius", dt)
+    Le = _f64(Le, dt)
 
     u, v = _basis(N)
     q = c - x
@@ -870,7 +902,7 @@ def irradiance_disk(Le: Any, x: Any, n: Any, centre: Any, disk_normal: Any, radi
     has_radius = np.broadcast_to(R > 0, shape)
     # E depends on ratios only: work in units of the radius (no overflow or underflow of squares).
     q = q / np.where(has_radius, np.broadcast_to(R, shape), 1.0)[..., None]
-    R = np.where(has_radius, 1.0, 0.0)
+    R = np.where(has_radius, 1.0, 0.0).astype(dt, copy=False)
     h = -_dot(q, N)  # height of the receiver above the disk's plane
     in_front = h > 0
     qu, qv = _dot(q, u), _dot(q, v)
@@ -946,15 +978,20 @@ def irradiance_disk(Le: Any, x: Any, n: Any, centre: Any, disk_normal: Any, radi
     # Far from a small disk (|q| > FAR_DISK radii) the squares above overflow; there the disk is a
     # point source of intensity pi R^2 Le cos(theta_e) to far below rounding ((R/d)^2 < 1e-120):
     # E = pi cos_e cos_r / |q|^2 in units of R, divided step by step (no overflow, clean underflow).
-    qn = np.sqrt(_dot(q, q))
-    far = qn > FAR_DISK
+    if dt is np.float64:
+        qn = np.sqrt(_dot(q, q))
+    else:  # |q| scaled by its largest component: (1e20 radii)^2 would overflow float32
+        qm = np.max(np.abs(q), axis=-1)
+        qm_safe = np.where(qm > 0, qm, 1.0)
+        qn = qm * np.sqrt(_dot(q / qm_safe[..., None], q / qm_safe[..., None]))
+    far = qn > (FAR_DISK if dt is np.float64 else FAR_DISK_FLOAT32)
     qs = np.where(far, qn, 1.0)
     E_far = _PI * (np.maximum(h, 0.0) / qs) * (np.maximum(_dot(n, q), 0.0) / qs) / qs / qs
     E = np.where(far, E_far, E)
     return Le * np.where((safe | far) & has_radius, np.maximum(E, 0.0), 0.0)
 
 
-def irradiance_sphere(Le: Any, x: Any, n: Any, centre: Any, radius: Any) -> np.ndarray:
+def irradiance_sphere(Le: Any, x: Any, n: Any, centre: Any, radius: Any, dtype: Any = np.float64) -> np.ndarray:
     """Irradiance due to a uniform Lambertian sphere.
 
     From a receiver at distance :math:`d` from the centre the sphere fills a cone of half-angle
@@ -988,6 +1025,8 @@ def irradiance_sphere(Le: Any, x: Any, n: Any, centre: Any, radius: Any) -> np.n
         Centre of the sphere, in m, (..., 3).
     radius
         Radius of the sphere, in m, ``>= 0``.
+    dtype
+        ``np.float64`` (default) or ``np.float32``: the precision of every operation and of the result.
 
     Returns
     -------
@@ -1008,11 +1047,12 @@ def irradiance_sphere(Le: Any, x: Any, n: Any, centre: Any, radius: Any) -> np.n
     >>> float(irradiance_sphere(1.0, [0, 0, 0], [1, 0, 0], [0, 0, 2], 1.0))  # horizon-cut
     0.0905860737060796
     """
-    x = _vector(x, "x")
-    n = _unit(n, "n")
-    q = _vector(centre, "centre") - x
-    r = _non_negative(radius, "radius")
-    Le = _f64(Le)
+    dt = _dtype(dtype)
+    x = _vector(x, "x", dt)
+    n = _unit(n, "n", dt)
+    q = _vector(centre, "centre", dt) - x
+    r = _non_negative(radius, "radius", dt)
+    Le = _f64(Le, dt)
     shape = np.broadcast_shapes(q.shape[:-1], n.shape[:-1], r.shape, Le.shape)
     q, n = np.broadcast_to(q, shape + (3,)), np.broadcast_to(n, shape + (3,))
     r = np.broadcast_to(r, shape)

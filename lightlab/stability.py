@@ -26,11 +26,29 @@ Groups: ``exponents`` (pow of a cosine near 1, Blinn-Phong normalisations up to 
 Beckmann D and G1), ``geometry`` (grazing and degenerate directions for every BRDF, tiny normals,
 point lights at 1e-8 and 1e8 m, the spot cutoff, disk lights of radius -> 0 and -> infinity),
 ``magnitudes`` (intensities 1e-30, 1e30, a denormal, overflow), ``accumulation`` (Mitsuba's
-float32 film at up to 1M samples in one pass) and ``huge_planes`` (float32 hit points on a
-1e4 m rectangle seen at grazing angles).
+float32 film at up to 1M samples in one pass), ``huge_planes`` (float32 hit points on a
+1e4 m rectangle seen at grazing angles) and ``float32`` (:func:`float32_cases`).
 
-Public names: :func:`run_stability`, :func:`lightlab_cases`, :func:`mitsuba_cases`,
-:func:`summary_lines`, :func:`rel_error`, :data:`MP_DIGITS`, :data:`EPS`.
+The ``float32`` group runs the same kinds of quantities in lightlab's own float32 mode
+(``dtype=np.float32`` of the renderer, the BRDFs, lights and the energy engine): ``lightlab`` is
+the float32 value and ``extra["float64"]`` / ``extra["float64_rel_error"]`` the float64 one, both
+against the mpmath truth; ``verdict`` is ``"ok"`` within a stated float32 tolerance (a few to 64
+float32 ulps, :data:`TOL32_ROUNDING`, :data:`TOL32_BRDF`, :data:`TOL32_ALBEDO`, or
+:data:`TOL32_IMAGE` for whole images against float64), ``"data"`` where the case shows a loss:
+pow of a cosine rounded to float32 (1 - cos = 1e-6, 1e-9), the cosine law on a tilted plane at
+grazing angles (and the cosine below which it errs by 1 %), normals below float32's smallest
+normal, albedo at 89.9 degrees. ``overflow`` there means outside float32's range (above: capped at
+its largest float; below its smallest subnormal: 0; ``extra["range"]``).
+
+Mitsuba cases beside the thresholds above (each Mitsuba value is data, with the threshold where
+its effect starts): vertex normals of length 1 .. 0 on a one-triangle ``mi.Mesh``, a ``spot`` at
+and just inside (and outside) its cutoff against :class:`~lightlab.lights.MitsubaProfile`, ``disk``
+area lights of radius 1e-20 .. 1e20 against the closed form, and a Lambert plane under a
+``directional`` light at grazing cosines down to 1e-8 (axis-aligned and tilted).
+
+Public names: :func:`run_stability`, :func:`lightlab_cases`, :func:`float32_cases`,
+:func:`mitsuba_cases`, :func:`summary_lines`, :func:`rel_error`, :data:`MP_DIGITS`, :data:`EPS`,
+:data:`EPS32` and the float32 tolerances.
 
 References
 ----------
@@ -58,7 +76,7 @@ from lightlab.brdfs.base import pow_cosine
 from lightlab.brdfs.beckmann import beckmann_D, smith_g1_walter
 from lightlab.brdfs.blinn_phong import normalisation_exact, normalisation_rtr
 from lightlab.illumination import phong_illumination
-from lightlab.lights import DirectionalLight, MitsubaProfile, PointLight
+from lightlab.lights import DirectionalLight, MitsubaProfile, PointLight, SpotLight
 from lightlab.radiometry import irradiance_disk, irradiance_point
 
 __all__ = [
@@ -68,8 +86,14 @@ __all__ = [
     "EXPONENTS",
     "ACCUMULATION_SPP",
     "DISK_NAN_RADIUS",
+    "EPS32",
+    "TOL32_ROUNDING",
+    "TOL32_BRDF",
+    "TOL32_ALBEDO",
+    "TOL32_IMAGE",
     "rel_error",
     "lightlab_cases",
+    "float32_cases",
     "mitsuba_cases",
     "run_stability",
     "summary_lines",
@@ -487,6 +511,347 @@ def lightlab_cases() -> list[dict]:
     return _exponent_cases() + _geometry_cases() + _magnitude_cases()
 
 
+# -- float32 ------------------------------------------------------------------------------------
+EPS32 = float(np.finfo(np.float32).eps)
+"""float32 machine epsilon, 1.19e-7 (2^-23)."""
+
+TOL32_ROUNDING = 8 * EPS32
+"""A handful of float32 roundings (inverse square: the intensity's own rounding, d^2, a division;
+each at most eps32 / 2): 8 ulps, 9.5e-7."""
+
+TOL32_BRDF = 64 * EPS32
+"""A float32 BRDF value from float32 directions at grazing and mirror configurations: the
+directions are rounded (2^-24 each), the half vector and its length add a few roundings, G1 and
+D a dozen more; 64 ulps (7.6e-6) bound them with margin (Higham 2002, ch. 3)."""
+
+TOL32_ALBEDO = 64 * EPS32
+"""Directional albedo in float32 (7.6e-6): the engine's own float32 rounding floor
+(:data:`lightlab.energy.ROUNDING_FLOAT32`). The sums run over ~5e3 positive terms, each with a few
+ulps of error; their mean error adds up as sqrt(N) ulps (~70), their quadrature error is 1e-14."""
+
+TOL32_IMAGE = 1e-4
+"""Largest |L32 - L64| of an image, relative to its brightest pixel: a pixel's radiance is a
+few hundred float32 operations (ray, hit point, shading, a weighted sum of nodes), about 1e-5 of
+it; shadow and silhouette edges move by float32's ray offset (Mitsuba's 8.9e-5 (1 + |p|)) and
+its edge tolerance, which changes the coverage of the pixels they cross by up to a few 1e-5 of
+the peak. 1e-4 leaves margin for both."""
+
+FLOAT32_EXPONENTS = (1e3, 1e4, 1e5, 1e6)
+"""Blinn-Phong exponents of the float32 group."""
+
+_F32_MIN_SUB = float(np.finfo(np.float32).smallest_subnormal)
+
+
+def _f32_case(name: str, quantity: str, v32: Any, v64: Any, truth: Any, tolerance: float, *,
+              verdict: str | None = None, overflow: bool = False, finding: str = "", extra: dict | None = None) -> dict:
+    """A float32-group case: lightlab's float32 value, with its float64 value in ``extra``."""
+    e64 = None if v64 is None else rel_error(v64, truth)
+    more = {"float64": _json_number(v64), "float64_rel_error": _json_number(e64)}
+    more.update(extra or {})
+    return _case("float32", name, quantity, v32, truth, tolerance, overflow=overflow, finding=finding,
+                 verdict=verdict, extra=more)
+
+
+def _f32_pow_cases() -> list[dict]:
+    out = []
+    for t in (1e-6, 1e-9):
+        for m in (1e3, 1e6):
+            tr = truth_pow_cosine(t, m)
+            x = m * t
+            v32 = float(pow_cosine(np.float32(t), m))
+            v64 = float(pow_cosine(np.float64(t), m))
+            # inputs rounded to float32 (2^-24 of t: |x| 2^-24), log1p, product and exp: ~(1 + 3|x|) eps32
+            out.append(_f32_case(f"pow_cosine m={m:g} 1-cos={t:g}", "cos^m from 1 - cos (lightlab: exp(m log1p(-t)))",
+                                 v32, v64, tr, 8 * (1.0 + x) * EPS32,
+                                 finding="survives float32: the cancellation-free 1 - cos carries the angle"))
+            c32 = np.float32(1.0) - np.float32(t)
+            naive32 = float(c32 ** np.float32(m))
+            naive64 = float((1.0 - t) ** m)
+            err = rel_error(naive32, tr)
+            out.append(_f32_case(f"naive c**m m={m:g} 1-cos={t:g}", "c^m of a cosine rounded to float32 (what lightlab avoids)",
+                                 naive32, naive64, tr, 0.0, verdict="data",
+                                 finding=(f"float32 collapses: 1 - {t:g} rounds to {float(c32):.9g}, "
+                                          f"so c^m errs by {err:.2g}" + (" (c = 1 exactly)" if float(c32) == 1.0 else ""))))
+    return out
+
+
+def _f32_blinn_cases() -> list[dict]:
+    out = []
+    for name in ("blinn-phong", "blinn-phong-exact"):
+        for m in FLOAT32_EXPONENTS:
+            brdf = make_brdf(name, kd=0.0, ks=1.0, exponent=m)
+            for label, t in (("1-cos(h)=1/m", 1.0 / m), ("1-cos(h)=1e-9", 1e-9)):
+                w = _direction_at(t)
+                v32 = float(brdf.eval_grey(w, w, dtype=np.float32))
+                v64 = float(brdf.eval_grey(w, w))
+                tr = truth_brdf(brdf, w, w)
+                x = m * t
+                # direction rounding (a few 2^-24 in 1 - n.h) becomes |x| times that in the exponent
+                out.append(_f32_case(f"{name} m={m:g} {label}", "(n.h)^m via eval (float32 directions)", v32, v64, tr,
+                                     16 * (1.0 + x) * EPS32,
+                                     finding="survives float32: 1 - n.h from the half vector, no cancellation"))
+    return out
+
+
+def _f32_grazing_cases() -> list[dict]:
+    out = []
+    c = 1e-8
+    s = math.sqrt(1.0 - c * c)
+    configs = {"wi cos=1e-8, wo normal": ((s, 0.0, c), (0.0, 0.0, 1.0)),
+               "both cos=1e-8 mirror": ((s, 0.0, c), (-s, 0.0, c))}
+    for name, params in _GRAZING_BRDFS:
+        brdf = make_brdf(name, **params)
+        for label, (wi, wo) in configs.items():
+            v32 = float(brdf.eval_grey(wi, wo, dtype=np.float32))
+            v64 = float(brdf.eval_grey(wi, wo))
+            tr = truth_brdf(brdf, wi, wo)
+            out.append(_f32_case(f"{name} {label}", "f (1/sr), float32 directions", v32, v64, tr, TOL32_BRDF,
+                                 finding="survives float32: the cosine is a coordinate of the local frame"))
+    # the cosine law on a Lambert plane (kd = 1) under a directional light of 1 W/m^2 at cos = c:
+    # axis-aligned normal (the cosine is a coordinate) and tilted by 36.87 deg (a dot product)
+    brdf = make_brdf("lambert", kd=1.0)
+    for tilt_label, n in (("normal (0,0,1)", (0.0, 0.0, 1.0)), ("normal (0.6,0,0.8)", (0.6, 0.0, 0.8))):
+        for cos in (1e-4, 1e-8):
+            v32, v64, tr = _lambert_grazing(brdf, n, cos)
+            if n[0] == 0.0:
+                out.append(_f32_case(f"cosine law {tilt_label} cos={cos:g}", "L = E cos / pi on a Lambert plane",
+                                     v32, v64, tr, TOL32_BRDF, finding="survives float32"))
+            else:
+                err = rel_error(v32, tr)
+                out.append(_f32_case(f"cosine law {tilt_label} cos={cos:g}", "L = E cos / pi on a Lambert plane",
+                                     v32, v64, tr, 0.0, verdict="data",
+                                     finding=(f"float32 loses the cosine: n.wi = {cos:g} is a sum of O(1) products, "
+                                              f"absolute error ~eps32 = {EPS32:.1e}: relative error {err:.2g}")))
+    # where float32's cosine law on the tilted plane starts to err by more than 1 %
+    n = (0.6, 0.0, 0.8)
+
+    def errs(cos: float, k: int) -> bool:
+        v = _lambert_grazing(brdf, n, cos)
+        return rel_error(v[k], v[2]) > 1e-2
+
+    thr = _bisect_log(1e-1, 1e-9, lambda cos: errs(cos, 0), steps=20)
+    thr64 = _bisect_log(1e-6, 1e-18, lambda cos: errs(cos, 1), steps=20)
+    out.append(_f32_case("cosine law threshold, tilted plane", "cos where float32's L errs by > 1 %", None, None,
+                         mpmath.mpf(thr), 0.0, verdict="data",
+                         finding=f"on a plane whose normal is not an axis float32 errs by > 1 % below cos = {thr:.2g} "
+                                 f"(float64 below cos = {thr64:.2g})", extra={"float64_threshold": thr64}))
+    return out
+
+
+def _lambert_grazing(brdf: Any, n: tuple[float, float, float], cos: float) -> tuple[float, float, Any]:
+    """(float32 L, float64 L, truth) on a Lambert plane with normal n under a directional light
+    of 1 W/m^2 whose direction makes cosine ``cos`` with n (from float64 vectors)."""
+    nv = np.asarray(n)
+    tang = np.array([nv[2], 0.0, -nv[0]])
+    wi = cos * nv + math.sqrt(1.0 - cos * cos) * tang
+    light = DirectionalLight(tuple(-wi), irradiance=1.0)
+    args = ([0.0, 0.0, 0.0], n, n, brdf, [light])
+    v32 = float(phong_illumination(*args, dtype=np.float32)[1])
+    v64 = float(phong_illumination(*args)[1])
+    with mpmath.workdps(MP_DIGITS):
+        d = [_mp(c) for c in light.direction]
+        N = [_mp(c) for c in n]
+        cos_t = -sum(a * b for a, b in zip(d, N)) / mpmath.sqrt(sum(b * b for b in N))
+        tr = max(cos_t, mpmath.mpf(0)) / mpmath.pi
+    return v32, v64, tr
+
+
+def _f32_point_light_cases() -> list[dict]:
+    out = []
+    big = float(np.finfo(np.float32).max)
+    for I, d in ((1.0, 1e-8), (1.0, 1e8), (1e30, 1.0), (1e-30, 1.0), (1e30, 1e8), (1e-30, 1e-8),
+                 (1e30, 1e-8), (1e-30, 1e8), (1e-30, 1e6)):
+        pos = (0.0, 0.0, d)
+        light = PointLight(pos, intensity=I)
+        v32 = float(light.illuminate([0.0, 0.0, 0.0], dtype=np.float32).E_perp[1])
+        v64 = float(light.illuminate([0.0, 0.0, 0.0]).E_perp[1])
+        tr = truth_inverse_square(I, pos, (0, 0, 0))
+        over = tr > big
+        under = tr < _F32_MIN_SUB / 2
+        if over:
+            tol, verdict = math.inf, ("ok" if v32 == big else "fail")
+            finding = (f"true E = {mpmath.nstr(tr, 3)} beyond float32 (3.4e38): capped at its largest float, "
+                       f"flagged overflow (float64: {v64:.3g})")
+        elif under:
+            tol, verdict = math.inf, ("ok" if v32 == 0.0 else "fail")
+            finding = (f"true E = {mpmath.nstr(tr, 3)} below float32's smallest subnormal (1.4e-45): 0, "
+                       f"flagged overflow (float64: {v64:.3g})")
+        elif tr < float(np.finfo(np.float32).tiny):
+            tol, verdict = max(TOL32_ROUNDING, _F32_MIN_SUB / float(tr)), None
+            finding = f"subnormal float32 result: its spacing 1.4e-45 is {_F32_MIN_SUB / float(tr):.1g} of E"
+        else:
+            tol, verdict, finding = TOL32_ROUNDING, None, "survives float32"
+        case = _f32_case(f"point light I={I:g} d={d:g}", "E_perp = I / d^2", v32, v64, tr, tol,
+                         overflow=bool(over or under), verdict=verdict, finding=finding,
+                         extra={"range": "above" if over else "below" if under else "inside"})
+        case["tolerance"] = _json_number(tol)
+        out.append(case)
+    return out
+
+
+def _f32_normal_cases() -> list[dict]:
+    out = []
+    light = PointLight((0.0, 0.0, 2.0), intensity=4.0 * math.pi)
+    brdf = make_brdf("lambert", kd=0.5)
+    for label, n in (("1e-30", (0.0, 0.0, 1e-30)), ("1e-40", (0.0, 0.0, 1e-40)), ("0", (0.0, 0.0, 0.0))):
+        args = ([0.0, 0.0, 0.0], n, [0.0, 0.0, 1.0], brdf, [light])
+        v32 = float(phong_illumination(*args, dtype=np.float32)[1])
+        v64 = float(phong_illumination(*args)[1])
+        with mpmath.workdps(MP_DIGITS):
+            tr = mpmath.mpf(0) if label == "0" else _mp(0.5) / mpmath.pi * _mp(4.0 * math.pi) / 4
+        if label == "1e-40":
+            out.append(_f32_case(f"phong_illumination normal length {label}", "L (W/m^2/sr)", v32, v64, tr, 0.0,
+                                 verdict="data",
+                                 finding="float32 limit: a normal below its smallest normal number (1.2e-38) is a zero "
+                                         "normal (no direct light); float64 rescales it"))
+        else:
+            out.append(_f32_case(f"phong_illumination normal length {label}", "L (W/m^2/sr)", v32, v64, tr, TOL32_BRDF,
+                                 finding="documented limit: a zero normal gets no direct light" if label == "0"
+                                 else "survives float32: the normal is rescaled before it is normalised"))
+    return out
+
+
+def _f32_disk_cases() -> list[dict]:
+    out = []
+    Le, h = 2.0, 1.0
+    for R in (1e-8, 1e-20, 1e3, 1e20):
+        args = (Le, [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, h], [0.0, 0.0, -1.0], R)
+        v32 = float(irradiance_disk(*args, dtype=np.float32))
+        v64 = float(irradiance_disk(*args))
+        tr = truth_disk_on_axis(Le, h, R)
+        tol = max(TOL32_BRDF, _F32_MIN_SUB / float(tr))
+        out.append(_f32_case(f"disk light R={R:g} on axis", "E = pi Le R^2 / (h^2 + R^2)", v32, v64, tr, tol,
+                             finding="survives float32 (in units of the radius; far field as a point source)"
+                             + (f"; subnormal float32 result, spacing {_F32_MIN_SUB / float(tr):.1g} of E"
+                                if tr < float(np.finfo(np.float32).tiny) else "")))
+    return out
+
+
+_F32_SCENES = ("lambert_sphere", "phong_vs_blinn")
+"""Reference scenes rendered in both precisions (at 32 pixels across, 4 footprint nodes)."""
+
+
+def _f32_image_cases(scenes: tuple[str, ...] = _F32_SCENES) -> list[dict]:
+    import dataclasses
+
+    from lightlab.render.renderer import Renderer
+    from lightlab.scene.loader import load_scene
+
+    out = []
+    for name in scenes:
+        scene = load_scene(name)
+        cam = scene.cameras[0]
+        cam = dataclasses.replace(cam, width=32, height=max(1, round(cam.height * 32 / cam.width)))
+        t0 = time.perf_counter()
+        img64 = Renderer(scene).render(cam, 4).radiance
+        t1 = time.perf_counter()
+        im32 = Renderer(scene, np.float32).render(cam, 4)
+        t2 = time.perf_counter()
+        img32 = im32.radiance
+        peak = float(img64.max())
+        diff = np.abs(img32.astype(np.float64) - img64)
+        worst = float(diff.max()) / peak
+        lit = img64 > 1e-3 * peak
+        per_pixel = diff[lit] / img64[lit]
+        k = np.unravel_index(int(np.argmax(np.where(lit, diff / np.where(lit, img64, 1.0), 0.0))), img64.shape)
+        # a cast of float64 results would differ by at most half a float32 ulp of each value
+        ulp = np.spacing(np.abs(img32)).astype(np.float64)
+        beyond_cast = float(np.mean(diff > 0.5 * ulp))
+        out.append(_f32_case(f"image {name} {cam.width}x{cam.height}", "max |L32 - L64| / max L64 over pixels",
+                             worst, None, mpmath.mpf(0), TOL32_IMAGE,
+                             finding=(f"largest difference {worst:.2g} of the peak; per pixel (lit, > 1e-3 of the peak) "
+                                      f"up to {float(per_pixel.max()):.2g} (pixel {tuple(int(i) for i in k[:2])}, typically an edge "
+                                      f"or shadow sliver); {beyond_cast:.0%} of values beyond a float32 cast of float64's"),
+                             extra={"max_rel_per_pixel": float(per_pixel.max()), "p99_rel_per_pixel": float(np.percentile(per_pixel, 99)),
+                                    "worst_pixel": [int(i) for i in k[:2]], "fraction_beyond_cast": beyond_cast,
+                                    "dtype": im32.dtype, "overflow": im32.overflow,
+                                    "seconds_float64": t1 - t0, "seconds_float32": t2 - t1}))
+    return out
+
+
+def _f32_albedo_cases() -> list[dict]:
+    from lightlab.energy import directional_albedo  # lazy: the energy engine is only needed here
+
+    out = []
+    with mpmath.workdps(MP_DIGITS):
+        def exact_blinn(m, t):  # (m cos^2 + 2 sin^2) / (m + 2^(-m/2)) while the horizon does not cut the lobe
+            M, T = _mp(m), mpmath.radians(t)
+            return (M * mpmath.cos(T) ** 2 + 2 * mpmath.sin(T) ** 2) / (M + mpmath.power(2, -M / 2))
+
+        table = [
+            ("lambert", {"kd": 0.5}, 60.0, mpmath.mpf("0.5"), "kd"),
+            ("modified-phong", {"kd": 0.0, "exponent": 100.0}, 0.0, mpmath.mpf(1), "1 (Lafortune & Willems)"),
+            ("modified-phong", {"kd": 0.0, "exponent": 1e4}, 30.0, mpmath.cos(mpmath.radians(30)), "cos theta_i"),
+            ("blinn-phong-exact", {"kd": 0.0, "exponent": 1e4}, 0.0, mpmath.mpf(1), "1 (Giesen)"),
+            ("blinn-phong-exact", {"kd": 0.0, "exponent": 1e4}, 60.0, exact_blinn(1e4, 60.0),
+             "(m cos^2 + 2 sin^2) / (m + 2^(-m/2))"),
+            ("normalized-blinn-phong", {"kd": 0.0, "exponent": 8.0}, 0.0,
+             mpmath.mpf(16) * (mpmath.power(2, -4) + 8) / (10 * 12), "(m+8)(2^(-m/2)+m)/((m+2)(m+4))"),
+            ("beckmann", {"kd": 0.0, "alpha": 0.05}, 0.0, 1 - mpmath.exp(-1 / mpmath.mpf(0.05) ** 2), "1 - exp(-1/alpha^2)"),
+            ("beckmann", {"kd": 0.0, "alpha": 0.05}, 30.0, mpmath.mpf(1), "1 (int D (wi.h) d omega_h = cos theta_i)"),
+        ]
+    for name, params, deg, tr, formula in table:
+        brdf = make_brdf(name, **params)
+        theta = np.radians([deg])
+        r32, e32 = directional_albedo(brdf, theta, dtype=np.float32)
+        r64, _ = directional_albedo(brdf, theta)
+        label = ", ".join(f"{k}={v:g}" for k, v in params.items() if k != "kd")
+        out.append(_f32_case(f"albedo {name}{' ' + label if label else ''} at {deg:g} deg", f"directional albedo = {formula}",
+                             float(r32[0]), float(r64[0]), tr, TOL32_ALBEDO,
+                             finding=f"float32 quadrature (dtype {r32.dtype}); its error estimate {float(e32[0]):.1e}",
+                             extra={"error_estimate_float32": float(e32[0])}))
+    # a lobe 2e-5 rad wide (m = 1e10) at 60 deg: the directions' float32 rounding (6e-8) is no longer
+    # small against the lobe, the closed form still holds
+    m = 1e10
+    brdf = make_brdf("blinn-phong-exact", kd=0.0, ks=1.0, exponent=m)
+    r32, e32 = directional_albedo(brdf, np.radians([60.0]), dtype=np.float32)
+    r64, _ = directional_albedo(brdf, np.radians([60.0]))
+    with mpmath.workdps(MP_DIGITS):
+        tr = exact_blinn(m, 60.0)
+    err = rel_error(float(r32[0]), tr)
+    out.append(_f32_case("albedo blinn-phong-exact exponent=1e+10 at 60 deg", "directional albedo = (m cos^2 + 2 sin^2) / (m + 2^(-m/2))",
+                         float(r32[0]), float(r64[0]), tr, TOL32_ALBEDO, verdict="data",
+                         finding=(f"float32 errs by {err:.2g} ({'beyond' if err > TOL32_ALBEDO else 'within'} its 64 ulps): "
+                                  "a lobe 2e-5 rad wide against float32 directions rounded to 6e-8"),
+                         extra={"error_estimate_float32": float(e32[0])}))
+    # grazing incidence, no closed form: lightlab's float64 quadrature (accurate to 1e-14 against
+    # independent references in tests/test_energy.py) is the reference
+    brdf = make_brdf("blinn-phong-exact", kd=0.0, ks=1.0, exponent=1e6)
+    theta = np.radians([89.9])
+    r32, e32 = directional_albedo(brdf, theta, dtype=np.float32)
+    r64, _ = directional_albedo(brdf, theta)
+    err = rel_error(float(r32[0]), float(r64[0]))
+    out.append(_f32_case("albedo blinn-phong-exact exponent=1e+06 at 89.9 deg", "directional albedo (truth: float64 quadrature)",
+                         float(r32[0]), float(r64[0]), float(r64[0]), 0.0, verdict="data",
+                         finding=(f"float32 loses {err:.1g} at grazing incidence (wo.z = 2 (wi.h) h_z - wi_z cancels); "
+                                  f"its error estimate {float(e32[0]):.1e} does not see it"),
+                         extra={"error_estimate_float32": float(e32[0])}))
+    return out
+
+
+def float32_cases(images: bool = True) -> list[dict]:
+    """The ``float32`` group: the same quantities in lightlab's float32 mode and in float64 against
+    the mpmath truth (``lightlab`` is the float32 value, ``extra["float64"]`` the float64 one).
+
+    ``verdict`` is ``"ok"`` within the case's stated float32 tolerance, ``"data"`` where the case
+    is there to show a loss (naive cosines, dot products at grazing angles, subnormal normals).
+    ``overflow`` is true where the true value lies outside float32's range: above its largest
+    float (lightlab returns that float) or below its smallest subnormal (lightlab returns 0, and
+    says so here); ``extra["range"]`` tells which.
+
+    Examples
+    --------
+    >>> cases = float32_cases(images=False)
+    >>> [c["name"] for c in cases if c["verdict"] == "fail"]
+    []
+    """
+    cases = (_f32_pow_cases() + _f32_blinn_cases() + _f32_grazing_cases() + _f32_point_light_cases()
+             + _f32_normal_cases() + _f32_disk_cases() + _f32_albedo_cases())
+    if images:
+        cases += _f32_image_cases()
+    return cases
+
+
 # -- Mitsuba cases ------------------------------------------------------------------------------
 def _film() -> dict:
     return {"type": "hdrfilm", "width": 1, "height": 1, "rfilter": {"type": "box"}, "pixel_format": "rgb",
@@ -650,19 +1015,251 @@ def _grazing_plane_cases(cosines: tuple[float, ...]) -> list[dict]:
     return out
 
 
+def _threshold(lo: float, hi: float, bad: Callable[[float], bool], steps: int) -> float | None:
+    """:func:`_bisect_log` when ``bad`` is false at lo and true at hi, else None (no crossing)."""
+    if bad(lo) or not bad(hi):
+        return None
+    return _bisect_log(lo, hi, bad, steps)
+
+
+def _fmt_threshold(x: float | None, lo: float, hi: float) -> str:
+    return f"{x:.3g}" if x is not None else f"none between {lo:g} and {hi:g}"
+
+
+def _render_meter(mi: Any, scene: dict, spp: int = 4, seed: int = 0) -> float:
+    """pi L of a 1x1 radiancemeter scene (the G channel), float64."""
+    return math.pi * float(np.array(mi.render(mi.load_dict(scene), seed=seed), dtype=np.float64).reshape(-1)[1])
+
+
+def _meter(origin: Any, direction: Any, spp: int) -> dict:
+    return {"type": "radiancemeter", "origin": [float(c) for c in origin], "direction": [float(c) for c in direction],
+            "film": _film(), "sampler": {"type": "independent", "sample_count": spp}}
+
+
+def _white_plane(mi: Any, tilt_deg: float = 0.0) -> dict:
+    return {"type": "rectangle", "to_world": mi.ScalarTransform4f().rotate([0.0, 1.0, 0.0], tilt_deg).scale([10.0, 10.0, 1.0]),
+            "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 1.0}}}
+
+
+MITSUBA_NORMAL_LENGTHS = (1.0, 1e-20, 1e-30, 0.0)
+"""Vertex-normal lengths of the one-triangle Mitsuba mesh."""
+
+
+def _meter_normals(mi: Any, length: float) -> float:
+    """E = pi L on a white one-triangle mi.Mesh (z = 0, vertex normals (0, 0, length)) under a point
+    light of 4 pi W/sr 2 m above: pi W/m^2 with any normal of positive length."""
+    props = mi.Properties()
+    props["bsdf"] = mi.load_dict({"type": "diffuse", "reflectance": {"type": "rgb", "value": 1.0}})
+    mesh = mi.Mesh("stability_triangle", 3, 1, props, True, False)
+    params = mi.traverse(mesh)
+    params["vertex_positions"] = mi.Float([-10.0, -10.0, 0.0, 10.0, -10.0, 0.0, 0.0, 10.0, 0.0])
+    params["faces"] = mi.UInt([0, 1, 2])
+    params.update()  # positions first: an update of positions recomputes the normals
+    params["vertex_normals"] = mi.Float([0.0, 0.0, _f32_str(length)] * 3)
+    params.update()
+    return _render_meter(mi, {"type": "scene", "integrator": {"type": "direct"}, "triangle": mesh,
+                              "light": {"type": "point", "position": [0.0, 0.0, 2.0],
+                                        "intensity": {"type": "rgb", "value": _f32_str(4.0 * math.pi)}},
+                              "sensor": _meter((0.0, 0.0, 0.5), (0.0, 0.0, -1.0), 4)})
+
+
+def _mitsuba_normal_cases(mi: Any, steps: int) -> list[dict]:
+    g = "geometry"
+    out = []
+    light = PointLight((0.0, 0.0, 2.0), intensity=4.0 * math.pi)
+    for length in MITSUBA_NORMAL_LENGTHS:
+        ll = math.pi * float(phong_illumination([0.0, 0.0, 0.0], (0.0, 0.0, length), [0.0, 0.0, 1.0],
+                                                make_brdf("lambert", kd=1.0), [light])[1])
+        ms = _meter_normals(mi, length)
+        with mpmath.workdps(MP_DIGITS):
+            tr = mpmath.mpf(0) if length == 0 else mpmath.pi  # I / d^2 = 4 pi / 4
+        if length == 0:
+            seen = "0 (no direct light: lightlab's documented limit too)" if ms == 0 else f"{ms:.6g}"
+        else:
+            seen = "0 (the normal is lost)" if ms == 0 else f"{ms:.6g} (rel. error {rel_error(ms, tr):.2g})"
+        out.append(_case(g, f"mitsuba vertex normals of length {length:g}", "E = pi L on a white triangle mesh", ll, tr,
+                         TOL_RADIOMETRY, mitsuba=ms, finding=f"mitsuba reads {seen}"))
+    # where Mitsuba's interpolated normal starts to lose precision, and where it is lost
+    worse = _threshold(1.0, 1e-30, lambda s: rel_error(_meter_normals(mi, s), mpmath.pi) > 1e-5, steps)
+    zero = _threshold(1.0, 1e-30, lambda s: _meter_normals(mi, s) == 0.0, steps)
+    out.append(_case(g, "mitsuba normal length threshold", "normal length where Mitsuba's E errs by > 1e-5",
+                     None, worse or 0.0, 0.0, verdict="data",
+                     finding=(f"mitsuba errs by > 1e-5 below a vertex-normal length of {_fmt_threshold(worse, 1.0, 1e-30)} "
+                              f"(its squared length leaves float32's normal range, 1.2e-38, at 1.1e-19) and reads 0 below "
+                              f"{_fmt_threshold(zero, 1.0, 1e-30)} (the squared length rounds to 0: no NaN reaches the "
+                              "image); lightlab rescales before normalising: exact down to 1e-300")))
+    out[-1]["extra"] = {"zero_below": zero}
+    return out
+
+
+SPOT_CUTOFF_DEG, SPOT_BEAM_DEG = 20.0, 15.0
+"""The Mitsuba spot of the cutoff cases (Mitsuba's default cutoff, beam width 0.75 of it)."""
+
+
+def _spot_point(delta: float) -> float:
+    """x (float32-exact) of the point on z = 0 at angle c - delta from a spot 1 m above, pointing down."""
+    return float(np.float32(math.tan(math.radians(SPOT_CUTOFF_DEG) - delta)))
+
+
+def _truth_spot(x: float) -> Any:
+    """E = I f(theta) cos / d^2 on the plane at (x, 0, 0), I = 1, h = 1, Mitsuba's linear-in-angle ramp."""
+    with mpmath.workdps(MP_DIGITS):
+        X = _mp(x)
+        theta = mpmath.atan(X)
+        cm, bm = mpmath.radians(SPOT_CUTOFF_DEG), mpmath.radians(SPOT_BEAM_DEG)
+        f = mpmath.mpf(0) if theta >= cm else mpmath.mpf(1) if theta <= bm else (cm - theta) / (cm - bm)
+        return f / (1 + X * X) ** mpmath.mpf(1.5)
+
+
+def _meter_spot(mi: Any, x: float) -> float:
+    return _render_meter(mi, {
+        "type": "scene", "integrator": {"type": "direct"}, "plane": _white_plane(mi),
+        "light": {"type": "spot", "to_world": mi.ScalarTransform4f().look_at(origin=[0.0, 0.0, 1.0], target=[0.0, 0.0, 0.0],
+                                                                              up=[0.0, 1.0, 0.0]),
+                  "cutoff_angle": SPOT_CUTOFF_DEG, "beam_width": SPOT_BEAM_DEG, "intensity": {"type": "rgb", "value": 1.0}},
+        "sensor": _meter((x, 0.0, 0.5), (0.0, 0.0, -1.0), 4)})
+
+
+def _mitsuba_spot_cases(mi: Any, steps: int) -> list[dict]:
+    g = "geometry"
+    out = []
+    spot = SpotLight((0.0, 0.0, 1.0), direction=(0.0, 0.0, -1.0), intensity=1.0,
+                     profile=MitsubaProfile(SPOT_CUTOFF_DEG, SPOT_BEAM_DEG))
+    c_rad = math.radians(SPOT_CUTOFF_DEG)
+    for label, delta in (("at its cutoff", 0.0), ("1e-06 rad inside its cutoff", 1e-6),
+                         ("1e-03 rad inside its cutoff", 1e-3), ("1e-06 rad beyond its cutoff", -1e-6)):
+        x = _spot_point(delta)
+        tr = _truth_spot(x)
+        ll = float(spot.irradiance_at([x, 0.0, 0.0], [0.0, 0.0, 1.0])[1])
+        ms = _meter_spot(mi, x)
+        # the point is float32-exact; theta = atan(x) carries ulp(c) absolutely: 4 eps c / (c - theta)
+        eff = abs(c_rad - math.atan(x))
+        tol = max(TOL_RADIOMETRY, 4 * EPS * c_rad / eff) if eff > 0 else TOL_RADIOMETRY
+        out.append(_case(g, f"mitsuba spot {label}", "E = I f(theta) cos / d^2 (Mitsuba's profile)", ll, tr, tol,
+                         mitsuba=ms, finding=(f"mitsuba {ms:.4g} against {float(tr):.4g} "
+                                              f"(float32 point at theta = c - {c_rad - math.atan(x):.2g} rad)")))
+    # Mitsuba's float32 acos resolves the angle to ~1.7e-7 rad near 20 deg: the ramp (c - theta)/(c - b)
+    # carries that error absolutely, so its relative error grows as the cutoff approaches
+    def inside_bad(d: float) -> bool:
+        x = _spot_point(d)
+        return rel_error(_meter_spot(mi, x), _truth_spot(x)) > 1e-2
+
+    def beyond_lit(d: float) -> bool:
+        return _meter_spot(mi, _spot_point(-d)) == 0.0
+
+    inside = _threshold(1e-2, 1e-8, inside_bad, steps)
+    beyond = _threshold(1e-9, 1e-4, beyond_lit, steps)
+    out.append(_case(g, "mitsuba spot cutoff threshold", "angle inside the cutoff where Mitsuba errs by > 1 %",
+                     None, inside or 0.0, 0.0, verdict="data",
+                     finding=(f"mitsuba's spot errs by > 1 % closer than {_fmt_threshold(inside, 1e-2, 1e-8)} rad to its cutoff "
+                              f"and still lights points up to {_fmt_threshold(beyond, 1e-9, 1e-4)} rad beyond it "
+                              "(float32 cosines: acos resolves ~1.7e-7 rad at 20 deg); lightlab's profile is exact "
+                              "to 4 eps c / (c - theta)")))
+    out[-1]["extra"] = {"lit_beyond_cutoff_rad": beyond}
+    return out
+
+
+MITSUBA_DISK_RADII = (1e-20, 1e-8, 1e-3, 1e3, 1e8, 1e20)
+"""Radii (m) of the Mitsuba disk-light cases (1 m above the receiver)."""
+
+
+def _meter_disk(mi: Any, R: float, spp: int, seed: int = 0) -> float:
+    """E = pi L on a white plane under a disk emitter (radiance 2, facing down, 1 m up), MIS direct."""
+    return _render_meter(mi, {
+        "type": "scene", "integrator": {"type": "direct"}, "plane": _white_plane(mi),
+        "disk": {"type": "disk", "to_world": mi.ScalarTransform4f().translate([0.0, 0.0, 1.0]).rotate([1.0, 0.0, 0.0], 180.0)
+                 .scale([_f32_str(R), _f32_str(R), 1.0]),
+                 "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.0}},
+                 "emitter": {"type": "area", "radiance": {"type": "rgb", "value": 2.0}}},
+        "sensor": _meter((0.0, 0.0, 0.5), (0.0, 0.0, -1.0), spp)}, seed=seed)
+
+
+def _mitsuba_disk_cases(mi: Any, steps: int, seeds: int = 8, spp: int = 256) -> list[dict]:
+    g = "geometry"
+    out = []
+    Le, h = 2.0, 1.0
+    for R in MITSUBA_DISK_RADII:
+        ll = float(irradiance_disk(Le, [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, h], [0.0, 0.0, -1.0], R))
+        tr = truth_disk_on_axis(Le, h, R)
+        vals = np.array([_meter_disk(mi, R, spp, s) for s in range(seeds)])
+        ms = float(vals.mean())
+        se = float(vals.std(ddof=1) / math.sqrt(seeds))
+        z = (ms - float(tr)) / se if se > 0 else (0.0 if ms == float(tr) else math.inf)
+        seen = ("0: the disk is lost" if ms == 0 else
+                f"rel. error {rel_error(ms, tr):.2g} ({seeds} x {spp} spp, standard error {se / float(tr):.1g} relative, "
+                f"z {z:.1f})" if math.isfinite(z) else f"rel. error {rel_error(ms, tr):.2g}, no sample variance")
+        out.append(_case(g, f"mitsuba disk light R={R:g}", "E = pi Le R^2 / (h^2 + R^2) on a white plane", ll, tr,
+                         TOL_RADIOMETRY, mitsuba=ms, finding=f"mitsuba {seen}",
+                         extra={"mitsuba_standard_error": se, "mitsuba_z": z if math.isfinite(z) else None,
+                                "spp": seeds * spp}))
+    small = _threshold(1e-8, 1e-20, lambda R: _meter_disk(mi, R, 16) == 0.0, steps)
+    large = _threshold(1e15, 1e20, lambda R: _meter_disk(mi, R, 16) == 0.0, steps)
+    out.append(_case(g, "mitsuba disk light radius thresholds", "radius (m, 1 m away) below which Mitsuba reads 0",
+                     None, small or 0.0, 0.0, verdict="data",
+                     finding=(f"mitsuba's disk emitter reads 0 below R = {_fmt_threshold(small, 1e-8, 1e-20)} m and above "
+                              f"R = {_fmt_threshold(large, 1e15, 1e20)} m at 1 m (between, it converges to the closed form: "
+                              "-> pi Le R^2 / h^2 and -> pi Le); lightlab's closed form holds from 1e-100 to 1e200")))
+    out[-1]["extra"] = {"zero_above_m": large}
+    return out
+
+
+def _meter_grazing(mi: Any, cos: float, tilt_deg: float) -> float:
+    """E = pi L on a white plane tilted by tilt_deg about y under a directional light of 1 W/m^2
+    whose direction makes cosine ``cos`` with the plane's normal."""
+    t = math.radians(tilt_deg)
+    n = np.array([math.sin(t), 0.0, math.cos(t)])
+    wi = cos * n + math.sqrt(1.0 - cos * cos) * np.array([math.cos(t), 0.0, -math.sin(t)])
+    return _render_meter(mi, {
+        "type": "scene", "integrator": {"type": "direct"}, "plane": _white_plane(mi, tilt_deg),
+        "light": {"type": "directional", "direction": [float(-c) for c in wi], "irradiance": {"type": "rgb", "value": 1.0}},
+        "sensor": _meter(0.5 * n, -n, 4)})
+
+
+def _mitsuba_grazing_cases(mi: Any, steps: int) -> list[dict]:
+    g = "geometry"
+    out = []
+    brdf = make_brdf("lambert", kd=1.0)
+    for tilt, n in ((0.0, (0.0, 0.0, 1.0)), (36.86989764584402, (0.6, 0.0, 0.8))):
+        for cos in (1e-4, 1e-8):
+            _, v64, tr = _lambert_grazing(brdf, n, cos)
+            ms = _meter_grazing(mi, cos, tilt)
+            with mpmath.workdps(MP_DIGITS):
+                trE = tr * mpmath.pi
+            # lightlab (float64): the cosine is a dot product of O(1) terms: 8 eps / cos relative
+            tol = TOL_GEOMETRY if n[0] == 0.0 else max(TOL_GEOMETRY, 8 * EPS / cos)
+            out.append(_case(g, f"mitsuba directional light at cos={cos:g}, plane tilted {tilt:.4g} deg",
+                             "E = E_perp cos on a white Lambert plane", math.pi * v64, trE, tol, mitsuba=ms,
+                             finding=f"mitsuba rel. error {rel_error(ms, trE):.2g}"))
+    bad = lambda c: rel_error(_meter_grazing(mi, c, 36.86989764584402), c) > 1e-2  # noqa: E731
+    thr = _threshold(1e-1, 1e-9, bad, steps)
+    flat = _threshold(1e-1, 1e-12, lambda c: rel_error(_meter_grazing(mi, c, 0.0), c) > 1e-2, steps)
+    out.append(_case(g, "mitsuba grazing threshold", "cos below which Mitsuba's E on a tilted plane errs by > 1 %",
+                     None, thr or 0.0, 0.0, verdict="data",
+                     finding=(f"tilted plane: mitsuba errs by > 1 % below cos = {_fmt_threshold(thr, 1e-1, 1e-9)} (float32 "
+                              f"dot products); axis-aligned plane: {_fmt_threshold(flat, 1e-1, 1e-12)} (the cosine is a "
+                              "float32 coordinate); lightlab (float64) holds to 8 eps / cos")))
+    out[-1]["extra"] = {"axis_aligned_threshold": flat}
+    return out
+
+
 def mitsuba_cases(spp_list: tuple[int, ...] = ACCUMULATION_SPP,
-                  grazing: tuple[float, ...] = (1e-1, 1e-2, 1e-3, 1e-4)) -> list[dict]:
-    """Cases that need Mitsuba: magnitudes, accumulation, huge planes (and their thresholds).
+                  grazing: tuple[float, ...] = (1e-1, 1e-2, 1e-3, 1e-4), steps: int = 16) -> list[dict]:
+    """Cases that need Mitsuba: magnitudes, accumulation, huge planes, normals, the spot cutoff,
+    disk lights and grazing directional light (and their thresholds, bisected in ``steps`` halvings
+    of the log range).
 
     Raises whatever importing Mitsuba raises when it is not usable (:func:`run_stability` catches it).
     """
     from lightlab.mitsuba_bridge.runtime import mitsuba
 
     mi = mitsuba()
-    return _mitsuba_magnitudes(mi) + _accumulation_cases(spp_list) + _grazing_plane_cases(grazing)
+    return (_mitsuba_magnitudes(mi) + _accumulation_cases(spp_list) + _grazing_plane_cases(grazing)
+            + _mitsuba_normal_cases(mi, steps) + _mitsuba_spot_cases(mi, steps) + _mitsuba_disk_cases(mi, steps)
+            + _mitsuba_grazing_cases(mi, steps))
 
 
-def run_stability(with_mitsuba: bool = True, spp_list: tuple[int, ...] = ACCUMULATION_SPP) -> dict:
+def run_stability(with_mitsuba: bool = True, spp_list: tuple[int, ...] = ACCUMULATION_SPP,
+                  with_float32: bool = True) -> dict:
     """Run the suite: ``{"cases": [...], "summary": {...}}`` (JSON-ready).
 
     Parameters
@@ -672,6 +1269,8 @@ def run_stability(with_mitsuba: bool = True, spp_list: tuple[int, ...] = ACCUMUL
         (``summary["mitsuba"]``) and only lightlab's cases are run.
     spp_list
         Sample counts of the accumulation cases.
+    with_float32
+        Also run the ``float32`` group (:func:`float32_cases`, about 3 s).
 
     Examples
     --------
@@ -681,6 +1280,8 @@ def run_stability(with_mitsuba: bool = True, spp_list: tuple[int, ...] = ACCUMUL
     """
     t0 = time.perf_counter()
     cases = lightlab_cases()
+    if with_float32:
+        cases += float32_cases()
     status = "skipped"
     if with_mitsuba:
         try:
@@ -725,6 +1326,8 @@ def summary_lines(result: dict) -> list[str]:
                 f"err {_fmt(c['lightlab_rel_error'])} (tol {_fmt(c['tolerance'])})")
         if c["mitsuba"] is not None:
             line += f"; mitsuba {_fmt(c['mitsuba'])} err {_fmt(c['mitsuba_rel_error'])}"
+        if c["group"] == "float32" and c["extra"].get("float64") is not None:
+            line += f"; float64 {_fmt(c['extra']['float64'])} err {_fmt(c['extra'].get('float64_rel_error'))}"
         if c["overflow"]:
             line += "; overflow"
         if c["finding"]:

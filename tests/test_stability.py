@@ -79,10 +79,16 @@ def test_modified_phong_l_equals_v_independent():
     assert abs(v - float(truth)) <= 1e-12 * float(truth)
 
 
-def test_rel_error_and_json():
+@pytest.fixture(scope="module")
+def lightlab_result():
+    """run_stability without Mitsuba (lightlab's float64 and float32 groups), once per module."""
+    return stability.run_stability(with_mitsuba=False)
+
+
+def test_rel_error_and_json(lightlab_result):
     assert stability.rel_error(0.0, mpmath.mpf("1e-500")) == 0.0
     assert stability.rel_error(float("inf"), 1.0) == math.inf
-    r = stability.run_stability(with_mitsuba=False)
+    r = lightlab_result
     json.dumps(r, allow_nan=False)
     assert r["summary"]["mitsuba"] == "skipped"
     lines = stability.summary_lines(r)
@@ -116,3 +122,143 @@ def test_mitsuba_findings_reported(mitsuba_result):
     assert "flushes to 0" in names["mitsuba underflow threshold"]["finding"]
     acc = [c for c in mitsuba_result if c["group"] == "accumulation"]
     assert all("mitsuba_passes" in c["extra"] for c in acc)
+
+
+# -- the float32 group --------------------------------------------------------------------------------
+F32_CASES = stability.float32_cases(images=False)
+F32_MAX = (2.0 - 2.0**-23) * 2.0**127
+"""float32's largest finite number (IEEE 754 binary32), written out here."""
+EPS32 = 2.0**-23
+
+
+@pytest.mark.parametrize("case", [pytest.param(c, id=_id(c)) for c in F32_CASES])
+def test_float32_case(case):
+    assert set(case) == KEYS and case["group"] == "float32"
+    assert case["verdict"] in ("ok", "data"), case["finding"]
+    assert case["finding"]
+    v = case["lightlab"]
+    if v is not None:
+        assert isinstance(v, float) and math.isfinite(v), "no NaN or Inf leaves lightlab in float32 either"
+    tol = case["tolerance"]
+    tol = math.inf if tol == "inf" else tol
+    if case["verdict"] == "ok":
+        assert case["lightlab_rel_error"] <= tol
+        # float64 is at least as accurate as float32's stated tolerance on every ok case
+        assert case["extra"]["float64_rel_error"] <= tol
+    if case["overflow"]:
+        # outside float32's range: above -> its largest float, below its smallest subnormal -> 0
+        assert case["extra"]["range"] in ("above", "below")
+        assert v == (F32_MAX if case["extra"]["range"] == "above" else 0.0)
+
+
+def test_float32_cases_cover_the_brief():
+    names = {c["name"] for c in F32_CASES}
+    assert len(names) == len(F32_CASES)
+    for t in ("1e-06", "1e-09"):
+        assert f"pow_cosine m=1e+06 1-cos={t}" in names and f"naive c**m m=1e+06 1-cos={t}" in names
+    for m in stability.FLOAT32_EXPONENTS:
+        assert f"blinn-phong m={m:g} 1-cos(h)=1/m" in names
+    assert any("cos=1e-8" in n for n in names) and "cosine law threshold, tilted plane" in names
+    for I, d in (("1e+30", "1e-08"), ("1e-30", "1e+08"), ("1", "1e-08"), ("1", "1e+08")):
+        assert f"point light I={I} d={d}" in names
+    ranges = {c["extra"].get("range") for c in F32_CASES if c["overflow"]}
+    assert ranges == {"above", "below"}
+    assert len({c["name"].split(" at ")[0] for c in F32_CASES if c["name"].startswith("albedo ")}) >= 6
+
+
+def test_float32_independent_truths():
+    by = {c["name"]: c for c in F32_CASES}
+    # pow of a cosine 1e-6 from 1 at m = 1e6: exp(1e6 log(1 - 1e-6)), 8 (1 + m t) ulps of float32
+    with mpmath.workdps(50):
+        truth = mpmath.exp(mpmath.mpf(1e6) * mpmath.log(1 - mpmath.mpf(1e-6)))
+        exact = mpmath.exp(mpmath.mpf(1e6) * mpmath.log(1 - mpmath.mpf(1e-9)))
+        collapse = (1 - exact) / exact  # the relative error of 1 against the exact power
+    assert abs(by["pow_cosine m=1e+06 1-cos=1e-06"]["lightlab"] / float(truth) - 1) <= 16 * EPS32
+    # 1 - 1e-9 rounds to 1 in float32 (ulp of 1 below is 2^-24 = 6e-8): the naive power is 1
+    assert np.float32(1.0) - np.float32(1e-9) == np.float32(1.0)
+    c = by["naive c**m m=1e+06 1-cos=1e-09"]
+    assert c["lightlab"] == 1.0 and abs(c["lightlab_rel_error"] / float(collapse) - 1) < 1e-6
+    # E = 1e30 / (1e-8)^2 = 1e46 > 3.4e38 and 1e-30 / (1e8)^2 = 1e-46 < 1.4e-45
+    assert by["point light I=1e+30 d=1e-08"]["lightlab"] == F32_MAX and by["point light I=1e+30 d=1e-08"]["overflow"]
+    assert by["point light I=1e-30 d=1e+08"]["lightlab"] == 0.0 and by["point light I=1e-30 d=1e+08"]["overflow"]
+    # the seed's (m+8)/(8 pi) at m = 8, normal incidence: (m+8)(2^(-m/2)+m)/((m+2)(m+4)) = 1.075
+    a = by["albedo normalized-blinn-phong exponent=8 at 0 deg"]
+    assert abs(a["lightlab"] / 1.075 - 1) <= 64 * EPS32 and abs(a["extra"]["float64"] / 1.075 - 1) <= 1e-13
+    # a disk of radius 1e-20 m seen 1 m away: pi Le R^2 / (h^2 + R^2) = 2 pi 1e-40, a float32 subnormal
+    d = by["disk light R=1e-20 on axis"]
+    assert abs(d["lightlab"] / (2 * math.pi * 1e-40) - 1) <= 2.0**-149 / (2 * math.pi * 1e-40) + 64 * EPS32
+
+
+def test_float32_images(lightlab_result):
+    images = [c for c in lightlab_result["cases"] if c["group"] == "float32" and c["name"].startswith("image ")]
+    assert len(images) == len(stability._F32_SCENES)
+    for c in images:
+        assert c["verdict"] == "ok" and c["lightlab"] <= stability.TOL32_IMAGE, c["finding"]
+        assert c["extra"]["dtype"] == "float32" and not c["extra"]["overflow"]
+        # a float32 rounding of float64 pixels would differ by at most half an ulp: these were computed
+        assert c["extra"]["fraction_beyond_cast"] > 0.01
+
+
+def test_run_stability_float32_group(lightlab_result):
+    r = lightlab_result
+    assert r["summary"]["groups"]["float32"] == len(F32_CASES) + len(stability._F32_SCENES)
+    assert r["summary"]["failed"] == 0
+    json.dumps(r, allow_nan=False)
+    lines = [s for s in stability.summary_lines(r) if "/pow_cosine m=1e+06 1-cos=1e-09" in s]
+    assert len(lines) == 1 and "float64 " in lines[0]
+    assert "float32" not in stability.run_stability(with_mitsuba=False, with_float32=False)["summary"]["groups"]
+
+
+def test_stability_cli_exit_0_with_data_cases(capsys, monkeypatch):
+    from lightlab.cli import main
+
+    monkeypatch.setattr(stability, "float32_cases", lambda: F32_CASES)  # the image renders are tested above
+    assert main(["stability", "--no-mitsuba", "--json"]) == 0  # "data" findings are not failures
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["summary"]["data"] > 0 and doc["summary"]["failed"] == 0
+
+
+# -- the new Mitsuba cases: lightlab within tolerance, Mitsuba's findings as data --------------------------
+NEW_MITSUBA = ("mitsuba vertex normals", "mitsuba normal length threshold", "mitsuba spot", "mitsuba disk light",
+               "mitsuba directional light", "mitsuba grazing threshold")
+
+
+def test_new_mitsuba_cases(mitsuba_result):
+    new = [c for c in mitsuba_result if c["name"].startswith(NEW_MITSUBA)]
+    names = {c["name"] for c in new}
+    for length in (1.0, 1e-30, 0.0):
+        assert f"mitsuba vertex normals of length {length:g}" in names
+    assert {"mitsuba spot at its cutoff", "mitsuba spot 1e-06 rad inside its cutoff"} <= names
+    assert {f"mitsuba disk light R={R:g}" for R in (1e-20, 1e-8, 1e3, 1e20)} <= names
+    assert "mitsuba directional light at cos=1e-08, plane tilted 0 deg" in names
+    for c in new:
+        assert c["finding"]
+        if c["verdict"] == "data":
+            continue
+        assert c["verdict"] == "ok" and c["lightlab_rel_error"] <= c["tolerance"], c["name"]
+        assert isinstance(c["mitsuba"], float) and math.isfinite(c["mitsuba"]), "Mitsuba's value is a number"
+    by = {c["name"]: c for c in new}
+    # a zero normal reads 0 in Mitsuba (no NaN reaches the image); lightlab's documented limit is 0 too
+    assert by["mitsuba vertex normals of length 0"]["mitsuba"] == 0.0
+    assert by["mitsuba vertex normals of length 1"]["mitsuba_rel_error"] < 1e-6  # float32 rounding only
+
+
+def test_new_mitsuba_thresholds(mitsuba_result):
+    by = {c["name"]: c for c in mitsuba_result}
+    # normals: float32's squared length leaves its normal range below sqrt(1.2e-38) = 1.1e-19 and
+    # rounds to 0 below sqrt(1.4e-45 / 2) = 2.6e-23: the thresholds lie between those scales
+    c = by["mitsuba normal length threshold"]
+    assert c["verdict"] == "data" and 1e-23 <= c["truth"] <= 1.1e-19
+    assert 1e-24 <= c["extra"]["zero_below"] <= 1e-21
+    # spot: float32 acos near 20 deg resolves ~eps32 / sin(20 deg) = 3.5e-7 rad; a 1 % error of the
+    # ramp (c - theta) / (c - b) needs c - theta within ~100 times that: between 1e-6 and 1e-3 rad
+    c = by["mitsuba spot cutoff threshold"]
+    assert c["verdict"] == "data" and 1e-6 <= c["truth"] <= 1e-3
+    assert c["extra"]["lit_beyond_cutoff_rad"] is None or c["extra"]["lit_beyond_cutoff_rad"] <= 1e-5
+    # disks: lit between the two radii, 0 beyond them (both measured, see the finding)
+    c = by["mitsuba disk light radius thresholds"]
+    assert c["verdict"] == "data" and 1e-15 <= c["truth"] <= 1e-8 and 1e15 <= c["extra"]["zero_above_m"] <= 1e20
+    # grazing: a tilted plane's float32 cosine is a dot product (absolute error ~1e-7): 1 % below ~1e-5
+    c = by["mitsuba grazing threshold"]
+    assert c["verdict"] == "data" and 1e-8 <= c["truth"] <= 1e-4
+    assert c["extra"]["axis_aligned_threshold"] is None  # the cosine is a float32 coordinate: exact to 1e-12

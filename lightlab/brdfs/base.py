@@ -15,7 +15,12 @@ contains the cosine of either direction (renderers multiply by cos theta_i thems
 numpy and inside Mitsuba's JIT.
 
 - :class:`BRDF` base value type; :func:`as_colour` parameter normalisation.
-- :func:`pow_cosine` cos^m from an accurately computed ``1 - cos`` (no loss near cos = 1).
+- :func:`pow_cosine` cos^m from an accurately computed ``1 - cos`` (no loss near cos = 1);
+  :func:`scaled_pow_cosine` a normalisation times it.
+
+Precision: ``eval`` takes ``dtype=np.float32`` (:mod:`lightlab.arrays`); every operation then runs
+in float32 and f is capped at the largest float32 (a huge normalisation or a tiny roughness can
+make the true f exceed it).
 """
 
 from __future__ import annotations
@@ -26,9 +31,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from lightlab.arrays import NUMPY, Vec3, vec3
+from lightlab.arrays import NUMPY, Vec3, as_float_array, float_dtype, float_dtype_of, float_max, vec3
 
-__all__ = ["BRDF", "Colour", "as_colour", "as_parameter", "pow_cosine"]
+__all__ = ["BRDF", "Colour", "as_colour", "as_parameter", "pow_cosine", "scaled_pow_cosine"]
 
 Colour = tuple[float, float, float]
 
@@ -116,11 +121,51 @@ def pow_cosine(one_minus_c: Any, m: float, xp: Any = NUMPY) -> Any:
     """
     t = xp.clip(one_minus_c, 0.0, 1.0)
     if m == 0:
+        if xp is NUMPY:
+            return np.where(t < 1.0, 1.0, 0.0).astype(float_dtype_of(t), copy=False)
         return xp.where(t < 1.0, 1.0, 0.0)
     if xp is NUMPY:
-        with np.errstate(divide="ignore"):
+        if float_dtype_of(t) != np.float64 and m > _F32_MAX:
+            return _pow_cosine_log(t, m, 0.0)  # m itself is beyond float32: log domain
+        with np.errstate(divide="ignore", over="ignore"):
             return np.where(t < 1.0, np.exp(m * np.log1p(-t)), 0.0)
     return xp.where(t < 1.0, xp.exp(m * xp.log1p(-xp.minimum(t, 1.0 - 1e-7))), 0.0)
+
+
+_F32_MAX = float(np.finfo(np.float32).max)
+
+
+def _pow_cosine_log(t: np.ndarray, m: float, log_scale: float) -> np.ndarray:
+    """``exp(log_scale) (1 - t)^m`` in float32 with ``m`` or the scale beyond float32's range.
+
+    ``m log1p(-t) = -exp(log m + log(-log1p(-t)))`` for 0 < t < 1 (no overflow of m itself), the
+    scale enters through its logarithm, and the result is capped at the largest float32.
+    """
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        lt = np.log1p(-np.minimum(t, 1.0))  # <= 0; -inf at t = 1
+        x = np.where(t > 0.0, -np.exp(math.log(m) + np.log(np.where(t > 0.0, -lt, 1.0))), 0.0)
+        v = np.exp(x + log_scale)
+    return np.where(t < 1.0, np.minimum(v, _F32_MAX), 0.0).astype(t.dtype, copy=False)
+
+
+def scaled_pow_cosine(scale: float, one_minus_c: Any, m: float, xp: Any = NUMPY) -> Any:
+    """``scale * cos^m`` (:func:`pow_cosine`), the normalised lobes' value.
+
+    In float64 (and inside Mitsuba) exactly ``scale * pow_cosine(one_minus_c, m, xp)``. In float32 a
+    scale beyond float32's range (a normalisation of m > 1e39) is applied through its logarithm, so
+    the product is capped at the largest float32 rather than becoming Inf (or NaN where the lobe is 0).
+
+    Examples
+    --------
+    >>> float(scaled_pow_cosine(4e298, np.float32(0.0), 1e300))  # the true value 4e298 is capped
+    3.4028234663852886e+38
+    >>> float(scaled_pow_cosine(4e298, np.float32(1e-3), 1e300))
+    0.0
+    """
+    if xp is NUMPY and scale > _F32_MAX and float_dtype_of(np.asarray(one_minus_c)) != np.float64:
+        t = np.clip(one_minus_c, 0.0, 1.0)
+        return _pow_cosine_log(t, m, math.log(scale))
+    return scale * pow_cosine(one_minus_c, m, xp)
 
 
 @dataclass(frozen=True)
@@ -169,7 +214,7 @@ class BRDF:
         """True when every colour parameter is grey (the BRDF is the same in R, G and B)."""
         return len(set(self.kd)) == 1 and len(set(self.ks)) == 1
 
-    def eval(self, wi: Any, wo: Any) -> np.ndarray:
+    def eval(self, wi: Any, wo: Any, dtype: Any = np.float64) -> np.ndarray:
         """BRDF value f(wi, wo) in 1/sr, linear RGB.
 
         Parameters
@@ -177,23 +222,42 @@ class BRDF:
         wi, wo
             Unit directions, (..., 3), in the local frame (z = normal), pointing away from the
             surface. Broadcast against each other.
+        dtype
+            ``np.float64`` (default) or ``np.float32``: the precision every operation runs in.
 
         Returns
         -------
         numpy.ndarray
-            (..., 3): f for R, G, B; 0 where either direction is on or below the horizon.
+            (..., 3): f for R, G, B; 0 where either direction is on or below the horizon. In
+            float32, values beyond its range are capped at the largest float32 (never Inf).
+
+        Examples
+        --------
+        >>> from lightlab.brdfs import make_brdf
+        >>> f = make_brdf("blinn-phong", exponent=10.0).eval([0, 0, 1.0], [0, 0, 1.0], dtype=np.float32)
+        >>> f.dtype, f.tolist()
+        (dtype('float32'), [1.0, 1.0, 1.0])
         """
-        wi = np.asarray(wi, dtype=float)
-        wo = np.asarray(wo, dtype=float)
+        dt = float_dtype(dtype)
+        wi = np.asarray(wi, dtype=dt)
+        wo = np.asarray(wo, dtype=dt)
         wi, wo = np.broadcast_arrays(wi, wo)
         a, b = vec3(wi), vec3(wo)
         above = (a.z > 0) & (b.z > 0)
-        f = np.broadcast_to(np.asarray(self.kd) / math.pi, wi.shape).copy()
+        f = np.broadcast_to(as_float_array(self.kd, dt) / math.pi, wi.shape).copy()
         if self.has_lobe and any(self.ks):
-            lobe = np.where(above, self.lobe(a, b, NUMPY), 0.0)
-            f = f + np.asarray(self.ks) * lobe[..., None]
+            if dt == np.float64:
+                lobe = np.where(above, self.lobe(a, b, NUMPY), 0.0)
+                f = f + np.asarray(self.ks) * lobe[..., None]
+            else:
+                big = float_max(dt)
+                ks = as_float_array(self.ks, dt)
+                with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                    lobe = np.where(above, self.lobe(a, b, NUMPY), 0.0)
+                    # a lobe capped at the largest float stays capped (its true value is beyond it)
+                    f = np.where((lobe[..., None] >= big) & (ks > 0), big, np.minimum(f + ks * lobe[..., None], big))
         return np.where(above[..., None], f, 0.0)
 
-    def eval_grey(self, wi: Any, wo: Any) -> np.ndarray:
+    def eval_grey(self, wi: Any, wo: Any, dtype: Any = np.float64) -> np.ndarray:
         """f for an achromatic BRDF as (...,) (the G channel; equal to R and B when grey)."""
-        return self.eval(wi, wo)[..., 1]
+        return self.eval(wi, wo, dtype)[..., 1]

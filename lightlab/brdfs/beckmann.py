@@ -29,7 +29,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from lightlab.arrays import NUMPY, Vec3
+from lightlab.arrays import NUMPY, Vec3, float_dtype_of
 from lightlab.brdfs.base import BRDF, as_parameter
 
 __all__ = ["Beckmann", "beckmann_D", "smith_g1_walter", "smith_g1_exact", "alpha_from_exponent"]
@@ -64,11 +64,30 @@ def beckmann_D(tan2: Any, cos2: Any, alpha: float, xp: Any = NUMPY) -> Any:
     1.0
     """
     a2 = alpha * alpha
+    if xp is NUMPY and float_dtype_of(tan2) == np.float32:
+        return _beckmann_D_float32(tan2, cos2, a2)
     # exp(-x) underflows for x > 745; cut at 700 so that 0 / (tiny cos^4) never forms 0 / 0
     inside = tan2 < 700.0 * a2
     x = xp.where(inside, tan2 / a2, 0.0)
     cos4 = xp.maximum(cos2 * cos2, 1e-300)
     return xp.where(inside, xp.exp(-x) / (math.pi * a2 * cos4), 0.0)
+
+
+_F32_MAX = float(np.finfo(np.float32).max)
+_F32_TINY = float(np.finfo(np.float32).tiny)
+
+
+def _beckmann_D_float32(tan2: np.ndarray, cos2: np.ndarray, a2: float) -> np.ndarray:
+    """:func:`beckmann_D` in float32: exp(-x) underflows for x > 103, so the cut is at 87
+    (exp(-87) = 1.6e-38, float32's smallest normal); cos^4 is floored there, and the peak
+    1 / (pi alpha^2), beyond float32 for alpha < 3e-20, is capped at the largest float32."""
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        inside = tan2 < 87.0 * a2
+        x = np.where(inside, tan2 / a2, 0.0)
+        cos4 = np.maximum(cos2 * cos2, _F32_TINY)
+        # exp(-x) / (pi alpha^2 cos^4) = exp(-x - log(pi alpha^2) - log(cos^4)): no 0 / 0, no inf / inf
+        d = np.exp(-x - math.log(math.pi * a2) - np.log(cos4)) if a2 > 0 else np.full(tan2.shape, np.inf, np.float32)
+        return np.where(inside, np.minimum(d, _F32_MAX), 0.0).astype(np.float32, copy=False)
 
 
 def smith_g1_walter(cos_theta: Any, alpha: float, xp: Any = NUMPY) -> Any:
@@ -154,5 +173,12 @@ class Beckmann(BRDF):
         cos2 = sz2_safe / (t2 + sz2_safe)
         D = beckmann_D(tan2, cos2, self.alpha, xp)
         G = smith_g1_walter(wi.z, self.alpha, xp) * smith_g1_walter(wo.z, self.alpha, xp)
+        if xp is NUMPY and float_dtype_of(sz) == np.float32:
+            # G1 / cos per direction (finite even where cos_i cos_o underflows float32), capped
+            with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+                gi = smith_g1_walter(wi.z, self.alpha, xp) / xp.where(ok, wi.z, 1.0)
+                go = smith_g1_walter(wo.z, self.alpha, xp) / xp.where(ok, wo.z, 1.0)
+                v = np.minimum(np.minimum(D, _F32_MAX) * np.minimum(gi * go, _F32_MAX) / 4.0, _F32_MAX)
+            return xp.where(ok & (D > 0) & (gi * go > 0), v, 0.0)
         cos_io = xp.where(ok, wi.z * wo.z, 1.0)
         return xp.where(ok, D * G / (4.0 * cos_io), 0.0)

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from lightlab.arrays import NUMPY, Vec3
-from lightlab.brdfs.base import BRDF, pow_cosine
+from lightlab.brdfs.base import BRDF, scaled_pow_cosine
 from lightlab.brdfs.phong import _check_exponent
 
 __all__ = [
@@ -130,7 +130,7 @@ class BlinnPhong(BRDF):
 
     def lobe(self, wi: Vec3, wo: Vec3, xp: Any = NUMPY) -> Any:
         """``C (n.h)^m`` (1/sr)."""
-        return self.normalisation() * pow_cosine(one_minus_cos_half(wi, wo, xp), self.exponent, xp)
+        return scaled_pow_cosine(self.normalisation(), one_minus_cos_half(wi, wo, xp), self.exponent, xp)
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from lightlab.arrays import NUMPY, Vec3
-from lightlab.brdfs.base import BRDF, as_parameter, pow_cosine
+from lightlab.brdfs.base import BRDF, as_parameter, scaled_pow_cosine
 
 __all__ = ["Phong", "ModifiedPhong", "one_minus_cos_mirror"]
 
@@ -81,7 +81,7 @@ class Phong(BRDF):
 
     def lobe(self, wi: Vec3, wo: Vec3, xp: Any = NUMPY) -> Any:
         """``C (r.wo)^m`` (1/sr), 0 where r.wo <= 0."""
-        return self.normalisation() * pow_cosine(one_minus_cos_mirror(wi, wo), self.exponent, xp)
+        return scaled_pow_cosine(self.normalisation(), one_minus_cos_mirror(wi, wo), self.exponent, xp)
 
 
 @dataclass(frozen=True)

@@ -57,6 +57,8 @@ from typing import Any
 
 import numpy as np
 
+from lightlab.arrays import as_float_array, float_dtype
+
 from lightlab.errors import LightlabError
 
 __all__ = [
@@ -291,19 +293,24 @@ class UserBRDF:
         norm = np.linalg.norm(arr, axis=-1, keepdims=True)
         return np.where(norm > 0, arr / np.where(norm > 0, norm, 1.0), np.array([0.0, 0.0, 1.0]))
 
-    def eval_channels(self, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
+    def eval_channels(self, wi: np.ndarray, wo: np.ndarray, dtype: Any = np.float64) -> np.ndarray:
         """f for (N, 3) pairs as (N, channels), checked: finite, right shape; 0 unless both
-        directions are strictly above the horizon (those pairs are not passed to the user)."""
-        wi = np.asarray(wi, dtype=float)
-        wo = np.asarray(wo, dtype=float)
+        directions are strictly above the horizon (those pairs are not passed to the user).
+
+        ``dtype=np.float32`` (the energy engine's float32 mode) hands the user float32 directions
+        and returns f as float32 (values beyond its range at its largest float)."""
+        dt = float_dtype(dtype)
+        wi = np.asarray(wi, dtype=dt)
+        wo = np.asarray(wo, dtype=dt)
         n = wi.shape[0]
-        out = np.zeros((n, self.channels))
+        out = np.zeros((n, self.channels), dtype=dt)
         above = (wi[:, 2] > 0) & (wo[:, 2] > 0)
         idx = np.flatnonzero(above)
         for start in range(0, idx.size, CALL_BATCH):
             sel = idx[start:start + CALL_BATCH]
             a, b = wi[sel], wo[sel]
-            out[sel] = self._checked(self._call("eval", self.impl.eval, a, b), a, b).reshape(sel.size, self.channels)
+            f = self._checked(self._call("eval", self.impl.eval, a, b), a, b).reshape(sel.size, self.channels)
+            out[sel] = f if dt == np.float64 else as_float_array(f, dt)
         return out
 
     def _checked(self, out: Any, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:

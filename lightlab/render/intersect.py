@@ -38,6 +38,11 @@ Conventions
   ``1e-10``.
 - No function emits numpy floating-point warnings (they are suppressed internally); inputs with NaN
   give misses.
+- Precision: every function takes ``dtype`` (``np.float64`` by default, or ``np.float32``, the
+  renderer's float32 mode): all arithmetic then runs in that precision and the outputs have it.
+  float32 uses its own boundary tolerances (:data:`EDGE_TOLERANCE_FLOAT32` for triangles,
+  :data:`EDGE_TOLERANCE_FLOAT32_PLANAR` for rectangles and disks), since 1e-10 is below its
+  resolution.
 
 References
 ----------
@@ -58,8 +63,12 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from lightlab.arrays import float_dtype
+
 __all__ = [
     "EDGE_TOLERANCE",
+    "EDGE_TOLERANCE_FLOAT32",
+    "EDGE_TOLERANCE_FLOAT32_PLANAR",
     "PARALLEL_COSINE",
     "DEGENERATE_SINE",
     "CHUNK_ELEMENTS",
@@ -75,6 +84,18 @@ __all__ = [
 
 EDGE_TOLERANCE = 1e-10
 """Inclusive boundary tolerance, relative to the shape's size (dimensionless)."""
+
+EDGE_TOLERANCE_FLOAT32 = 2.0**-16
+"""float32 counterpart of :data:`EDGE_TOLERANCE` for triangles: 1.5e-5, 256 float32 ulps of 1.
+Barycentrics of a ray through a shared edge come out within a few ulps (times the conditioning
+|T||P| / |det|) of 0 on one side and 1 on the other; 256 ulps keep meshes watertight in float32
+at any angle short of grazing."""
+
+EDGE_TOLERANCE_FLOAT32_PLANAR = 2.0**-20
+"""float32 tolerance of rectangles and disks (9.5e-7, 8 ulps of 1): their local coordinates are a
+dot product and a division (a few ulps), and no neighbour shares their edges, so the rim needs no
+more; a larger one would move the edges of thin slivers of a shape visibly (1e-5 of a shape's size
+is 1e-2 of a pixel a shape covers by 1 %)."""
 
 PARALLEL_COSINE = 1e-12
 """A ray whose |cosine| with a planar shape's normal is at most this is parallel to it: a miss."""
@@ -128,9 +149,16 @@ class TriangleHit(NamedTuple):
     b2: np.ndarray
 
 
-def _rays(o: Any, d: Any) -> tuple[np.ndarray, np.ndarray]:
-    """Origins and directions as float64 arrays of one shape (..., 3)."""
-    o, d = np.broadcast_arrays(np.asarray(o, dtype=np.float64), np.asarray(d, dtype=np.float64))
+def _edge_tolerance(dt: Any, planar: bool = False) -> float:
+    if dt == np.float64:
+        return EDGE_TOLERANCE
+    return EDGE_TOLERANCE_FLOAT32_PLANAR if planar else EDGE_TOLERANCE_FLOAT32
+
+
+def _rays(o: Any, d: Any, dtype: Any = np.float64) -> tuple[np.ndarray, np.ndarray]:
+    """Origins and directions as arrays of the precision, of one shape (..., 3)."""
+    dt = float_dtype(dtype)
+    o, d = np.broadcast_arrays(np.asarray(o, dtype=dt), np.asarray(d, dtype=dt))
     if o.shape[-1:] != (3,):
         raise ValueError(f"rays must have shape (..., 3), got {o.shape}")
     return o, d
@@ -141,21 +169,21 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
 
 
-def _unit(v: Any) -> tuple[np.ndarray, bool]:
+def _unit(v: Any, dtype: Any = np.float64) -> tuple[np.ndarray, bool]:
     """A 3-vector scaled to unit length, and whether that was possible (non-zero, finite)."""
-    v = np.asarray(v, dtype=np.float64).reshape(3)
+    v = np.asarray(v, dtype=dtype).reshape(3)
     n = float(np.sqrt(_dot(v, v)))
     if not (n > 0 and np.isfinite(n)):
-        return np.array([0.0, 0.0, 1.0]), False
+        return np.array([0.0, 0.0, 1.0], dtype=dtype), False
     return v / n, True
 
 
-def _t_min(t_min: Any, shape: tuple[int, ...]) -> np.ndarray:
+def _t_min(t_min: Any, shape: tuple[int, ...], dtype: Any = np.float64) -> np.ndarray:
     """``t_min`` broadcast to the rays' shape."""
-    return np.broadcast_to(np.asarray(t_min, dtype=np.float64), shape)
+    return np.broadcast_to(np.asarray(t_min, dtype=dtype), shape)
 
 
-def intersect_sphere(o: Any, d: Any, centre: Any, radius: Any, t_min: Any = 0.0) -> np.ndarray:
+def intersect_sphere(o: Any, d: Any, centre: Any, radius: Any, t_min: Any = 0.0, dtype: Any = np.float64) -> np.ndarray:
     """Distance to the nearest intersection of rays with a sphere.
 
     Solves ``|o + t d - centre|^2 = radius^2``, written ``a t^2 + 2 b t + c = 0`` with
@@ -190,11 +218,11 @@ def intersect_sphere(o: Any, d: Any, centre: Any, radius: Any, t_min: Any = 0.0)
     >>> intersect_sphere(o, d, [0.0, 0.0, 0.0], 1.0).tolist()
     [4.0, 1.0, inf]
     """
-    o, d = _rays(o, d)
+    o, d = _rays(o, d, dtype)
     shape = o.shape[:-1]
-    t_lo = _t_min(t_min, shape)
-    centre = np.asarray(centre, dtype=np.float64)
-    r = np.asarray(radius, dtype=np.float64)
+    t_lo = _t_min(t_min, shape, o.dtype)
+    centre = np.asarray(centre, dtype=o.dtype)
+    r = np.asarray(radius, dtype=o.dtype)
     with np.errstate(all="ignore"):
         f = o - centre
         a = _dot(d, d)
@@ -218,7 +246,7 @@ def intersect_sphere(o: Any, d: Any, centre: Any, radius: Any, t_min: Any = 0.0)
 
 def _plane_t(o: np.ndarray, d: np.ndarray, point: Any, n_hat: np.ndarray, t_min: np.ndarray) -> np.ndarray:
     """Distance along rays to the plane through ``point`` with unit normal ``n_hat`` (inf: miss)."""
-    point = np.asarray(point, dtype=np.float64)
+    point = np.asarray(point, dtype=o.dtype)
     with np.errstate(all="ignore"):
         denom = _dot(d, n_hat)
         parallel = ~(np.abs(denom) > PARALLEL_COSINE * np.sqrt(_dot(d, d)))
@@ -227,7 +255,7 @@ def _plane_t(o: np.ndarray, d: np.ndarray, point: Any, n_hat: np.ndarray, t_min:
         return np.where(hit, t, np.inf)
 
 
-def intersect_plane(o: Any, d: Any, point: Any, normal: Any, t_min: Any = 0.0) -> np.ndarray:
+def intersect_plane(o: Any, d: Any, point: Any, normal: Any, t_min: Any = 0.0, dtype: Any = np.float64) -> np.ndarray:
     """Distance to the intersection of rays with an infinite plane.
 
     ``t = ((point - o).n) / (d.n)``; rays parallel to the plane (``|d.n| <= PARALLEL_COSINE``, n the
@@ -256,16 +284,17 @@ def intersect_plane(o: Any, d: Any, point: Any, normal: Any, t_min: Any = 0.0) -
     >>> intersect_plane(o, d, [5.0, 5.0, 0.0], [0.0, 0.0, 2.0]).tolist()
     [3.0, 2.0, inf]
     """
-    o, d = _rays(o, d)
-    n_hat, ok = _unit(normal)
-    t_lo = _t_min(t_min, o.shape[:-1])
+    o, d = _rays(o, d, dtype)
+    n_hat, ok = _unit(normal, o.dtype)
+    t_lo = _t_min(t_min, o.shape[:-1], o.dtype)
     if not ok:
-        return np.full(o.shape[:-1], np.inf)
+        return np.full(o.shape[:-1], np.inf, dtype=o.dtype)
     return _plane_t(o, d, point, n_hat, t_lo)
 
 
 def intersect_rectangle(
-    o: Any, d: Any, centre: Any, normal: Any, u_axis: Any, half_extents: Any, t_min: Any = 0.0
+    o: Any, d: Any, centre: Any, normal: Any, u_axis: Any, half_extents: Any, t_min: Any = 0.0,
+    dtype: Any = np.float64,
 ) -> RectangleHit:
     """Distance to, and local coordinates of, the intersection of rays with a rectangle.
 
@@ -303,31 +332,34 @@ def intersect_rectangle(
     >>> hit.t.tolist(), hit.u.tolist(), hit.v.tolist()
     ([2.0, inf], [0.5, 0.0], [0.5, 0.0])
     """
-    o, d = _rays(o, d)
+    o, d = _rays(o, d, dtype)
+    dt = o.dtype
     shape = o.shape[:-1]
-    t_lo = _t_min(t_min, shape)
-    n_hat, ok_n = _unit(normal)
-    u_axis = np.asarray(u_axis, dtype=np.float64).reshape(3)
+    t_lo = _t_min(t_min, shape, dt)
+    n_hat, ok_n = _unit(normal, dt)
+    u_axis = np.asarray(u_axis, dtype=dt).reshape(3)
     u_perp = u_axis - _dot(u_axis, n_hat) * n_hat
-    u_hat, ok_u = _unit(u_perp)
+    u_hat, ok_u = _unit(u_perp, dt)
     ok_u = ok_u and float(np.sqrt(_dot(u_perp, u_perp))) > PARALLEL_COSINE * float(np.sqrt(_dot(u_axis, u_axis)))
     hu, hv = (float(x) for x in np.asarray(half_extents, dtype=np.float64).reshape(2))
     if not (ok_n and ok_u and hu > 0 and hv > 0 and np.isfinite(hu) and np.isfinite(hv)):
-        zeros = np.zeros(shape)
-        return RectangleHit(np.full(shape, np.inf), zeros, zeros.copy())
+        zeros = np.zeros(shape, dtype=dt)
+        return RectangleHit(np.full(shape, np.inf, dtype=dt), zeros, zeros.copy())
     v_hat = np.cross(n_hat, u_hat)
-    centre = np.asarray(centre, dtype=np.float64)
+    centre = np.asarray(centre, dtype=dt)
+    tol = _edge_tolerance(dt, planar=True)
     t = _plane_t(o, d, centre, n_hat, t_lo)
     with np.errstate(all="ignore"):
         finite = np.isfinite(t)
         rel = (o - centre) + np.where(finite, t, 0.0)[..., None] * d  # p - centre
         u = _dot(rel, u_hat) / hu
         v = _dot(rel, v_hat) / hv
-        inside = finite & (np.abs(u) <= 1 + EDGE_TOLERANCE) & (np.abs(v) <= 1 + EDGE_TOLERANCE)
+        inside = finite & (np.abs(u) <= 1 + tol) & (np.abs(v) <= 1 + tol)
         return RectangleHit(np.where(inside, t, np.inf), np.where(inside, u, 0.0), np.where(inside, v, 0.0))
 
 
-def intersect_disk(o: Any, d: Any, centre: Any, normal: Any, radius: Any, t_min: Any = 0.0) -> np.ndarray:
+def intersect_disk(o: Any, d: Any, centre: Any, normal: Any, radius: Any, t_min: Any = 0.0,
+                   dtype: Any = np.float64) -> np.ndarray:
     """Distance to the intersection of rays with a disk.
 
     The disk is the part of the plane through ``centre`` with the given normal within ``radius`` of
@@ -357,19 +389,21 @@ def intersect_disk(o: Any, d: Any, centre: Any, normal: Any, radius: Any, t_min:
     >>> intersect_disk(o, [0.0, 0.0, -1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0).tolist()
     [1.0, inf]
     """
-    o, d = _rays(o, d)
+    o, d = _rays(o, d, dtype)
+    dt = o.dtype
     shape = o.shape[:-1]
-    t_lo = _t_min(t_min, shape)
-    n_hat, ok = _unit(normal)
+    t_lo = _t_min(t_min, shape, dt)
+    n_hat, ok = _unit(normal, dt)
     r = float(radius)
     if not (ok and r > 0 and np.isfinite(r)):
-        return np.full(shape, np.inf)
-    centre = np.asarray(centre, dtype=np.float64)
+        return np.full(shape, np.inf, dtype=dt)
+    centre = np.asarray(centre, dtype=dt)
+    tol = _edge_tolerance(dt, planar=True)
     t = _plane_t(o, d, centre, n_hat, t_lo)
     with np.errstate(all="ignore"):
         finite = np.isfinite(t)
         rel = (o - centre) + np.where(finite, t, 0.0)[..., None] * d  # p - centre
-        inside = finite & (_dot(rel, rel) <= (r * (1 + EDGE_TOLERANCE)) ** 2)
+        inside = finite & (_dot(rel, rel) <= (r * (1 + tol)) ** 2)
         return np.where(inside, t, np.inf)
 
 
@@ -404,7 +438,8 @@ def _triangles_block(
     t = (e2x * qx + e2y * qy + e2z * qz) / det
     del qx, qy, qz
     # Inside the triangle, edges inclusive within EDGE_TOLERANCE (watertight shared edges).
-    ok &= (b1 >= -EDGE_TOLERANCE) & (b2 >= -EDGE_TOLERANCE) & (b1 + b2 <= 1 + EDGE_TOLERANCE)
+    tol = _edge_tolerance(det.dtype)
+    ok &= (b1 >= -tol) & (b2 >= -tol) & (b1 + b2 <= 1 + tol)
     ok &= (t > t_lo[:, None]) & (t < np.inf)
     return np.where(ok, t, np.inf), b1, b2
 
@@ -418,6 +453,7 @@ def intersect_triangles(
     t_min: Any = 0.0,
     bounds: tuple[Any, float] | None = None,
     chunk_elements: int = CHUNK_ELEMENTS,
+    dtype: Any = np.float64,
 ) -> TriangleHit:
     """Nearest intersection of rays with a set of triangles (Moller-Trumbore 1997).
 
@@ -463,20 +499,21 @@ def intersect_triangles(
     >>> hit.t.tolist(), hit.index.tolist(), hit.b1.tolist(), hit.b2.tolist()
     ([2.0, inf], [0, -1], [0.25, 0.0], [0.5, 0.0])
     """
-    o, d = _rays(o, d)
+    o, d = _rays(o, d, dtype)
+    dt = o.dtype
     shape = o.shape[:-1]
-    t_lo = np.ascontiguousarray(_t_min(t_min, shape)).reshape(-1)
+    t_lo = np.ascontiguousarray(_t_min(t_min, shape, dt)).reshape(-1)
     o = o.reshape(-1, 3)
     d = d.reshape(-1, 3)
     n_rays = o.shape[0]
-    v0, v1, v2 = (np.asarray(v, dtype=np.float64).reshape(-1, 3) for v in (v0, v1, v2))
+    v0, v1, v2 = (np.asarray(v, dtype=dt).reshape(-1, 3) for v in (v0, v1, v2))
     if not (v0.shape == v1.shape == v2.shape):
         raise ValueError(f"v0, v1, v2 must have one shape (T, 3), got {v0.shape}, {v1.shape}, {v2.shape}")
 
-    t_best = np.full(n_rays, np.inf)
+    t_best = np.full(n_rays, np.inf, dtype=dt)
     index = np.full(n_rays, -1, dtype=np.intp)
-    b1_best = np.zeros(n_rays)
-    b2_best = np.zeros(n_rays)
+    b1_best = np.zeros(n_rays, dtype=dt)
+    b2_best = np.zeros(n_rays, dtype=dt)
 
     with np.errstate(all="ignore"):
         e1 = v1 - v0
@@ -493,7 +530,7 @@ def intersect_triangles(
         rays = np.arange(n_rays)
         if bounds is not None:
             b_centre, b_radius = bounds
-            t_sphere = intersect_sphere(o, d, b_centre, float(b_radius) * (1 + _BOUNDS_MARGIN), t_lo)
+            t_sphere = intersect_sphere(o, d, b_centre, float(b_radius) * (1 + _BOUNDS_MARGIN), t_lo, dtype=dt)
             rays = np.flatnonzero(np.isfinite(t_sphere))
 
         n_tri = tri.size
@@ -522,7 +559,7 @@ def intersect_triangles(
 
 def intersect_triangles_culled(
     o: np.ndarray, d: np.ndarray, v0: np.ndarray, v1: np.ndarray, v2: np.ndarray,
-    centres: np.ndarray, radii: np.ndarray, t_min: Any = 0.0,
+    centres: np.ndarray, radii: np.ndarray, t_min: Any = 0.0, dtype: Any = np.float64,
 ) -> TriangleHit:
     """:func:`intersect_triangles` for many rays against many small triangles, testing each pair's
     bounding sphere first (7 flops against Moller-Trumbore's ~30) and solving only pairs whose ray
@@ -537,14 +574,16 @@ def intersect_triangles_culled(
     >>> float(hit.t[0]), int(hit.index[0])
     (1.0, 0)
     """
-    o = np.asarray(o, dtype=float).reshape(-1, 3)
-    d = np.asarray(d, dtype=float).reshape(-1, 3)
+    dt = float_dtype(dtype)
+    o = np.asarray(o, dtype=dt).reshape(-1, 3)
+    d = np.asarray(d, dtype=dt).reshape(-1, 3)
+    v0, v1, v2, centres, radii = (np.asarray(a, dtype=dt) for a in (v0, v1, v2, centres, radii))
     n = o.shape[0]
-    t_lo = _t_min(t_min, (n,)).reshape(-1)
-    t_best = np.full(n, np.inf)
+    t_lo = _t_min(t_min, (n,), dt).reshape(-1)
+    t_best = np.full(n, np.inf, dtype=dt)
     index = np.full(n, -1, dtype=np.int64)
-    b1_best = np.zeros(n)
-    b2_best = np.zeros(n)
+    b1_best = np.zeros(n, dtype=dt)
+    b2_best = np.zeros(n, dtype=dt)
     if v0.shape[0] == 0 or n == 0:
         return TriangleHit(t_best, index, b1_best, b2_best)
     e1 = v1 - v0
@@ -559,7 +598,11 @@ def intersect_triangles_culled(
             r = slice(a, a + step)
             oc = centres[None, :, :] - o[r, None, :]            # (m, k, 3)
             along = np.einsum("mkc,mc->mk", oc, d[r])
-            perp2 = np.einsum("mkc,mkc->mk", oc, oc) - along * along
+            if dt == np.float64:
+                perp2 = np.einsum("mkc,mkc->mk", oc, oc) - along * along
+            else:  # |oc|^2 - along^2 cancels in float32: the distance from the line itself (Haines)
+                ell = oc - along[..., None] * d[r][:, None, :]
+                perp2 = np.einsum("mkc,mkc->mk", ell, ell)
             near = (perp2 <= radii[None, :] ** 2) & (along >= -radii[None, :]) & valid[None, :]
             ri, tj = np.nonzero(near)
             if ri.size == 0:
@@ -593,6 +636,7 @@ def _pair_block(o, d, t_lo, v0, e1, e2, n_len):
     q = np.cross(tv, e1)
     b2 = _dot(d, q) / det
     t = _dot(e2, q) / det
-    ok &= (b1 >= -EDGE_TOLERANCE) & (b2 >= -EDGE_TOLERANCE) & (b1 + b2 <= 1 + EDGE_TOLERANCE)
+    tol = _edge_tolerance(det.dtype)
+    ok &= (b1 >= -tol) & (b2 >= -tol) & (b1 + b2 <= 1 + tol)
     ok &= (t > t_lo) & (t < np.inf)
     return np.where(ok, t, np.inf), b1, b2

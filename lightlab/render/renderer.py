@@ -28,6 +28,18 @@ and lights every pixel; ``gouraud`` lights the vertices (vertex normal, view dir
 vertex to the camera) and interpolates the resulting radiance, so highlights between vertices are
 lost, as the seed shows.
 
+Precision: ``Renderer(scene, dtype=np.float32)`` (and ``render``/``probe`` with ``dtype``) runs
+every array computation in float32 -- rays, intersections, shading, lights, BRDFs, area-light
+closed forms and quadrature, fog, pixel integration -- with float32's own tolerances (shadow-ray
+offset :data:`RAY_EPSILON_FLOAT32`, edge tolerance, culling margins; a shadow ray to an area
+light's node ignores that convex emitter, whose own surface the lifted origin would otherwise
+meet early). The default, float64, is unchanged. A radiance beyond the precision's range is
+capped at its largest float, where it then stays (a saturated irradiance or BRDF value saturates
+what is computed from it), and a scene value that does not fit is clipped (or flushed to 0): the
+image then says ``overflow=True`` (never a silent Inf or 0). Area-light quadrature rules, camera
+footprint nodes and edge-refinement sample positions are built in float64 and rounded to float32
+(they are the rule, like tabulated Gauss nodes); everything evaluated at them runs in float32.
+
 - :class:`Renderer`, :class:`Image`, :class:`ProbeResult`; :func:`render`, :func:`probe`.
 """
 
@@ -40,6 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lightlab.arrays import as_float_array, float_dtype, float_max
 from lightlab.brdfs.lambert import Lambert
 from lightlab.illumination import phong_illumination
 from lightlab.radiometry import irradiance_disk, irradiance_polygon, irradiance_sphere
@@ -47,10 +60,23 @@ from lightlab.render import intersect as ix
 from lightlab.render.camera import pixel_directions, primary_rays, subpixel_rays
 from lightlab.scene.schema import AreaLight, Camera, Disk, Mesh, Rectangle, Scene, Sphere
 
-__all__ = ["Renderer", "Image", "ProbeResult", "render", "probe", "RAY_EPSILON"]
+__all__ = ["Renderer", "Image", "ProbeResult", "render", "probe", "RAY_EPSILON", "RAY_EPSILON_FLOAT32"]
 
 RAY_EPSILON = 1e-9
 """Relative offset (times 1 + |p|) of shadow-ray origins from the surface, against self-hits."""
+
+RAY_EPSILON_FLOAT32 = 1500 * 2.0**-24
+"""float32 counterpart of :data:`RAY_EPSILON` (8.9e-5): Mitsuba 3's ``math::RayEpsilon<float>``
+(1500 float32 epsilons); 1e-9 is below float32's resolution, so shadow rays would hit their own
+surface."""
+
+_MARGINS = {
+    np.dtype(np.float64): (1e-9, 1e-9, 1e-12, 1e-9),
+    np.dtype(np.float32): (1e-5, 1e-5, 1e-12, 64 * 2.0**-23),
+}
+"""Per precision: relative margin of culling cones and triangle bounding spheres, the angle (rad)
+added to a cone, the absolute sphere margin (m), and the relative shortening of shadow segments.
+float32's: 1e-5 (about 170 of its ulps) where float64's 1e-9 would round away."""
 
 TILE = (8, 8)
 """Rows x columns of pixels traced at once: small tiles give narrow cones of rays, which cull
@@ -88,12 +114,22 @@ class Image:
         Footprint nodes per pixel actually used (``k*k``).
     seconds
         Wall time of the render.
+    dtype
+        ``"float64"`` or ``"float32"``: the precision the image was computed in (and its array's).
+    overflow
+        True where some true value lies outside that precision's range: a radiance (or a factor of
+        one: an irradiance, a BRDF value) reached its largest float, where it stays (saturated), or
+        a nonzero scene value lies beyond its range (taken as that largest float, or below its
+        smallest subnormal and so 0). Never a silent Inf or 0. Always False in float64, where every
+        valid scene value fits and radiance beyond 1.8e308 is capped as in the physics core.
     """
 
     camera: str
     radiance: np.ndarray
     spp: int
     seconds: float
+    dtype: str = "float64"
+    overflow: bool = False
 
 
 @dataclass(frozen=True)
@@ -145,6 +181,9 @@ class Renderer:
     ----------
     scene
         A loaded scene.
+    dtype
+        ``np.float64`` (default) or ``np.float32``: the precision of every computation; anything
+        else is a ValueError.
 
     Examples
     --------
@@ -156,7 +195,11 @@ class Renderer:
     True
     """
 
-    def __init__(self, scene: Scene):
+    def __init__(self, scene: Scene, dtype=np.float64):
+        self.dtype = float_dtype(dtype)
+        self.wide = self.dtype == np.float64
+        self.ray_epsilon = RAY_EPSILON if self.wide else RAY_EPSILON_FLOAT32
+        self.margins = _MARGINS[self.dtype]
         self.scene = scene
         self.shapes = scene.shapes
         self.emitters = {light.shape: light for light in scene.area_lights}
@@ -164,6 +207,8 @@ class Renderer:
         self.ambient = scene.ambient
         # shadows matter only when some shape can come between a point and a light
         self.any_occluder = scene.shadows and self._may_occlude()
+        self.inputs_out_of_range = False if self.wide else _out_of_range(scene, self.dtype)
+        self._saturated = False
 
     def _may_occlude(self) -> bool:
         if len(self.shapes) > 1:
@@ -175,26 +220,26 @@ class Renderer:
                   skip: int | None = None) -> _Hits:
         """Nearest hit of rays (o, d) with the scene's shapes."""
         n = o.shape[0]
-        best_t = np.full(n, np.inf)
+        dt = self.dtype
+        best_t = np.full(n, np.inf, dtype=dt)
         best_shape = np.full(n, -1)
         tri = np.full(n, -1)
-        b1 = np.zeros(n)
-        b2 = np.zeros(n)
+        b1 = np.zeros(n, dtype=dt)
+        b2 = np.zeros(n, dtype=dt)
         for k, s in enumerate(self.shapes):
             if k == skip:
                 continue
             if isinstance(s, Sphere):
-                t = ix.intersect_sphere(o, d, s.centre, s.radius, t_min)
+                t = ix.intersect_sphere(o, d, s.centre, s.radius, t_min, dtype=dt)
             elif isinstance(s, Rectangle):
                 t = ix.intersect_rectangle(o, d, s.centre, s.normal, s.tangent,
-                                           (s.size[0] / 2, s.size[1] / 2), t_min).t
+                                           (s.size[0] / 2, s.size[1] / 2), t_min, dtype=dt).t
             elif isinstance(s, Disk):
-                t = ix.intersect_disk(o, d, s.centre, s.normal, s.radius, t_min)
+                t = ix.intersect_disk(o, d, s.centre, s.normal, s.radius, t_min, dtype=dt)
             else:
                 m = s.mesh
-                v = m.vertices
+                v = self._mesh_array(k, "vertices")
                 f = m.faces
-                centre, radius = m.bounding_sphere
                 faces = self._cone_cull(k, o, d)
                 if faces is not None and faces.size == 0:
                     continue
@@ -202,7 +247,8 @@ class Renderer:
                 sc, sr = self._triangle_spheres(k)
                 if faces is not None:
                     sc, sr = sc[faces], sr[faces]
-                hit = ix.intersect_triangles_culled(o, d, v[ff[:, 0]], v[ff[:, 1]], v[ff[:, 2]], sc, sr, t_min)
+                hit = ix.intersect_triangles_culled(o, d, v[ff[:, 0]], v[ff[:, 1]], v[ff[:, 2]], sc, sr, t_min,
+                                                    dtype=dt)
                 index = hit.index if faces is None else np.where(hit.index >= 0, faces[np.maximum(hit.index, 0)], -1)
                 t = hit.t
                 closer = t < best_t
@@ -222,21 +268,32 @@ class Renderer:
             if not sel.any():
                 continue
             if isinstance(s, Sphere):
-                n_geo[sel] = _norm(p[sel] - np.asarray(s.centre))
+                n_geo[sel] = _norm(p[sel] - np.asarray(s.centre, dtype=dt))
             elif isinstance(s, (Rectangle, Disk)):
                 n_geo[sel] = np.asarray(s.normal)
             else:
-                n_geo[sel] = s.mesh.face_normals[tri[sel]]
+                n_geo[sel] = self._mesh_array(k, "face_normals")[tri[sel]]
         return _Hits(best_t, best_shape, p, n_geo, tri, b1, b2)
+
+    def _mesh_array(self, k: int, name: str) -> np.ndarray:
+        """A mesh's ``vertices``, ``face_normals`` or ``vertex_normals`` in the working precision."""
+        a = getattr(self.shapes[k].mesh, name)
+        if self.wide:
+            return a
+        cache = self.__dict__.setdefault("_mesh_arrays", {})
+        if (k, name) not in cache:
+            cache[k, name] = as_float_array(a, self.dtype)
+        return cache[k, name]
 
     def _triangle_spheres(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         cache = self.__dict__.setdefault("_tri_spheres", {})
         if k not in cache:
             m = self.shapes[k].mesh
-            tri = m.vertices[m.faces]  # (F, 3, 3)
+            tri = self._mesh_array(k, "vertices")[m.faces]  # (F, 3, 3)
             c = tri.mean(axis=1)
             r = np.sqrt(np.max(np.sum((tri - c[:, None, :]) ** 2, axis=-1), axis=1))
-            cache[k] = (c, r * (1 + 1e-9) + 1e-12)
+            rel, _, absolute, _ = self.margins
+            cache[k] = (c, r * (1 + rel) + absolute)
         return cache[k]
 
     def _cone_cull(self, k: int, o: np.ndarray, d: np.ndarray) -> np.ndarray | None:
@@ -260,30 +317,35 @@ class Renderer:
         to = c - o[0]
         dist = np.linalg.norm(to, axis=-1)
         inside = dist <= r
-        ang = np.arccos(np.clip((to @ axis) / np.maximum(dist, 1e-300), -1.0, 1.0))
-        widen = np.arcsin(np.clip(r / np.maximum(dist, 1e-300), 0.0, 1.0))
-        return np.nonzero(inside | (ang <= half + widen + 1e-9))[0]
+        floor = 1e-300 if self.wide else float(np.finfo(self.dtype).tiny)
+        ang = np.arccos(np.clip((to @ axis) / np.maximum(dist, floor), -1.0, 1.0))
+        widen = np.arcsin(np.clip(r / np.maximum(dist, floor), 0.0, 1.0))
+        return np.nonzero(inside | (ang <= half + widen + self.margins[1]))[0]
 
     def visible(self, p: np.ndarray, n_geo: np.ndarray, wi: np.ndarray, dist: np.ndarray,
-                source: np.ndarray | None = None) -> np.ndarray:
+                source: np.ndarray | None = None, skip: int | None = None) -> np.ndarray:
         """1 where the segment from p (lifted off its surface) along wi for dist is unblocked, else 0.
 
         ``source``: the light's position when it is a point; the rays are then cast from it back to
         the points (one common origin, so meshes are culled), which asks the same question.
+        ``skip``: a shape index that cannot block (an area light's own emitter, for its nodes).
         """
         if not self.any_occluder:
-            return np.ones(p.shape[0])
-        scale = RAY_EPSILON * (1.0 + np.linalg.norm(p, axis=-1))
+            return np.ones(p.shape[0], dtype=self.dtype)
+        scale = self.ray_epsilon * (1.0 + np.linalg.norm(p, axis=-1))
         side = np.sign(np.sum(n_geo * wi, axis=-1))
         o = p + (side * scale)[:, None] * n_geo
+        shorten = 1.0 - self.margins[3]
         if source is not None and p.shape[0] > 1:
+            source = np.asarray(source, dtype=self.dtype)
             to = o - source
             seg = np.linalg.norm(to, axis=-1)
-            back = to / np.maximum(seg, 1e-300)[:, None]
+            back = to / np.maximum(seg, 1e-300 if self.wide else float(np.finfo(self.dtype).tiny))[:, None]
             hits = self.intersect(np.broadcast_to(source, o.shape).copy(), back, t_min=0.0)
-            return (hits.t >= seg * (1.0 - 1e-9) - scale).astype(float)
-        hits = self.intersect(o, wi, t_min=0.0)
-        return (hits.t >= dist * (1.0 - 1e-9) - scale).astype(float)
+            return (hits.t >= seg * shorten - scale).astype(self.dtype)
+        hits = self.intersect(o, wi, t_min=0.0, skip=skip)
+        with np.errstate(over="ignore"):
+            return (hits.t >= dist * shorten - scale).astype(self.dtype)
 
     # -- shading ---------------------------------------------------------------------------
     def _direct(self, shape, p, n_shade, n_geo, wo, shadow_bits: np.ndarray | None = None) -> np.ndarray:
@@ -297,32 +359,75 @@ class Renderer:
         if self.any_occluder and lights:
             visibility = []
             for k, light in enumerate(lights):
-                ill = light.illuminate(p)
+                ill = self._illuminate(light, p)
                 vis = self.visible(p, n_geo, ill.wi, ill.distance, _source(light))
                 visibility.append(vis)
                 if shadow_bits is not None:
                     shadow_bits |= (vis < 0.5).astype(np.int64) << min(k, 62)
-        L = phong_illumination(p, n_shade, wo, shape.bsdf, lights, ambient=self.ambient, visibility=visibility)
+        if self.wide:
+            L = phong_illumination(p, n_shade, wo, shape.bsdf, lights, ambient=self.ambient, visibility=visibility)
+        else:
+            L = phong_illumination(p, n_shade, wo, shape.bsdf, lights, ambient=self.ambient, visibility=visibility,
+                                   dtype=self.dtype)
         for light in self.scene.area_lights:
             if light.shape == shape.name:
                 continue  # a planar or convex emitter does not light itself
-            L = L + self._area(light, shape, p, n_shade, n_geo, wo)
+            with np.errstate(over="ignore"):
+                L = L + self._area(light, shape, p, n_shade, n_geo, wo)
+            if not self.wide:
+                L = np.minimum(L, self._big)
         if self.scene.clamp is not None:
             L = np.clip(L, 0.0, self.scene.clamp)
         return L
 
+    def _illuminate(self, light, p: np.ndarray):
+        """``light.illuminate(p)`` in the working precision."""
+        return light.illuminate(p) if self.wide else light.illuminate(p, dtype=self.dtype)
+
+    @property
+    def _big(self) -> float:
+        return float_max(self.dtype)
+
     def _area_closed_form(self, light: AreaLight, p: np.ndarray, n: np.ndarray) -> np.ndarray:
         s = self.scene.shape(light.shape)
+        if self.wide:
+            if isinstance(s, Rectangle):
+                E = irradiance_polygon(1.0, p, n, s.corners())
+            elif isinstance(s, Disk):
+                E = irradiance_disk(1.0, p, n, s.centre, s.normal, s.radius)
+            else:
+                E = irradiance_sphere(1.0, p, n, s.centre, s.radius)
+            return np.asarray(E)[..., None] * np.asarray(light.radiance)
+        dt = self.dtype
         if isinstance(s, Rectangle):
-            E = irradiance_polygon(1.0, p, n, s.corners())
+            E = irradiance_polygon(1.0, p, n, s.corners(), dtype=dt)
         elif isinstance(s, Disk):
-            E = irradiance_disk(1.0, p, n, s.centre, s.normal, s.radius)
+            E = irradiance_disk(1.0, p, n, s.centre, s.normal, s.radius, dtype=dt)
         else:
-            E = irradiance_sphere(1.0, p, n, s.centre, s.radius)
-        return np.asarray(E)[..., None] * np.asarray(light.radiance)
+            E = irradiance_sphere(1.0, p, n, s.centre, s.radius, dtype=dt)
+        return self._times_radiance(np.asarray(E)[..., None], light)
+
+    def _times_radiance(self, x: np.ndarray, light: AreaLight) -> np.ndarray:
+        """x * Le in the working precision; float32: capped, and saturated where Le is beyond it."""
+        Le = as_float_array(light.radiance, self.dtype)
+        if self.wide:
+            return x * Le
+        big = self._big
+        beyond = np.asarray([abs(c) > big for c in light.radiance])
+        with np.errstate(over="ignore"):
+            return np.where((x > 0) & (beyond | (x >= big)), big, np.minimum(x * Le, big))
 
     def _area_nodes(self, light: AreaLight) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Quadrature nodes y (Q, 3), emitter normals (Q, 3) and area weights (Q,) (m^2)."""
+        key = ("nodes", light.shape, light.samples)
+        cache = self.__dict__.setdefault("_area_cache", {})
+        if key not in cache:
+            cache[key] = tuple(as_float_array(a, self.dtype) for a in self._area_nodes64(light))
+        return cache[key]
+
+    def _area_nodes64(self, light: AreaLight) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The quadrature rule of :meth:`_area_nodes` in float64 (rounded to the working precision
+        there: the nodes and weights are the rule, like Gauss-Legendre's tabulated nodes)."""
         s = self.scene.shape(light.shape)
         k = light.samples
         x, w = np.polynomial.legendre.leggauss(k)
@@ -357,17 +462,19 @@ class Renderer:
     def _area(self, light: AreaLight, shape, p, n_shade, n_geo, wo) -> np.ndarray:
         """Radiance reflected from an area light (closed form or quadrature)."""
         lambertian = isinstance(shape.bsdf, Lambert) or not shape.bsdf.has_lobe or not any(shape.bsdf.ks)
+        dt = self.dtype
         if lambertian and not self.any_occluder:
             E = self._area_closed_form(light, p, n_shade)
             facing = np.sum(n_shade * wo, axis=-1) > 0
-            return np.where(facing[:, None], np.asarray(shape.bsdf.kd) / math.pi * E, 0.0)
+            return np.where(facing[:, None], as_float_array(shape.bsdf.kd, dt) / math.pi * E, 0.0)
         y, ny, wt = self._area_nodes(light)
+        emitter = next(i for i, s in enumerate(self.shapes) if s.name == light.shape)
         from lightlab.illumination import shading_frame
 
-        frame = shading_frame(n_shade)
+        frame = shading_frame(n_shade, dt)
         wo_local = frame.to_local(wo)
-        out = np.zeros(p.shape)
-        Le = np.asarray(light.radiance)
+        out = np.zeros(p.shape, dtype=dt)
+        Le = as_float_array(light.radiance, dt)
         for j in range(y.shape[0]):
             dvec = y[j] - p
             r2 = np.sum(dvec * dvec, axis=-1)
@@ -377,18 +484,25 @@ class Renderer:
             cos_r = np.sum(wi * n_shade, axis=-1)
             g = np.where((cos_e > 0) & (cos_r > 0), cos_e * cos_r / r2, 0.0) * wt[j]
             if self.any_occluder:
-                vis = self.visible(p, n_geo, wi, r * (1 - 1e-7))
+                # float32: the lifted origin reaches the emitter's plane up to lift / cos_e early,
+                # beyond any tolerance; a convex emitter cannot hide its own front-facing node
+                vis = self.visible(p, n_geo, wi, r * (1 - 1e-7), skip=None if self.wide else emitter)
                 g = g * vis
             if not g.any():
                 continue
-            f = shape.bsdf.eval(frame.to_local(wi), wo_local)
-            out += f * g[:, None]
-        return out * Le
+            f = shape.bsdf.eval(frame.to_local(wi), wo_local) if self.wide else \
+                shape.bsdf.eval(frame.to_local(wi), wo_local, dtype=dt)
+            if self.wide:
+                out += f * g[:, None]
+            else:
+                with np.errstate(over="ignore"):
+                    out = np.where((f >= self._big) & (g[:, None] > 0), self._big, np.minimum(out + f * g[:, None], self._big))
+        return out * Le if self.wide else self._times_radiance(out, light)
 
     def shade(self, hits: _Hits, d: np.ndarray, camera: Camera | None = None,
               shadow_bits: np.ndarray | None = None) -> np.ndarray:
         """Radiance along rays with the given hits (no fog); ``shadow_bits`` as in :meth:`_direct`."""
-        L = np.zeros(hits.p.shape)
+        L = np.zeros(hits.p.shape, dtype=self.dtype)
         wo = -d
         for k, s in enumerate(self.shapes):
             sel = np.nonzero(hits.shape == k)[0]
@@ -404,7 +518,7 @@ class Renderer:
             else:
                 if isinstance(s, Mesh) and s.shading == "phong":
                     f = s.mesh.faces[hits.tri[sel]]
-                    vn = s.mesh.vertex_normals
+                    vn = self._mesh_array(k, "vertex_normals")
                     b1, b2 = hits.b1[sel], hits.b2[sel]
                     n_shade = _norm((1 - b1 - b2)[:, None] * vn[f[:, 0]] + b1[:, None] * vn[f[:, 1]] + b2[:, None] * vn[f[:, 2]])
                 else:
@@ -414,7 +528,11 @@ class Renderer:
                 if bits is not None:
                     shadow_bits[sel] = bits
             if s.name in self.emitters:
-                Ls = Ls + np.asarray(self.emitters[s.name].radiance)
+                if self.wide:
+                    Ls = Ls + np.asarray(self.emitters[s.name].radiance)
+                else:
+                    with np.errstate(over="ignore"):
+                        Ls = np.minimum(Ls + self._times_radiance(np.ones_like(Ls), self.emitters[s.name]), self._big)
             L[sel] = np.where(front[:, None], Ls, 0.0)
         return L
 
@@ -423,12 +541,13 @@ class Renderer:
         key = (shape.name, None if camera is None else camera.origin)
         cache = self.__dict__.setdefault("_gouraud_cache", {})
         if key not in cache:
-            v = shape.mesh.vertices
-            vn = shape.mesh.vertex_normals
+            k = next(i for i, s in enumerate(self.shapes) if s is shape)
+            v = self._mesh_array(k, "vertices")
+            vn = self._mesh_array(k, "vertex_normals")
             if camera is None:
                 wo = vn
             else:
-                wo = _norm(np.asarray(camera.origin) - v)
+                wo = _norm(np.asarray(camera.origin, dtype=self.dtype) - v)
             cache[key] = self._direct(shape, v, vn, vn, wo)
         return cache[key]
 
@@ -448,12 +567,14 @@ class Renderer:
         L = self.shade(hits, d, camera, bits)
         if self.scene.fog is not None:
             L = self.scene.fog.apply(L, hits.t)
+        if not self.wide and not self._saturated and bool(np.any(L >= self._big)):
+            self._saturated = True  # a node at the largest float: its pixel's true value is beyond it
         return L, self._surface_key(hits) ^ (bits * 1000003)
 
     def _render_tile(self, camera: Camera, spp: int | None, rows: slice, cols: slice
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         """Gauss-rule pixels of a tile, and the smallest and largest surface key of each pixel."""
-        o, d, weights = primary_rays(camera, spp, rows, cols)
+        o, d, weights = primary_rays(camera, spp, rows, cols, dtype=self.dtype)
         k2 = weights.size
         L, key = self._radiance(o, d, camera)
         h, w = rows.stop - rows.start, cols.stop - cols.start
@@ -463,15 +584,15 @@ class Renderer:
 
     def _film_keys(self, camera: Camera, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Surface keys (shape, flat face, shadowed lights) through film points, without shading."""
-        d = pixel_directions(camera, u.reshape(-1), v.reshape(-1))
-        o = np.broadcast_to(np.asarray(camera.origin, dtype=float), d.shape).copy()
+        d = pixel_directions(camera, u.reshape(-1), v.reshape(-1), dtype=self.dtype)
+        o = np.broadcast_to(np.asarray(camera.origin, dtype=self.dtype), d.shape).copy()
         hits = self.intersect(o, d)
         bits = np.zeros(o.shape[0], dtype=np.int64)
         if self.any_occluder and self.delta_lights:
             hit = np.nonzero(hits.shape >= 0)[0]
             for k, light in enumerate(self.delta_lights):
                 p = hits.p[hit]
-                ill = light.illuminate(p)
+                ill = self._illuminate(light, p)
                 # as in shading: the lit side of a one-sided surface only
                 vis = self.visible(p, hits.n_geo[hit], ill.wi, ill.distance, _source(light))
                 bits[hit] |= (vis < 0.5).astype(np.int64) << min(k, 62)
@@ -479,8 +600,8 @@ class Renderer:
 
     def _film_radiance(self, camera: Camera, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Radiance and surface keys through film points (u, v in [0, 1], any shape)."""
-        d = pixel_directions(camera, u.reshape(-1), v.reshape(-1))
-        o = np.broadcast_to(np.asarray(camera.origin, dtype=float), d.shape)
+        d = pixel_directions(camera, u.reshape(-1), v.reshape(-1), dtype=self.dtype)
+        o = np.broadcast_to(np.asarray(camera.origin, dtype=self.dtype), d.shape)
         L, key = self._radiance(o, d, camera)
         return L.reshape(*u.shape, 3), key.reshape(u.shape)
 
@@ -500,11 +621,12 @@ class Renderer:
         """
         rr, cc = np.nonzero(rough)
         W, H = camera.width, camera.height
-        g = np.arange(n + 1) / n
+        dt = self.dtype
+        g = (np.arange(n + 1) / n).astype(dt, copy=False)
         group = max(1, min(EDGE_GROUP, 65536 // ((n + 1) ** 2)))
         for i0 in range(0, rr.size, group):
-            r = rr[i0:i0 + group].astype(float)
-            c = cc[i0:i0 + group].astype(float)
+            r = rr[i0:i0 + group].astype(dt)
+            c = cc[i0:i0 + group].astype(dt)
             # corners (P, n+1, n+1): index [p, j (v), i (u)]
             u = (c[:, None, None] + g[None, None, :]) / W + 0.0 * g[None, :, None]
             v = (r[:, None, None] + g[None, :, None]) / H + 0.0 * g[None, None, :]
@@ -525,10 +647,11 @@ class Renderer:
             if other.any():
                 m = EDGE_SUBSUBPIXELS
                 p, j, i = np.nonzero(other)
-                gm = (np.arange(m) + 0.5) / m
+                gm = ((np.arange(m) + 0.5) / m).astype(dt, copy=False)
                 gu, gv = np.meshgrid(gm, gm, indexing="xy")
-                uu = (c[p][:, None] + (i[:, None] + gu.ravel()[None, :]) / n) / W
-                vv = (r[p][:, None] + (j[:, None] + gv.ravel()[None, :]) / n) / H
+                fi, fj = (i, j) if self.wide else (i.astype(dt), j.astype(dt))  # int + float32 -> float64
+                uu = (c[p][:, None] + (fi[:, None] + gu.ravel()[None, :]) / n) / W
+                vv = (r[p][:, None] + (fj[:, None] + gv.ravel()[None, :]) / n) / H
                 Lm, _ = self._film_radiance(camera, uu, vv)
                 cell[p, j, i] = Lm.mean(axis=1)
             value = cell.reshape(len(r), n * n, 3).mean(axis=1)
@@ -540,7 +663,10 @@ class Renderer:
         """Values of cells split by one straight discontinuity (see :meth:`_refine`)."""
         p, j, i = where
         W, H = camera.width, camera.height
-        corners = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])  # (du, dv) in the cell
+        dt = self.dtype
+        if not self.wide:  # integer + float32 arrays would promote to float64
+            i, j = i.astype(dt), j.astype(dt)
+        corners = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]], dtype=dt)  # (du, dv) in the cell
         sides = np.nonzero(cross)  # (cell index, side) pairs, two per cell
         cell_of = sides[0]
         side = sides[1]
@@ -563,8 +689,8 @@ class Renderer:
         x = x.reshape(-1, 2, 2)
         s = side.reshape(-1, 2)
         nq = K.shape[0]
-        area_a = np.empty(nq)
-        cen = np.empty((nq, 2, 2))  # centroid of polygon a and b, cell-local
+        area_a = np.empty(nq, dtype=dt)
+        cen = np.empty((nq, 2, 2), dtype=dt)  # centroid of polygon a and b, cell-local
         on_a = np.empty((nq, 4), dtype=bool)
         for q in range(nq):
             poly_a, poly_b = [], []
@@ -587,8 +713,8 @@ class Renderer:
         Lcen, kcen = self._film_radiance(camera, cu, cv)
         ka_cell = K[:, 0]  # corner 0 always lies on polygon a's side
         kb_cell = np.take_along_axis(K, ((s[:, 0] + 1) % 4)[:, None], axis=1)[:, 0]
-        mean_a = np.einsum("qk,qkc->qc", on_a.astype(float), Lk) / on_a.sum(axis=1)[:, None]
-        mean_b = np.einsum("qk,qkc->qc", (~on_a).astype(float), Lk) / (~on_a).sum(axis=1)[:, None]
+        mean_a = np.einsum("qk,qkc->qc", on_a.astype(dt), Lk) / on_a.sum(axis=1)[:, None].astype(dt)
+        mean_b = np.einsum("qk,qkc->qc", (~on_a).astype(dt), Lk) / (~on_a).sum(axis=1)[:, None].astype(dt)
         La = np.where((kcen[:, 0] == ka_cell)[:, None], Lcen[:, 0], mean_a)
         Lb = np.where((kcen[:, 1] == kb_cell)[:, None], Lcen[:, 1], mean_b)
         out = area_a[:, None] * La + (1.0 - area_a)[:, None] * Lb
@@ -620,7 +746,8 @@ class Renderer:
                 raise ValueError(f"scene {self.scene.name!r} has no camera")
             camera = self.scene.cameras[0]
         start = time.perf_counter()
-        img = np.zeros((camera.height, camera.width, 3))
+        self._saturated = False
+        img = np.zeros((camera.height, camera.width, 3), dtype=self.dtype)
         kmin = np.zeros((camera.height, camera.width), dtype=np.int64)
         kmax = np.zeros_like(kmin)
         k2 = 0
@@ -644,26 +771,28 @@ class Renderer:
                     nmax = pad_max[1 + dr:1 + dr + h, 1 + dc:1 + dc + w]
                     rough |= (nmin != kmin) | (nmax != kmax)
             self._refine(camera, img, rough, edge_subpixels)
-        return Image(camera.name, img, int(k2 or 0), time.perf_counter() - start)
+        overflow = self.inputs_out_of_range or self._saturated or bool(np.any(img >= self._big))
+        return Image(camera.name, img, int(k2 or 0), time.perf_counter() - start, self.dtype.name, overflow)
 
     def probes(self) -> list[ProbeResult]:
         """Irradiance E and outgoing radiance L at every probe of the scene."""
         out = []
+        dt = self.dtype
         for pr in self.scene.probes:
             s = self.scene.shape(pr.shape)
-            p = np.asarray([pr.position], dtype=float)
-            n = np.asarray([pr.normal], dtype=float)
-            wo = np.asarray([pr.view], dtype=float)
+            p = np.asarray([pr.position], dtype=dt)
+            n = np.asarray([pr.normal], dtype=dt)
+            wo = np.asarray([pr.view], dtype=dt)
             # irradiance: what a white Lambertian surface (kd = 1) would reflect, times pi
             white = Lambert(kd=1.0)
-            E = np.zeros(3)
+            E = np.zeros(3, dtype=dt)
             for light in self.delta_lights:
-                ill = light.illuminate(p)
+                ill = self._illuminate(light, p)
                 vis = self.visible(p, n, ill.wi, ill.distance)
                 cos = max(float(np.dot(n[0], ill.wi[0])), 0.0)
                 E = E + ill.E_perp[0] * cos * vis[0]
             if self.ambient is not None:
-                E = E + np.asarray(self.ambient.irradiance)
+                E = E + as_float_array(self.ambient.irradiance, dt)
             for light in self.scene.area_lights:
                 if light.shape == s.name:
                     continue
@@ -673,9 +802,41 @@ class Renderer:
                     E = E + self._area_closed_form(light, p, n)[0]
             L = self._direct(s, p, n, n, wo)[0]
             if s.name in self.emitters:
-                L = L + np.asarray(self.emitters[s.name].radiance)
+                L = L + as_float_array(self.emitters[s.name].radiance, dt)
+            if not self.wide:
+                E, L = np.minimum(E, self._big), np.minimum(L, self._big)
             out.append(ProbeResult(pr.name, pr.position, pr.normal, pr.view, E, L))
         return out
+
+
+def _out_of_range(scene: Scene, dtype: np.dtype) -> bool:
+    """Whether a nonzero number of the scene (lights, shapes, BRDFs, meshes, fog, cameras) lies
+    beyond ``dtype``'s largest float or below its smallest subnormal (it would enter as that
+    largest float, or as 0)."""
+    info = np.finfo(dtype)
+    big, small = float(info.max), float(info.smallest_subnormal) / 2
+
+    def bad(x) -> bool:
+        if isinstance(x, (bool, str, type(None))):
+            return False
+        if isinstance(x, (int, float, np.floating, np.integer)):
+            a = abs(float(x))
+            return a > big or 0.0 < a < small
+        if isinstance(x, np.ndarray):
+            if x.dtype.kind not in "fi" or x.size == 0:
+                return False
+            a = np.abs(x.astype(np.float64))
+            return bool(np.any(a > big) or np.any((a > 0) & (a < small)))
+        if isinstance(x, (tuple, list)):
+            return any(bad(v) for v in x)
+        if hasattr(x, "__dataclass_fields__"):
+            return any(bad(getattr(x, f)) for f in x.__dataclass_fields__ if f not in ("raw", "path", "content_hash"))
+        for name in ("vertices", "vertex_normals"):  # a TriangleMesh
+            if hasattr(x, name):
+                return bad(np.asarray(getattr(x, name)))
+        return False
+
+    return any(bad(part) for part in (scene.lights, scene.shapes, scene.fog, scene.clamp, scene.cameras))
 
 
 def _area_centroid(poly: np.ndarray) -> tuple[float, np.ndarray]:
@@ -701,11 +862,11 @@ def _geometry(s) -> dict:
 
 
 def render(scene: Scene, camera: Camera | None = None, spp: int | None = None,
-           progress: Progress | None = None) -> Image:
-    """Render a scene's camera (see :meth:`Renderer.render`)."""
-    return Renderer(scene).render(camera, spp, progress)
+           progress: Progress | None = None, dtype=np.float64) -> Image:
+    """Render a scene's camera (see :meth:`Renderer.render`) in ``dtype`` (np.float64 or np.float32)."""
+    return Renderer(scene, dtype).render(camera, spp, progress)
 
 
-def probe(scene: Scene) -> list[ProbeResult]:
-    """Evaluate a scene's probes (see :meth:`Renderer.probes`)."""
-    return Renderer(scene).probes()
+def probe(scene: Scene, dtype=np.float64) -> list[ProbeResult]:
+    """Evaluate a scene's probes (see :meth:`Renderer.probes`) in ``dtype`` (np.float64 or np.float32)."""
+    return Renderer(scene, dtype).probes()
