@@ -545,8 +545,9 @@ def irradiance_point(I: Any, light_position: Any, x: Any, n: Any, dtype: Any = n
     -------
     numpy.ndarray
         Irradiance, in W m^-2. A receiver facing away (or edge-on) gets 0. At ``d = 0`` (receiver
-        at the source) the point source is singular and the result is ``inf`` for ``I > 0``; the
-        renderer never evaluates there.
+        at the source) the point source is singular: the result is capped at the largest float for
+        ``I > 0`` (as :class:`lightlab.lights.PointLight` does), never ``inf`` or NaN; so is a result
+        beyond the float range (d^2 below the smallest normal float, or I cos / d^2 overflowing).
 
     Examples
     --------
@@ -562,8 +563,10 @@ def irradiance_point(I: Any, light_position: Any, x: Any, n: Any, dtype: Any = n
     d = _norm(to_light)
     d_safe = np.where(d > 0, d, 1.0)
     cos_theta = np.maximum(_dot(n, to_light) / d_safe, 0.0)
-    E = I * cos_theta / d_safe**2
-    return np.where(d > 0, E, np.where(I > 0, np.inf, 0.0).astype(dt, copy=False))
+    big = np.finfo(dt).max
+    with np.errstate(over="ignore", under="ignore"):
+        E = np.minimum(I * cos_theta / np.maximum(d_safe * d_safe, np.finfo(dt).tiny), big)
+    return np.where(d > 0, E, np.where(I > 0, big, 0.0).astype(dt, copy=False))
 
 
 def irradiance_directional(E_perp: Any, direction: Any, n: Any) -> np.ndarray:

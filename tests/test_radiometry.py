@@ -451,7 +451,12 @@ class TestPointSource:
 
     def test_unnormalised_normal_and_singularity(self):
         assert float(irradiance_point(4.0, [0, 0, 2], [0, 0, 0], [0, 0, 5])) == pytest.approx(1.0, rel=ROUNDING)
-        assert float(irradiance_point(4.0, [0, 0, 0], [0, 0, 0], [0, 0, 1])) == np.inf  # documented
+        # documented singular limit: capped at the largest float, never inf (the "no Inf" rule)
+        assert float(irradiance_point(4.0, [0, 0, 0], [0, 0, 0], [0, 0, 1])) == np.finfo(float).max
+        # I / d^2 beyond the float range (d^2 underflows to 0 at d = 1e-200): capped, no inf, no overflow,
+        # division or invalid warning (underflow of the squares is harmless: it is what is being capped)
+        with np.errstate(over="raise", divide="raise", invalid="raise"):
+            assert float(irradiance_point(4.0, [0, 0, 1e-200], [0, 0, 0], [0, 0, 1])) == np.finfo(float).max
         assert float(irradiance_point(0.0, [0, 0, 0], [0, 0, 0], [0, 0, 1])) == 0.0
         with pytest.raises(ValueError):
             irradiance_point(1.0, [0, 0, 1], [0, 0, 0], [0, 0, 0])
