@@ -38,13 +38,21 @@ from lightlab.colour import (
     linear_sRGB_to_XYZ,
     spectrum_to_XYZ,
 )
-from lightlab.lights import AmbientLight, DirectionalLight, PointLight, SpotLight
-from lightlab.scene.schema import AreaLight, Disk, Rectangle, Scene, Sphere
+from lightlab.lights import AmbientLight
+from lightlab.scene.schema import SPECTRAL_FIELDS, AreaLight, Disk, Rectangle, Scene, Sphere
 
 __all__ = ["colour_items", "photometry_rows", "published_checks", "colour_document", "shape_area", "PUBLISHED"]
 
-_LIGHT_FIELD = {PointLight: "intensity", SpotLight: "intensity", DirectionalLight: "irradiance",
-                AreaLight: "radiance", AmbientLight: "irradiance"}
+_LIGHT_FIELD = SPECTRAL_FIELDS | {AmbientLight: "irradiance"}
+"""Each light type's colour field."""
+
+
+def _lights(scene: Scene):
+    """(index, light, colour field, its spectrum or None) for every light with a colour."""
+    for k, light in enumerate(scene.lights):
+        attr = _LIGHT_FIELD.get(type(light))
+        if attr is not None:
+            yield k, light, attr, scene.spectrum_of("lights", k, attr)
 
 
 def shape_area(shape: Any) -> float | None:
@@ -94,11 +102,7 @@ def colour_items(scene: Scene) -> list[dict]:
     Black colours (an emitter's ``kd = 0``) are left out: they have no chromaticity.
     """
     out = []
-    for k, light in enumerate(scene.lights):
-        attr = _LIGHT_FIELD.get(type(light))
-        if attr is None:
-            continue
-        spectrum = scene.spectrum_of("lights", k, attr)
+    for k, light, attr, spectrum in _lights(scene):
         value = getattr(light, attr)
         if spectrum is None and not any(value):
             continue
@@ -116,11 +120,7 @@ def colour_items(scene: Scene) -> list[dict]:
 def photometry_rows(scene: Scene) -> list[dict]:
     """The photometric table of every light: ``[{"scene", "light", "rows": [LightRow dicts]}]``."""
     out = []
-    for k, light in enumerate(scene.lights):
-        attr = _LIGHT_FIELD.get(type(light))
-        if attr is None:
-            continue
-        spectrum = scene.spectrum_of("lights", k, attr)
+    for k, light, _attr, spectrum in _lights(scene):
         area = shape_area(scene.shape(light.shape)) if isinstance(light, AreaLight) else None
         rows = photometry.light_table(light, spectrum, area_m2=area)
         label = f"lights[{k}] {light.kind}" + (f" on {light.shape}" if isinstance(light, AreaLight) else "")

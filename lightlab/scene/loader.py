@@ -36,6 +36,7 @@ from lightlab.lights import (
 )
 from lightlab.scene.checks import CHECKS
 from lightlab.scene.schema import (
+    SPECTRAL_FIELDS,
     AreaLight,
     Camera,
     Disk,
@@ -490,9 +491,7 @@ def _light(r: _Reader, shapes: dict[str, Any]) -> Any:
         r.fail(str(exc))
     r.finish()
     if not isinstance(colour, tuple):
-        attr = {PointLight: "intensity", SpotLight: "intensity", DirectionalLight: "irradiance",
-                AreaLight: "radiance"}[type(light)]
-        _SPECTRA_OF[id(light)] = {attr: colour}
+        _SPECTRA_OF[id(light)] = {SPECTRAL_FIELDS[type(light)]: colour}
     return light
 
 

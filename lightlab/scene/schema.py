@@ -43,6 +43,7 @@ __all__ = [
     "Probe",
     "Scene",
     "SpectralColour",
+    "SPECTRAL_FIELDS",
     "orthonormal_basis",
 ]
 
