@@ -132,8 +132,8 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def _render_spectral(args: argparse.Namespace, scene, cameras, paths) -> int:
-    """A spectral scene: per-wavelength renders integrated to XYZ; the EXR holds linear RGB (Mitsuba's
-    matrix) and the XYZ image beside it (``NAME.xyz.exr``)."""
+    """A spectral scene: its spectral terms rendered and integrated to XYZ (:mod:`lightlab.render.spectral`);
+    the EXR holds linear RGB (Mitsuba's matrix) and the XYZ image beside it (``NAME.xyz.exr``)."""
     from lightlab.io.exr import write_exr
     from lightlab.progress import progress_bar
     from lightlab.render.products import image_metadata, write_image
@@ -144,11 +144,12 @@ def _render_spectral(args: argparse.Namespace, scene, cameras, paths) -> int:
     for camera, path in zip(cameras, paths):
         with progress_bar(f"{scene.name} [{camera.name}] wavelengths", 1) as update:
             image = render_spectral(scene, camera, args.spp, progress=update)
-        meta = image_metadata(scene, camera.name, "lightlab", image.spp, image.seconds, spectral_nodes=image.nodes,
-                              spectral_step_nm=scene.spectral_step)
+        meta = image_metadata(scene, camera.name, "lightlab", image.spp, image.seconds, spectral_method=image.method,
+                              spectral_passes=image.passes)
         exr, png = write_image(path, image.radiance, meta)
         xyz = write_exr(path.with_suffix(".xyz.exr"), image.xyz, meta | {"lightlab_units": "CIE XYZ (relative: flat 1 -> Y = 1)"})
-        print(f"{exr}  ({camera.width}x{camera.height}, {image.nodes} wavelengths, {image.spp} footprint nodes/pixel, "
+        print(f"{exr}  ({camera.width}x{camera.height}, spectral: {image.passes} pass{'es' if image.passes != 1 else ''} "
+              f"of spectral terms, {image.spp} footprint nodes/pixel, "
               f"{image.seconds:.2f} s; XYZ {xyz}; preview {png})")
     return 0
 

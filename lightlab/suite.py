@@ -143,6 +143,7 @@ def _scene_result(scene: Scene, out: Path, refresh: bool, variant: str | None, r
 
         entry["spectral"] = True
         entry["spectral_info"] = {"nodes": len(scene_nodes(scene)), "step_nm": scene.spectral_step,
+                                  "image_method": "spectral terms (exact integrals)",
                                   "mitsuba_variant": _spectral_variant(validation),
                                   "note": "every colour is sent to Mitsuba as a spectrum (no RGB upsampling); Mitsuba's "
                                           "spectral results divided by its CMF normalisation bias 1.0010"}

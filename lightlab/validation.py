@@ -35,8 +35,9 @@ def spectral_note(scene: Scene) -> str:
     """How a spectral scene is compared (for the report and ``lightlab compare``)."""
     from lightlab.render.spectral import scene_nodes
 
-    return (f"spectral scene: lightlab renders {len(scene_nodes(scene))} wavelengths "
-            f"(a {scene.spectral_step:g} nm grid over 360-830 nm and the samples of sampled spectra) integrated against the CIE 1931 CMFs; Mitsuba renders "
+    return (f"spectral scene: lightlab renders images by their spectral terms (geometric factors times spectral "
+            f"products integrated exactly against the CIE 1931 CMFs) and probes at {len(scene_nodes(scene))} wavelengths "
+            f"(a {scene.spectral_step:g} nm grid over 360-830 nm and the samples of sampled spectra); Mitsuba renders "
             "in its spectral variant; compared in CIE XYZ. Every colour goes to Mitsuba as a spectrum (grey RGB "
             "as a 'uniform' spectrum), so Mitsuba's RGB upsampling (Jakob & Hanika 2019; emitters also "
             "multiplied by D65) never applies. Mitsuba's spectral results are divided by 1.0010 "

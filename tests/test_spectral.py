@@ -41,7 +41,7 @@ from lightlab.compare import rgb_to_xyz
 from lightlab.errors import LightlabError
 from lightlab.lights import DirectionalLight, PointLight
 from lightlab.render.renderer import Renderer
-from lightlab.render.spectral import probe_spectral, render_spectral, scene_nodes
+from lightlab.render.spectral import scene_terms, probe_spectral, render_spectral, scene_nodes
 from lightlab.scene import load_scene
 from lightlab.scene.schema import AreaLight
 
@@ -571,7 +571,7 @@ def test_spectral_render_of_blackbody_on_sampled_reflectance_matches_the_continu
     want = PROBE_GEOMETRY["under"] * L_unit  # the camera's patch lies under the light
     errors = {}
     for step in (5.0, 1.0):
-        image = render_spectral(with_step(scene, step))
+        image = render_spectral(with_step(scene, step), method="nodes")
         assert image.xyz.shape == (4, 4, 3)
         # the RGB image is the XYZ through Mitsuba's matrix
         np.testing.assert_allclose(rgb_to_xyz(image.radiance), image.xyz, rtol=ROUNDING_RTOL, atol=1e-15)
@@ -581,6 +581,20 @@ def test_spectral_render_of_blackbody_on_sampled_reflectance_matches_the_continu
     assert np.all(errors[5.0] <= GRID_5NM_RTOL), errors
     assert np.all(errors[1.0] <= GRID_1NM_RTOL), errors
     assert np.all(errors[1.0] * GRID_REFINEMENT <= errors[5.0]), errors
+    # the default method integrates each term's spectral product on its own breakpoints: no grid error
+    terms = render_spectral(scene)
+    assert terms.method == "terms" and terms.passes == 1  # one light, one Lambertian shape: one term
+    err = np.max(rel_err(terms.xyz.reshape(-1, 3), want), axis=0)
+    print(f"terms method: relative error {err}")
+    assert np.all(err <= TERMS_RTOL), err
+
+
+TERMS_RTOL = 3e-5
+"""The terms method against the continuous integral (analytic Planck): lightlab's blackbody spectrum is
+Planck sampled at 1 nm, whose linear interpolant errs by h^2 (d ln B / d lambda)^2 / 8, about 4e-5 locally
+near 400 nm at 3000 K; weighted by the CMFs and the paint, measured 1.4e-5 (Y), 9.7e-6 (X), 1.2e-5 (Z).
+The same floor as the 1 nm node rule (1.9e-5): the terms method adds no error of its own beyond the
+spectra's own sampling, and is 25x below the 5 nm rule."""
 
 
 def test_probe_spectral_matches_the_continuous_integral(tmp_path):
@@ -634,12 +648,105 @@ def test_narrow_line_on_a_10nm_grid_is_integrated_exactly(tmp_path):
         np.testing.assert_allclose(rgb_to_xyz(r.E), g * line_xyz, rtol=ROUNDING_RTOL, atol=ROUNDING_RTOL * g * scale)
         np.testing.assert_allclose(rgb_to_xyz(r.L), kd / math.pi * g * line_xyz, rtol=ROUNDING_RTOL,
                                    atol=ROUNDING_RTOL * g * scale)
-    image = render_spectral(scene)
     want = kd / math.pi * PROBE_GEOMETRY["under"] * line_xyz
-    np.testing.assert_allclose(image.xyz.reshape(-1, 3), np.broadcast_to(want, (16, 3)), rtol=TINY_PATCH_RTOL,
-                               atol=TINY_PATCH_RTOL * float(np.max(want)))
-    assert image.nodes == 50  # 48 grid nodes + 695 and 705 (700 is on the grid)
+    for method in ("nodes", "terms"):  # per-wavelength nodes, and the exact term integrals
+        image = render_spectral(scene, method=method)
+        np.testing.assert_allclose(image.xyz.reshape(-1, 3), np.broadcast_to(want, (16, 3)), rtol=TINY_PATCH_RTOL,
+                                   atol=TINY_PATCH_RTOL * float(np.max(want)))
+        if method == "nodes":
+            assert image.nodes == 50  # 48 grid nodes + 695 and 705 (700 is on the grid)
     assert {695.0, 700.0, 705.0} <= set(scene_nodes(scene).tolist())
+
+
+MIXED_SCENE = """\
+name = "mixed"
+spectral_step = 1.0
+
+[[shapes]]
+name = "lamp"
+type = "rectangle"
+center = [0.0, 0.0, 1.5]
+normal = [0.3, 0.0, -1.0]
+size = [0.6, 0.4]
+bsdf = { type = "lambert", kd = 0.3 }
+
+[[lights]]
+type = "area"
+shape = "lamp"
+radiance = { type = "illuminant", name = "A", scale = 0.01 }
+samples = 6
+
+[[lights]]
+type = "spot"
+position = [1.0, -1.0, 2.0]
+target = [0.3, -0.2, 0.0]
+intensity = { type = "blackbody", temperature = 4500.0, scale = 1e-3 }
+
+[[lights]]
+type = "ambient"
+irradiance = 0.05
+
+[[shapes]]
+name = "floor"
+type = "rectangle"
+center = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+size = [4.0, 4.0]
+bsdf = { type = "lambert", kd = { type = "samples", wavelengths = [400.0, 550.0, 700.0], values = [0.2, 0.6, 0.3] } }
+
+[[shapes]]
+name = "ball"
+type = "sphere"
+center = [0.2, 0.3, 0.35]
+radius = 0.35
+bsdf = { type = "modified-phong", exponent = 20.0, kd = { type = "samples", wavelengths = [380.0, 480.0, 780.0], values = [0.1, 0.5, 0.1] }, ks = { type = "samples", wavelengths = [380.0, 780.0], values = [0.3, 0.1] } }
+
+[fog]
+mode = "linear"
+start = 2.0
+end = 6.0
+color = 0.02
+
+[camera]
+origin = [0.0, -3.0, 2.5]
+target = [0.0, 0.2, 0.5]
+up = [0.0, 0.0, 1.0]
+fov = 55.0
+width = 12
+height = 9
+spp = 1
+"""
+
+
+def test_terms_and_nodes_agree_on_a_scene_with_every_kind_of_term(tmp_path):
+    """The two spectral methods are independent computations: per-wavelength radiance at 1 nm nodes
+    integrated against the CMFs, and geometric factors times exactly integrated spectral products. A scene
+    with an area light seen directly (the emission term, subtracted from the channels it lights), a spot,
+    ambient light, linear fog with a colour, shadows, and a sampled diffuse and specular BRDF: they agree to
+    1e-8 of the image's largest value: every spectrum here is piecewise linear on the 1 nm grid (the
+    samples, illuminant A and the blackbody as lightlab holds them), so both integrate the same functions
+    except that products of two such are quadratic within a 1 nm cell (nodes: linear through the products;
+    terms: sampled on the union of breakpoints): measured 6.4e-11. A missing or doubled term (the emission
+    not subtracted: the lamp's pixels off by a factor of 2; the fog colour dropped: 1e-2) is >= 1e-2."""
+    scene = load_scene(write(tmp_path, "mixed", MIXED_SCENE))
+    kinds = {t.kind for t in scene_terms(scene)}
+    assert kinds == {"kd", "ks", "emission", "fog"}
+    terms = render_spectral(scene, method="terms")
+    nodes = render_spectral(scene, method="nodes")
+    assert terms.passes < nodes.passes
+    scale = float(np.max(np.abs(nodes.xyz)))
+    diff = float(np.max(np.abs(terms.xyz - nodes.xyz))) / scale
+    print(f"terms vs 1 nm nodes: {diff:.2e} of the image maximum; passes {terms.passes} vs {nodes.passes}")
+    assert diff <= 1e-8
+
+
+def test_clamp_is_refused_for_spectral_scenes(tmp_path):
+    # the seed's clamp acts per RGB channel: no spectral meaning; refused at load and by the renderer
+    with pytest.raises(LightlabError, match="clamp"):
+        load_scene(write(tmp_path, "clamped", "clamp = 1.0\n" + MIXED_SCENE))
+    scene = load_scene(write(tmp_path, "mixed", MIXED_SCENE))
+    with pytest.raises(ValueError, match="clamp"):
+        render_spectral(dataclasses.replace(scene, clamp=1.0))
 
 
 BOX_TOML = '{ type = "samples", wavelengths = [500.0, 600.0], values = [1.0, 1.0] }'

@@ -135,8 +135,10 @@ def spectral_info(scene: dict) -> dict | None:
         return None
     info = scene.get("spectral_info") if isinstance(scene.get("spectral_info"), dict) else {}
     parts = []
+    if info.get("image_method"):
+        parts.append(f"images by {info['image_method']}")
     if info.get("nodes") is not None:
-        parts.append(f"{fmt(info['nodes'])} wavelength nodes")
+        parts.append(f"{fmt(info['nodes'])} wavelength nodes" + (" for probes" if info.get("image_method") else ""))
     if as_float(info.get("step_nm")) is not None:
         parts.append(f"{as_float(info['step_nm']):g} nm step")
     if info.get("mitsuba_variant"):

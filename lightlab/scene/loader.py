@@ -663,7 +663,7 @@ def _load(file: str, path: Path, data: dict, data_bytes: bytes, colours: list) -
     spectra = _spectral_colours(lights, list(shapes.values()))
     step = 5.0 if step_given is None else step_given
     if spectra:
-        _check_spectral(top, colours, checks_raw)
+        _check_spectral(top, colours, checks_raw, clamp)
         if step not in SPECTRAL_STEPS:
             top.fail(f"must be one of {', '.join(f'{v:g}' for v in SPECTRAL_STEPS)} (nm), got {step:g}", "spectral_step")
     elif step_given is not None:
@@ -688,8 +688,11 @@ def _spectral_colours(lights: list, shapes: list) -> tuple[SpectralColour, ...]:
     return tuple(out)
 
 
-def _check_spectral(top: _Reader, colours: list, checks: list) -> None:
-    """A spectral scene's other colours must be grey (flat spectra), and it has no analytic checks."""
+def _check_spectral(top: _Reader, colours: list, checks: list, clamp: float | None) -> None:
+    """A spectral scene's other colours must be grey (flat spectra), and it has no analytic checks and
+    no clamp."""
+    if clamp is not None:
+        top.fail("a spectral scene cannot be clamped: the seed's clamp acts per RGB channel", "clamp")
     for key, value in colours:
         if isinstance(value, _PhotometricRGB):
             raise LightlabError(f"{top.file}: {key}: in a spectral scene a photometric value needs its spectral shape: "
