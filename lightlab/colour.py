@@ -270,11 +270,30 @@ def planck_radiance(wavelength_nm: Any, temperature_K: float) -> np.ndarray:
 _KINDS = ("samples", "constant", "illuminant", "blackbody", "monochromatic")
 
 
+D_SERIES_CCT = {"D50": 5000.0, "D55": 5500.0, "D65": 6500.0, "D75": 7500.0}
+"""Nominal correlated colour temperatures (K) of the CIE daylight illuminants; the CIE computes their
+SPDs at ``T x 1.4388 / 1.4380`` (the 1968 revision of c2), e.g. 6504 K for D65."""
+
+
 @lru_cache(maxsize=None)
 def _illuminant_values(name: str) -> tuple[float, ...]:
     sd = colour.SDS_ILLUMINANTS[name].copy()
-    sd.align(colour.SpectralShape(CMF_RANGE[0], CMF_RANGE[1], 1.0))
-    return tuple(float(v) for v in sd.values)
+    end = float(sd.shape.end)
+    if name in D_SERIES_CCT and end < CMF_RANGE[1]:
+        # colour-science's daylight tables stop at 780 nm; the CIE's run to 830 nm. Beyond the table,
+        # the CIE's own definition: S0 + M1 S1 + M2 S2 at the illuminant's CCT (reproduces D65's table
+        # to 8e-6), scaled to meet the table at its last sample.
+        xy = colour.temperature.CCT_to_xy_CIE_D(D_SERIES_CCT[name] * 1.4388 / 1.4380)
+        daylight = colour.colorimetry.sd_CIE_illuminant_D_series(xy)
+        tail = np.arange(end + 5.0, CMF_RANGE[1] + 1.0, 5.0)
+        k = float(sd[end]) / float(daylight[end])
+        wavelengths = np.concatenate([sd.wavelengths, tail])
+        values = np.concatenate([sd.values, k * daylight[tail]])
+    else:
+        wavelengths, values = sd.wavelengths, sd.values
+    grid = np.arange(CMF_RANGE[0], CMF_RANGE[1] + 1.0, 1.0)
+    # linear between the table's samples; beyond a table that ends early, its last value
+    return tuple(float(v) for v in np.interp(grid, wavelengths, values))
 
 
 def _grid_1nm() -> tuple[float, ...]:
@@ -401,10 +420,11 @@ class Spectrum:
     def illuminant(cls, name: str, scale: float = 1.0) -> Spectrum:
         """A CIE illuminant's relative SPD (D65 = 100 at 560 nm) on the 1 nm grid 360..830, times scale.
 
-        The data are colour-science's ``SDS_ILLUMINANTS[name]`` aligned to 360..830 nm at 1 nm with
-        colour-science's defaults for these tables: linear interpolation between the table's samples
-        and *constant* extrapolation beyond its range (colour's D65 ends at 780 nm, so 781..830 nm
-        hold the 780 nm value, 63.3828; CIE 015:2018's D65 falls to 60.3 at 830 nm).
+        The data are colour-science's ``SDS_ILLUMINANTS[name]`` on 360..830 nm at 1 nm, linear between
+        the table's samples. colour-science's daylight tables (D50, D55, D65, D75) end at 780 nm; beyond,
+        the CIE's definition of daylight (S0 + M1 S1 + M2 S2, CIE 015:2018 section 4.1) continues them
+        to 830 nm as the CIE's tables do (D65: 60.3125 at 830 nm). Any other table ending early holds
+        its last value.
 
         Parameters
         ----------

@@ -10,7 +10,7 @@ radiant value).
 Constants
 
 - :data:`K_m`            683 lm/W, the maximum luminous efficacy of photopic vision.
-- :data:`K_D65`          luminous efficacy of D65 over 360..830 nm (about 183.4 lm/W): the RGB assumption.
+- :data:`K_D65`          luminous efficacy of D65 over 360..830 nm (about 184.4 lm/W): the RGB assumption.
 - :data:`RGB_LUMINANCE`  (0.2126, 0.7152, 0.0722): the Y row of linear sRGB (IEC 61966-2-1).
 - :data:`QUANTITIES`     the six radiometric quantities and their photometric partners.
 
@@ -186,7 +186,7 @@ def luminous_efficacy(s: Spectrum) -> float:
 
 
 K_D65: float = luminous_efficacy(Spectrum.illuminant("D65"))
-"""Luminous efficacy of CIE D65 over 360..830 nm, lm/W (about 183.4): the assumption for RGB lights.
+"""Luminous efficacy of CIE D65 over 360..830 nm, lm/W (about 184.4): the assumption for RGB lights.
 
 D65 as :meth:`lightlab.colour.Spectrum.illuminant` gives it (colour-science's table to 780 nm,
 held constant to 830 nm).

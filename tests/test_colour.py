@@ -48,6 +48,8 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # colour-science's SciPy notice, if lightlab.colour did not already import it
     import colour
 
+import cie_d65
+
 pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")  # no overflow / invalid-value warnings
 
 REPO = Path(__file__).resolve().parents[1]
@@ -208,12 +210,12 @@ def test_illuminant_is_colours_table_on_the_1nm_grid():
     d65 = Spectrum.illuminant("D65")
     assert d65.wavelengths == tuple(float(w) for w in range(360, 831))
     assert d65(560.0) == 100.0  # relative SPD, 100 at 560 nm
-    raw = colour.SDS_ILLUMINANTS["D65"]
-    # inside colour's table (to 780 nm) the values are its linear interpolation (exact at 5 nm samples)
-    lam = np.arange(360.0, 781.0)
-    np.testing.assert_allclose(d65(lam), np.interp(lam, raw.wavelengths, raw.values), rtol=1e-14)
-    # beyond 780 nm, colour's constant extrapolation
-    assert set(d65.values[-50:]) == {float(raw.values[-1])}
+    # the CIE's table, linear between its 5 nm samples: colour-science's to 780 nm, then the CIE's
+    # published values to 830 nm (lightlab continues colour's table with the CIE daylight formula,
+    # which reproduces the published values to their 4-6 printed digits: 1e-5)
+    lam = np.arange(360.0, 831.0)
+    np.testing.assert_allclose(d65(lam[:421]), cie_d65.d65(lam[:421]), rtol=1e-14)
+    np.testing.assert_allclose(d65(lam[420:]), cie_d65.d65(lam[420:]), rtol=1e-5)
 
 
 # -- Planck ----------------------------------------------------------------------------------------

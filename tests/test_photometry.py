@@ -42,6 +42,8 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # colour-science's SciPy notice, if not already imported
     import colour
 
+import cie_d65
+
 pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
 
 _TABLE = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
@@ -95,14 +97,16 @@ def test_luminous_of_a_sampled_spectrum_against_brute_force():
 
 
 def test_k_d65_against_colour_science():
+    # the CIE's D65 to 830 nm (colour-science's table to 780 nm, the published values beyond)
+    wl = np.arange(360.0, 831.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        d65 = colour.SDS_ILLUMINANTS["D65"].copy().align(colour.SpectralShape(360, 830, 1))
+        d65 = colour.SpectralDistribution(cie_d65.d65(wl), wl)
         expected = colour.luminous_efficacy(d65)
     # colour: trapezoid of the product on the 1 nm samples; lightlab: the exact integral of the
     # product of the two linear interpolants; they differ by O(h^2), measured 1.6e-6 relative
     assert K_D65 == pytest.approx(expected, rel=1e-5)
-    assert 183.0 < K_D65 < 184.0
+    assert 184.0 < K_D65 < 185.0
 
 
 def test_luminous_efficacy_rejects_a_zero_spectrum():

@@ -31,6 +31,8 @@ from statistics import NormalDist
 import numpy as np
 import pytest
 
+import cie_d65
+
 # lightlab.colour imports colour-science with its SciPy warning silenced; import it first so that the
 # plain ``import colour`` below finds the module already loaded (and does not warn again)
 import lightlab.colour as lc  # noqa: I001
@@ -75,8 +77,8 @@ def cmf(wavelength_nm) -> np.ndarray:
 
 
 def d65(wavelength_nm) -> np.ndarray:
-    """D65 relative SPD, colour-science's 5 nm table interpolated linearly (held constant past 780 nm)."""
-    return np.interp(np.asarray(wavelength_nm, dtype=float), D65_WL, D65_VALUES)
+    """D65 relative SPD: the CIE's 5 nm table to 830 nm (tests/cie_d65.py), interpolated linearly."""
+    return cie_d65.d65(wavelength_nm)
 
 
 def midpoint_nodes(h: float, lo: float = 360.0, hi: float = 830.0) -> np.ndarray:
@@ -327,9 +329,12 @@ def test_each_spectrum_type_parses_to_its_values(tmp_path):
     np.testing.assert_array_equal(bb.wavelengths, np.arange(360.0, 831.0))
     np.testing.assert_allclose(bb.values, BLACKBODY_SCALE * planck(np.arange(360.0, 831.0), BLACKBODY_T),
                                rtol=ROUNDING_RTOL)
-    # D65: colour-science's table on 360..830 nm (100 at 560 nm), times scale
+    # D65: the CIE's table on 360..830 nm (100 at 560 nm), times scale
     illum = scene.spectrum_of("lights", 1, "irradiance")
-    np.testing.assert_allclose(illum(np.arange(360.0, 831.0)), 0.01 * d65(np.arange(360.0, 831.0)), rtol=ROUNDING_RTOL)
+    np.testing.assert_allclose(illum(np.arange(360.0, 781.0)), 0.01 * d65(np.arange(360.0, 781.0)), rtol=ROUNDING_RTOL)
+    # beyond 780 nm lightlab continues colour's table with the CIE daylight formula: the published
+    # tail's printed digits (1e-5)
+    np.testing.assert_allclose(illum(np.arange(781.0, 831.0)), 0.01 * d65(np.arange(781.0, 831.0)), rtol=1e-5)
     assert float(illum(560.0)) == pytest.approx(1.0, rel=ROUNDING_RTOL)
     # constant: the value on 360..830 nm
     const = scene.spectrum_of("lights", 2, "radiance")
@@ -876,9 +881,11 @@ def luminous(spectrum) -> float:
 
 def test_photometric_point_is_100_cd_of_d65_white():
     k = k_d65()
-    assert round(k, 1) == 183.4  # the README's K_D65
+    assert round(k, 1) == 184.4  # the README's K_D65
     (light,) = load_scene("photometric_point").lights
-    np.testing.assert_allclose(light.intensity, 100.0 / k, rtol=MIDPOINT_RTOL)
+    # 1e-7: lightlab's D65 past 780 nm is the CIE daylight formula, equal to the published tail to its printed
+    # digits (1e-5 there, where ybar is below 1e-4 of its peak): K_D65 moves by 2e-8; a wrong K_m digit is 3e-6
+    np.testing.assert_allclose(light.intensity, 100.0 / k, rtol=1e-7)
 
 
 PHOTOMETRIC = """\
@@ -1199,3 +1206,25 @@ def test_spectrum_dict_evaluates_in_mitsuba_as_in_lightlab():
         # float32 evaluation (1e-7 relative) on top of the 7-digit values
         np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6 * float(np.max(want)))
         assert got[0] == got[1] == got[-1] == got[-2] == 0.0
+
+
+# ---------------------------------------------------------------------------------------------
+# 8. Cached references know about derived colours
+# ---------------------------------------------------------------------------------------------
+def test_content_hash_covers_derived_colours(monkeypatch):
+    """A reference is stale when its scene's content hash changes. Colours lightlab derives (a photometric
+    value's W/sr, a spectrum table's samples) are part of that hash, so a change in how they are derived
+    (another K_D65, another colour-science table) makes the cached reference stale; literal RGB scenes
+    keep the plain hash of their file bytes."""
+    import hashlib
+
+    import lightlab.photometry as photometry
+    from lightlab.scene.loader import REFERENCE_SCENES_DIR
+
+    rgb = load_scene("lambert_sphere")
+    raw = (REFERENCE_SCENES_DIR / "lambert_sphere.toml").read_bytes()
+    assert rgb.content_hash == hashlib.sha256(hashlib.sha256(raw).digest()).hexdigest()
+
+    before = load_scene("photometric_point").content_hash
+    monkeypatch.setattr(photometry, "K_D65", photometry.K_D65 * 1.001)
+    assert load_scene("photometric_point").content_hash != before

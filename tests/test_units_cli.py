@@ -18,6 +18,8 @@ import colour
 import numpy as np
 import pytest
 
+import cie_d65
+
 REPO = Path(__file__).resolve().parents[1]
 
 K_M = 683.0
@@ -40,11 +42,9 @@ def _ybar(wl: np.ndarray) -> np.ndarray:
 
 
 def k_d65() -> float:
-    """683 int(S ybar) / int(S) for D65 (colour-science's SPD, held flat past 780 nm like lightlab's
-    1 nm grid: the table's last value), midpoint rule at 0.01 nm (error ~1e-9 relative)."""
-    sd = colour.SDS_ILLUMINANTS["D65"]
+    """683 int(S ybar) / int(S) for the CIE's D65 (360..830 nm), midpoint rule at 0.01 nm (error ~1e-9)."""
     wl = _fine()
-    s = np.interp(wl, sd.wavelengths, sd.values)
+    s = cie_d65.d65(wl)
     return K_M * float(np.sum(s * _ybar(wl)) / np.sum(s))
 
 
@@ -70,8 +70,9 @@ def test_candela_of_rgb_white_uses_the_d65_assumption():
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert doc["converted_unit"] == "W/sr"
-    # 1e-6: the extension of colour's D65 past 780 nm (held flat) is the only modelling choice; both sides make it
-    assert doc["converted"] == pytest.approx(100.0 / k_d65(), rel=1e-6)
+    # 2e-6: lightlab continues colour-science's D65 past 780 nm with the CIE daylight formula, which matches
+    # the published tail to its printed digits (1e-5 there, where ybar is 1e-4 of its peak)
+    assert doc["converted"] == pytest.approx(100.0 / k_d65(), rel=2e-6)
     assert "D65" in doc["basis"]
 
 
@@ -102,7 +103,7 @@ def test_scene_table_of_photometric_point():
     rows = {row["quantity"]: row for row in light["rows"]}
     # the scene says luminous_intensity = 100 cd; radiant intensity I = 100 / K_D65, flux 4 pi I, 4 pi 100 lm
     assert rows["radiant intensity"]["photometric"] == pytest.approx(100.0, rel=1e-12)
-    assert rows["radiant intensity"]["radiometric"] == pytest.approx(100.0 / k_d65(), rel=1e-6)
+    assert rows["radiant intensity"]["radiometric"] == pytest.approx(100.0 / k_d65(), rel=2e-6)
     assert rows["radiant flux"]["photometric"] == pytest.approx(4 * np.pi * 100.0, rel=1e-12)
 
 

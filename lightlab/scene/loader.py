@@ -672,9 +672,26 @@ def _load(file: str, path: Path, data: dict, data_bytes: bytes, colours: list) -
     digest = hashlib.sha256()
     for h in hashes:
         digest.update(hashlib.sha256(h).digest())
+    derived = _derived_colours(colours)
+    if derived:  # values computed from the file (spectra, photometric conversions): a change of them is a change
+        digest.update(derived)
     return Scene(name, description, tuple(checks_raw), tuple(cameras), tuple(lights), tuple(shapes.values()),
                  tuple(probes), fog, shadows, clamp, path.resolve(), digest.hexdigest(), data,
                  spectra=spectra, spectral_step=step)
+
+
+def _derived_colours(colours: list) -> bytes:
+    """The colours lightlab computed rather than read (spectra from tables, RGB from photometric values),
+    as bytes for the content hash: a reference rendered from other values (another colour-science table,
+    a corrected constant) is then stale. Empty for scenes whose colours are all literal RGB."""
+    parts = []
+    for key, value in colours:
+        if isinstance(value, _PhotometricRGB):
+            parts.append(f"{key}={value!r}".encode())
+        elif not isinstance(value, tuple):  # a Spectrum
+            parts.append(key.encode() + np.asarray(value.wavelengths, dtype=float).tobytes()
+                         + np.asarray(value.values, dtype=float).tobytes())
+    return b"|".join(parts)
 
 
 def _spectral_colours(lights: list, shapes: list) -> tuple[SpectralColour, ...]:
