@@ -425,3 +425,39 @@ def test_cli_energy_float32(tmp_path, capsys):
     status, out, _ = run_cli(["energy", "modified-phong", "--param", "exponent=100", "--angles", "0", "--json"],
                              capsys, tmp_path)
     assert status == 0 and "dtype" not in json.loads(out)
+
+
+def test_probe_overflow_is_flagged_in_float32(tmp_path):
+    """A probe whose true irradiance lies beyond float32's largest value (3.4e38) is capped there and says
+    so (``overflow``), never a silent inf; the same probe in float64 fits and is not flagged."""
+    import math
+
+    from lightlab.render.renderer import Renderer
+    from lightlab.scene import load_scene
+
+    path = tmp_path / "bright.toml"
+    path.write_text("""\
+name = "bright"
+[[lights]]
+type = "point"
+position = [0.0, 0.0, 1e-10]
+intensity = 1e20
+[[shapes]]
+name = "floor"
+type = "rectangle"
+size = [1.0, 1.0]
+bsdf = { type = "lambert", kd = 0.5 }
+[[probes]]
+name = "under"
+position = [0.0, 0.0, 0.0]
+view = [0.0, 0.0, 1.0]
+""")
+    scene = load_scene(path)
+    (p32,) = Renderer(scene, dtype=np.float32).probes()
+    assert p32.overflow and p32.to_dict()["overflow"] is True
+    assert np.all(p32.E == np.finfo(np.float32).max) and np.all(np.isfinite(p32.L))
+    (p64,) = Renderer(scene).probes()
+    # E = I / d^2 = 1e20 / 1e-20 = 1e40: beyond float32, within float64 (1e-12: a few roundings)
+    assert not p64.overflow and "overflow" not in p64.to_dict()
+    np.testing.assert_allclose(p64.E, 1e40, rtol=1e-12)
+    np.testing.assert_allclose(p64.L, 0.5 / math.pi * 1e40, rtol=1e-12)

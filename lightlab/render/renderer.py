@@ -144,6 +144,9 @@ class ProbeResult:
         Irradiance (W/m^2, RGB) on the surface at the probe from every light (ambient included).
     L
         Outgoing radiance (W/m^2/sr, RGB) towards ``view`` (no fog: a probe measures the surface).
+    overflow
+        True where E or L reached the precision's largest float (capped there, as in
+        :class:`Image`), or a scene value lies outside the precision's range.
     """
 
     name: str
@@ -152,11 +155,15 @@ class ProbeResult:
     view: tuple[float, float, float]
     E: np.ndarray
     L: np.ndarray
+    overflow: bool = False
 
     def to_dict(self) -> dict:
-        """JSON-ready fields."""
-        return {"name": self.name, "position": list(self.position), "normal": list(self.normal),
-                "view": list(self.view), "E": [float(v) for v in self.E], "L": [float(v) for v in self.L]}
+        """JSON-ready fields (``overflow`` only when true)."""
+        out = {"name": self.name, "position": list(self.position), "normal": list(self.normal),
+               "view": list(self.view), "E": [float(v) for v in self.E], "L": [float(v) for v in self.L]}
+        if self.overflow:
+            out["overflow"] = True
+        return out
 
 
 @dataclass
@@ -805,7 +812,8 @@ class Renderer:
                 L = L + as_float_array(self.emitters[s.name].radiance, dt)
             if not self.wide:
                 E, L = np.minimum(E, self._big), np.minimum(L, self._big)
-            out.append(ProbeResult(pr.name, pr.position, pr.normal, pr.view, E, L))
+            overflow = self.inputs_out_of_range or bool(np.any(E >= self._big) or np.any(L >= self._big))
+            out.append(ProbeResult(pr.name, pr.position, pr.normal, pr.view, E, L, overflow))
         return out
 
 
