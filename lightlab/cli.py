@@ -142,7 +142,7 @@ def _render_spectral(args: argparse.Namespace, scene, cameras, paths) -> int:
     if args.dtype not in (None, "float64"):
         raise LightlabError(f"--dtype {args.dtype}: spectral scenes render in float64 only")
     for camera, path in zip(cameras, paths):
-        with progress_bar(f"{scene.name} [{camera.name}] wavelengths", 1) as update:
+        with progress_bar(f"{scene.name} [{camera.name}] spectral passes", 1) as update:
             image = render_spectral(scene, camera, args.spp, progress=update)
         meta = image_metadata(scene, camera.name, "lightlab", image.spp, image.seconds, spectral_method=image.method,
                               spectral_passes=image.passes)
@@ -511,7 +511,7 @@ def _spectrum_arg(text: str):
     try:
         if m := re.fullmatch(r"([0-9.]+(?:[eE][-+]?[0-9]+)?)\s*nm", t):
             return Spectrum.monochromatic(float(m.group(1)))
-        if m := re.fullmatch(r"([0-9.]+(?:[eE][-+]?[0-9]+)?)\s*K", t):
+        if m := re.fullmatch(r"([0-9.]+(?:[eE][-+]?[0-9]+)?)\s*[Kk]", t):
             return Spectrum.blackbody(float(m.group(1)))
         if t.lower() == "flat":
             return Spectrum.constant(1.0)
@@ -524,6 +524,10 @@ def cmd_units(args: argparse.Namespace) -> int:
     """Photometric and radiometric values: a scene's lights, one conversion, or the table of quantities."""
     from lightlab import photometry
 
+    if args.table and args.what:
+        raise LightlabError(f"units: --table takes nothing else (got {' '.join(args.what)})")
+    if args.spectrum and len(args.what) != 2:
+        raise LightlabError("units: --spectrum shapes a conversion (VALUE UNIT); a scene's lights carry their own")
     if args.table or not args.what:
         rows = [q.to_dict() for q in photometry.QUANTITIES]
         if args.json:
@@ -536,7 +540,11 @@ def cmd_units(args: argparse.Namespace) -> int:
                   f"{photometry.K_D65:.4g} lm/W")
         return 0
     if len(args.what) == 1:
-        return _units_scene(args)
+        try:
+            float(args.what[0])
+        except ValueError:
+            return _units_scene(args)
+        raise LightlabError(f"units: {args.what[0]}: give a unit too (e.g. 'lightlab units {args.what[0]} cd')")
     if len(args.what) != 2:
         raise LightlabError("units: give a scene file, or VALUE UNIT (e.g. 'lightlab units 1 W --spectrum 555nm')")
     text, unit = args.what
@@ -620,7 +628,9 @@ class _Parser(argparse.ArgumentParser):
     """argparse that reports a bad argument as one line (exit status 2)."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        raise LightlabError(f"{self.prog}: {message}")
+        # main() prints "lightlab: error: ..."; name the subcommand once, not the program twice
+        command = self.prog.removeprefix("lightlab").strip()
+        raise LightlabError(f"{command}: {message}" if command else message)
 
 
 def build_parser() -> argparse.ArgumentParser:

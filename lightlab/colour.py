@@ -438,18 +438,22 @@ class Spectrum:
         >>> d65 = Spectrum.illuminant("D65", 0.01)
         >>> d65.label, float(d65(560.0)), len(d65.values)
         ('D65 x 0.01', 1.0, 471)
+        >>> Spectrum.illuminant("d65", 0.01) == d65   # names ignore case, as colour-science's do
+        True
         >>> Spectrum.illuminant("D66")  # doctest: +ELLIPSIS
         Traceback (most recent call last):
         ...
         ValueError: unknown illuminant 'D66' (known: A, B, C, D50, D55, D60, D65, D75, E, FL1, ...)
         """
-        if not isinstance(name, str) or name not in colour.SDS_ILLUMINANTS:
-            names = list(colour.SDS_ILLUMINANTS.keys())
+        names = list(colour.SDS_ILLUMINANTS.keys())
+        # colour-science's mapping ignores case; use its own spelling so that "d65" is "D65" throughout
+        canonical = next((n for n in names if isinstance(name, str) and n.lower() == name.strip().lower()), None)
+        if canonical is None:
             shown = ", ".join(names[:10])
             raise ValueError(f"unknown illuminant {name!r} (known: {shown}, ... {len(names)} in all)")
         k = _scalar(scale, "scale")
-        values = tuple(k * v for v in _illuminant_values(name))
-        return cls(_grid_1nm(), values, "illuminant", _scaled_label(name, k))
+        values = tuple(k * v for v in _illuminant_values(canonical))
+        return cls(_grid_1nm(), values, "illuminant", _scaled_label(canonical, k))
 
     @classmethod
     def blackbody(cls, temperature_K: float, scale: float = 1.0) -> Spectrum:

@@ -13,6 +13,7 @@ The format is documented in ``reference_scenes/README.md``.
 from __future__ import annotations
 
 import contextvars
+import difflib
 import hashlib
 import math
 import tomllib
@@ -108,9 +109,18 @@ class _Reader:
         self.used.add(key)
         if key not in self.table:
             if required or default is ...:
-                self.fail("is required", key)
+                self.fail("is required" + self.misspelt(key), key)
             return default
         return self.table[key]
+
+    def misspelt(self, *keys: str) -> str:
+        """A hint naming a key of the table that looks like a misspelling of one of ``keys``."""
+        unread = [k for k in self.table if k not in self.used and k not in self.known]
+        pairs = [(difflib.SequenceMatcher(None, key, k).ratio(), k, key) for key in keys for k in unread]
+        best = max(pairs, default=None)
+        if best is None or best[0] < 0.6:
+            return ""
+        return f" ('{best[1]}' is not a key here: a misspelling of '{best[2]}'?)"
 
     def number(self, key: str, default: Any = ..., *, lo: float = -math.inf, hi: float = math.inf,
                lo_open: bool = False, required: bool = False) -> float:
@@ -289,6 +299,12 @@ def _emission(r: _Reader, radiometric: str, photometric: str) -> Any:
         if r.has("spectrum"):
             r.fail(f"'spectrum' gives the spectral shape of '{photometric}'; for a spectral {radiometric} write "
                    f"{radiometric} = {{ type = ... }}", "spectrum")
+        if not r.has(radiometric):
+            other = [k for k in ("luminous_intensity", "illuminance", "luminance") if k != photometric and k in r.table]
+            if other:
+                r.fail(f"'{other[0]}' is not for this light type: give '{radiometric}' or '{photometric}'", other[0])
+            r.fail(f"is required (or '{photometric}', its photometric counterpart)" + r.misspelt(radiometric, photometric),
+                   radiometric)
         return r.colour_or_spectrum(radiometric, "emission")
     if r.has(radiometric):
         r.fail(f"give one of '{radiometric}' (radiometric) and '{photometric}' (photometric), not both", photometric)
