@@ -122,13 +122,24 @@ def cmd_render(args: argparse.Namespace) -> int:
             images.append(renderer.render(camera, args.spp, progress=update))
     for camera, image, path in zip(cameras, images, paths):
         meta = image_metadata(scene, camera.name, "lightlab", image.spp, image.seconds, dtype=image.dtype)
+        _warn_beyond_exr(path, image.radiance)
         exr, png = write_image(path, image.radiance, meta)
         print(f"{exr}  ({camera.width}x{camera.height}, {image.spp} footprint nodes/pixel, "
               f"{'' if image.dtype == 'float64' else image.dtype + ', '}{image.seconds:.2f} s; preview {png})")
         if image.overflow:
-            print(f"lightlab: warning: {exr}: some radiance lies beyond {image.dtype}'s range "
-                  "(capped at its largest float; a scene value was clipped or flushed to 0)", file=sys.stderr)
+            print(f"lightlab: warning: {exr}: some radiance lies beyond {image.dtype}'s range (capped at its largest "
+                  "float), or a scene value was clipped or flushed to 0 in it", file=sys.stderr)
     return 0
+
+
+def _warn_beyond_exr(path, radiance) -> None:
+    """One warning line when an image holds values the EXR (float32) cannot: they are stored as 3.4e38."""
+    from lightlab.io.exr import beyond_float32
+
+    n = beyond_float32(radiance)
+    if n:
+        print(f"lightlab: warning: {path}: {n} values lie beyond the EXR's float32 range (stored as 3.4e38; the "
+              "float64 values are in memory only)", file=sys.stderr)
 
 
 def _render_spectral(args: argparse.Namespace, scene, cameras, paths) -> int:

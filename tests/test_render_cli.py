@@ -217,3 +217,40 @@ def test_broken_input_exits_2_with_one_line_and_writes_nothing(tmp_path, args, s
     assert says in lines[0]
     assert res.stdout == ""
     assert files_in(tmp_path) == before  # nothing written, not even a partial file
+
+
+BIG_SCENE = """\
+name = "big"
+[[lights]]
+type = "point"
+position = [0.0, 0.0, 1.0]
+intensity = 1e300
+[[shapes]]
+name = "floor"
+type = "rectangle"
+size = [2.0, 2.0]
+bsdf = { type = "lambert", kd = 0.5 }
+[camera]
+origin = [0.0, -2.0, 2.0]
+target = [0.0, 0.0, 0.0]
+width = 8
+height = 8
+spp = 1
+"""
+
+
+@pytest.mark.parametrize("dtype", [None, "float32"])
+def test_radiance_beyond_float32_is_capped_in_the_exr_and_said(tmp_path, dtype):
+    """A 1e300 W/sr light: L ~ 1e299 W/(m^2 sr) exceeds float32's 3.4e38 (the EXR's and, with --dtype
+    float32, the computation's). The EXR holds 3.4e38 there, never inf or NaN; one warning line says so;
+    no numpy RuntimeWarning leaks out."""
+    (tmp_path / "big.toml").write_text(BIG_SCENE)
+    args = ["render", "big.toml", "--out", "big.exr"] + (["--dtype", dtype] if dtype else [])
+    r = run_cli(*args, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    warnings = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(warnings) == 1 and warnings[0].startswith("lightlab: warning:"), r.stderr
+    assert "RuntimeWarning" not in r.stderr
+    rgb, _ = read_exr(tmp_path / "big.exr")
+    assert np.all(np.isfinite(rgb))
+    assert float(np.max(rgb)) == float(np.finfo(np.float32).max)

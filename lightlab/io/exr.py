@@ -34,14 +34,14 @@ import os
 import sys
 import tempfile
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
 
 import numpy as np
 
 from lightlab.errors import LightlabError
 from lightlab.io import replace_atomically
 
-__all__ = ["write_exr", "read_exr", "METADATA_TYPES_KEY", "RESERVED_KEYS"]
+__all__ = ["write_exr", "read_exr", "beyond_float32", "METADATA_TYPES_KEY", "RESERVED_KEYS"]
 
 METADATA_TYPES_KEY = "lightlab.metadataTypes"
 """Header attribute holding the JSON map key -> "str" | "int" | "float" of the metadata."""
@@ -83,6 +83,18 @@ def _encode_metadata(metadata: dict | None) -> dict[str, str]:
     return header
 
 
+def beyond_float32(values: Any) -> int:
+    """How many finite values lie beyond float32's range (they are stored as +-3.4e38 in an EXR).
+
+    Examples
+    --------
+    >>> beyond_float32([1.0, 1e39, -1e300, float("inf")])
+    2
+    """
+    x = np.asarray(values, dtype=np.float64)
+    return int(np.count_nonzero(np.isfinite(x) & (np.abs(x) > float(np.finfo(np.float32).max))))
+
+
 def write_exr(path: str | os.PathLike, rgb, metadata: dict[str, str | float | int] | None = None) -> Path:
     """Write a linear RGB image as a float32 OpenEXR file, atomically.
 
@@ -94,7 +106,8 @@ def write_exr(path: str | os.PathLike, rgb, metadata: dict[str, str | float | in
     rgb
         (H, W, 3) array of linear RGB values (radiance in W/(m^2 sr), or whatever linear quantity
         the caller stores); float64 is cast to float32 (round to nearest). Row 0 is the top row.
-        NaN and Inf are stored as they are (EXR allows them).
+        NaN and Inf are stored as they are (EXR allows them); finite values beyond float32's range
+        are stored as +-3.4e38 (see :func:`beyond_float32`).
     metadata
         Flat mapping of header attributes: keys are non-empty strings not in :data:`RESERVED_KEYS`,
         values are ``str``, ``int`` or ``float`` (numpy integers and floats are converted to
@@ -133,6 +146,11 @@ def write_exr(path: str | os.PathLike, rgb, metadata: dict[str, str | float | in
         raise ValueError(f"write_exr: rgb must have shape (H, W, 3) with H, W >= 1, got {pixels.shape}")
     if not np.issubdtype(pixels.dtype, np.number) or np.iscomplexobj(pixels):
         raise TypeError(f"write_exr: rgb must be a real numeric array, got dtype {pixels.dtype}")
+    big = float(np.finfo(np.float32).max)
+    if pixels.dtype != np.float32:
+        # finite values beyond float32's range are stored as +-3.4e38, not turned into inf by the cast
+        with np.errstate(invalid="ignore"):
+            pixels = np.where(np.isfinite(pixels), np.clip(pixels, -big, big), pixels)
     pixels = np.ascontiguousarray(pixels, dtype=np.float32)
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     header.update(_encode_metadata(metadata))

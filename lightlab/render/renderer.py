@@ -753,6 +753,17 @@ class Renderer:
                 raise ValueError(f"scene {self.scene.name!r} has no camera")
             camera = self.scene.cameras[0]
         start = time.perf_counter()
+        # sums of values near the largest float overflow to inf: silenced here, capped below
+        with np.errstate(over="ignore", invalid="ignore"):
+            img, k2 = self._render_image(camera, spp, progress, edge_subpixels)
+        # a radiance beyond the precision's range (an inf from a sum of saturated values, or their
+        # difference) is capped at its largest float and flagged: never inf or NaN
+        img = np.minimum(np.where(np.isnan(img), self._big, img), self._big).astype(self.dtype, copy=False)
+        overflow = self.inputs_out_of_range or self._saturated or bool(np.any(img >= self._big))
+        return Image(camera.name, img, int(k2 or 0), time.perf_counter() - start, self.dtype.name, overflow)
+
+    def _render_image(self, camera: Camera, spp: int | None, progress: Progress | None,
+                      edge_subpixels: int) -> tuple[np.ndarray, int]:
         self._saturated = False
         img = np.zeros((camera.height, camera.width, 3), dtype=self.dtype)
         kmin = np.zeros((camera.height, camera.width), dtype=np.int64)
@@ -778,8 +789,7 @@ class Renderer:
                     nmax = pad_max[1 + dr:1 + dr + h, 1 + dc:1 + dc + w]
                     rough |= (nmin != kmin) | (nmax != kmax)
             self._refine(camera, img, rough, edge_subpixels)
-        overflow = self.inputs_out_of_range or self._saturated or bool(np.any(img >= self._big))
-        return Image(camera.name, img, int(k2 or 0), time.perf_counter() - start, self.dtype.name, overflow)
+        return img, k2
 
     def probes(self) -> list[ProbeResult]:
         """Irradiance E and outgoing radiance L at every probe of the scene."""
