@@ -227,17 +227,45 @@ def cmd_probe(args: argparse.Namespace) -> int:
     else:
         results = Renderer(scene).probes()
         doc = probes_document(scene, "lightlab", [r.to_dict() for r in results])
+    photometric, basis = _probe_photometry(scene, results)
+    for row, (Ev, Lv) in zip(doc["probes"], photometric):
+        row.update({"E_v_lx": Ev, "L_v_cd_per_m2": Lv})
+    doc["photometric_basis"] = basis
+    if scene.is_spectral:
+        doc["units"] = {"E": "W/(m^2 nm), relative XYZ as linear RGB (a flat spectrum of E has Y = E)",
+                        "L": "W/(m^2 sr nm), likewise", "E_v": "lx", "L_v": "cd/m^2"}
+    else:
+        doc["units"] = dict(doc["units"], E_v="lx", L_v="cd/m^2")
     if args.json:
         print(json.dumps(doc, indent=2))
         return 0
     width = max(len(r.name) for r in results)
-    space = "linear RGB of the spectral XYZ (Mitsuba's matrix)" if scene.is_spectral else "RGB"
-    print(f"{scene.name} ({doc['renderer']}): E in W/m^2, L in W/(m^2 sr), {space}")
-    for r in results:
+    if scene.is_spectral:
+        print(f"{scene.name} ({doc['renderer']}): E in W/(m^2 nm), L in W/(m^2 sr nm): linear RGB of the relative "
+              "XYZ (Mitsuba's matrix; a flat spectrum of value E has Y = E); E_v in lx, L_v in cd/m^2")
+    else:
+        print(f"{scene.name} ({doc['renderer']}): E in W/m^2, L in W/(m^2 sr), RGB; E_v in lx, L_v in cd/m^2 ({basis})")
+    for r, (Ev, Lv) in zip(results, photometric):
         E = " ".join(f"{v:.9g}" for v in r.E)
         L = " ".join(f"{v:.9g}" for v in r.L)
-        print(f"  {r.name:<{width}}  E = [{E}]  L = [{L}]")
+        print(f"  {r.name:<{width}}  E = [{E}]  L = [{L}]  E_v = {Ev:.6g}  L_v = {Lv:.6g}")
     return 0
+
+
+def _probe_photometry(scene, results) -> tuple[list[tuple[float, float]], str]:
+    """Illuminance (lx) and luminance (cd/m^2) of each probe: exact for spectral scenes (K_m times the
+    integral of the spectrum against ybar), under the D65-white assumption for RGB ones."""
+    from lightlab import photometry
+
+    if scene.is_spectral:
+        from lightlab.colour import Y_NORMALISATION
+        from lightlab.compare import rgb_to_xyz
+
+        k = photometry.K_m * Y_NORMALISATION
+        return [(k * float(rgb_to_xyz(r.E)[1]), k * float(rgb_to_xyz(r.L)[1])) for r in results], \
+            "spectral: K_m integral(ybar) Y"
+    return [(float(photometry.luminous_from_rgb(r.E)), float(photometry.luminous_from_rgb(r.L))) for r in results], \
+        "RGB, assumed D65 white"
 
 
 def _scene_list(args: argparse.Namespace) -> list:
@@ -631,7 +659,8 @@ def cmd_stability(args: argparse.Namespace) -> int:
 
 
 def _mitsuba_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--variant", help="Mitsuba variant (default: llvm_ad_rgb when usable, else scalar_rgb)")
+    p.add_argument("--variant", help="Mitsuba variant (default: llvm_ad_rgb when usable, else scalar_rgb; "
+                   "llvm_ad_spectral / scalar_spectral for spectral scenes)")
     p.add_argument("--threads", type=_positive_int, help="Dr.Jit worker threads (default: the CPU count)")
 
 

@@ -129,3 +129,25 @@ def test_bad_input_is_one_line_exit_2(args, needle):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], r.stderr
     assert "Traceback" not in r.stderr and r.stdout == ""
+
+
+def run_lightlab(*args: str) -> subprocess.CompletedProcess:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    return subprocess.run([sys.executable, "-m", "lightlab", *args], cwd=REPO, env=env, capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_probe_reports_illuminance_of_the_candela_source():
+    """photometric_point: 100 cd, 2 m above the first probe and 2 sqrt(2) m from the second at 45 degrees:
+    E_v = I_v cos / d^2 = 25 lx and 100 cos(45) / 8 = 8.8388 lx (the inverse-square law in lux). The D65
+    assumption cancels (cd -> W/sr -> lx through the same K_D65): 1e-12, float64 rounding."""
+    r = run_lightlab("probe", "photometric_point", "--json")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    by_name = {p["name"]: p for p in doc["probes"]}
+    assert by_name["d=2"]["E_v_lx"] == pytest.approx(25.0, rel=1e-12)
+    assert by_name["d=2.83 (45 deg)"]["E_v_lx"] == pytest.approx(100.0 * np.cos(np.pi / 4) / 8.0, rel=1e-12)
+    # L_v of the kd = 0.6 Lambertian floor: kd E_v / pi
+    assert by_name["d=2"]["L_v_cd_per_m2"] == pytest.approx(0.6 * 25.0 / np.pi, rel=1e-12)
+    assert doc["units"]["E_v"] == "lx" and "D65" in doc["photometric_basis"]
