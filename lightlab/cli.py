@@ -156,7 +156,9 @@ def _render_spectral(args: argparse.Namespace, scene, cameras, paths) -> int:
         with progress_bar(f"{scene.name} [{camera.name}] spectral passes", 1) as update:
             image = render_spectral(scene, camera, args.spp, progress=update)
         meta = image_metadata(scene, camera.name, "lightlab", image.spp, image.seconds, spectral_method=image.method,
-                              spectral_passes=image.passes)
+                              spectral_passes=image.passes, dtype="float64",
+                              units="radiance W/(m^2 sr nm): linear RGB (Mitsuba's matrix) of the relative XYZ "
+                                    "(a flat spectrum of that value has the same Y)")
         exr, png = write_image(path, image.radiance, meta)
         xyz = write_exr(path.with_suffix(".xyz.exr"), image.xyz, meta | {"lightlab_units": "CIE XYZ (relative: flat 1 -> Y = 1)"})
         print(f"{exr}  ({camera.width}x{camera.height}, spectral: {image.passes} pass{'es' if image.passes != 1 else ''} "
