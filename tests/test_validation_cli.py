@@ -45,7 +45,7 @@ COMPARE_KEYS = {"scene", "passed", "analytic_only", "notes", "images", "probes",
 IMAGE_KEYS = {"camera", "reference", "reference_spp", "lightlab_s", "mitsuba_s", "passed", "rejected", "total",
               "allowed", "alpha", "max_z", "rel_l2", "max_rel", "relmse", "spp"}
 PROBE_KEYS = {"name", "quantity", "test", "reference", "rel_error", "z", "passed", "method", "ratio"}
-MITSUBA_PROBE_KEYS = {"name", "E", "L", "E_var_xyz", "L_var_xyz", "spp", "position"}
+MITSUBA_PROBE_KEYS = {"name", "E", "L", "E_var_xyz", "L_var_xyz", "spp", "position", "E_v_lx", "L_v_cd_per_m2"}
 
 PROBE_RTOL = 1e-5
 """Mitsuba's float32 radiancemeter under a directional light (measured 1e-7; JSON carries the
@@ -192,7 +192,7 @@ def test_probe_with_mitsuba_json(tmp_path):
     doc = json.loads(res.stdout)
     assert doc["scene"] == "cosine_law" and doc["renderer"] == "mitsuba" and doc["variant"] in USABLE
     assert doc["scene_hash"] == scene_hash(SCENES / "cosine_law.toml")
-    assert doc["units"] == {"E": "W/m^2", "L": "W/(m^2 sr)"}
+    assert doc["units"] == {"E": "W/m^2", "L": "W/(m^2 sr)", "E_v": "lx", "L_v": "cd/m^2"}
     toml = read_toml("cosine_law")
     assert [p["name"] for p in doc["probes"]] == [p["name"] for p in toml["probes"]]
     shapes = {s["name"]: s for s in toml["shapes"]}
