@@ -230,8 +230,11 @@ def cmd_probe(args: argparse.Namespace) -> int:
         results = Renderer(scene).probes()
         doc = probes_document(scene, "lightlab", [r.to_dict() for r in results])
     photometric, basis = _probe_photometry(scene, results)
+    big = sys.float_info.max
     for row, (Ev, Lv) in zip(doc["probes"], photometric):
         row.update({"E_v_lx": Ev, "L_v_cd_per_m2": Lv})
+        if big in (Ev, Lv):
+            row["overflow"] = True  # a photometric value beyond the float range, capped at the largest float
     doc["photometric_basis"] = basis
     if scene.is_spectral:
         doc["units"] = {"E": "W/(m^2 nm), relative XYZ as linear RGB (a flat spectrum of E has Y = E)",
@@ -257,17 +260,25 @@ def cmd_probe(args: argparse.Namespace) -> int:
 def _probe_photometry(scene, results) -> tuple[list[tuple[float, float]], str]:
     """Illuminance (lx) and luminance (cd/m^2) of each probe: exact for spectral scenes (K_m times the
     integral of the spectrum against ybar), under the D65-white assumption for RGB ones."""
+    import numpy as np
+
     from lightlab import photometry
 
-    if scene.is_spectral:
-        from lightlab.colour import Y_NORMALISATION
-        from lightlab.compare import rgb_to_xyz
+    big = float(np.finfo(float).max)
 
-        k = photometry.K_m * Y_NORMALISATION
-        return [(k * float(rgb_to_xyz(r.E)[1]), k * float(rgb_to_xyz(r.L)[1])) for r in results], \
-            "spectral: K_m integral(ybar) Y"
-    return [(float(photometry.luminous_from_rgb(r.E)), float(photometry.luminous_from_rgb(r.L))) for r in results], \
-        "RGB, assumed D65 white"
+    def capped(x: float) -> float:  # beyond the float range: the largest float, like every lightlab value
+        return min(x, big) if x == x else big
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        if scene.is_spectral:
+            from lightlab.colour import Y_NORMALISATION
+            from lightlab.compare import rgb_to_xyz
+
+            k = photometry.K_m * Y_NORMALISATION
+            return [(capped(k * float(rgb_to_xyz(r.E)[1])), capped(k * float(rgb_to_xyz(r.L)[1]))) for r in results], \
+                "spectral: K_m integral(ybar) Y"
+        return [(capped(float(photometry.luminous_from_rgb(r.E))), capped(float(photometry.luminous_from_rgb(r.L))))
+                for r in results], "RGB, assumed D65 white"
 
 
 def _scene_list(args: argparse.Namespace) -> list:

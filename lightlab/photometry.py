@@ -189,7 +189,7 @@ K_D65: float = luminous_efficacy(Spectrum.illuminant("D65"))
 """Luminous efficacy of CIE D65 over 360..830 nm, lm/W (about 184.4): the assumption for RGB lights.
 
 D65 as :meth:`lightlab.colour.Spectrum.illuminant` gives it (colour-science's table to 780 nm,
-held constant to 830 nm).
+continued to 830 nm by the CIE daylight formula, as the CIE's own table is).
 """
 
 

@@ -48,11 +48,17 @@ _LIGHT_FIELD = SPECTRAL_FIELDS | {AmbientLight: "irradiance"}
 
 
 def _lights(scene: Scene):
-    """(index, light, colour field, its spectrum or None) for every light with a colour."""
+    """(index, light, colour field, its spectrum or None) for every light with a colour. In a spectral
+    scene a grey light is the flat spectrum of its value per nanometre (as both renderers take it), not
+    RGB white."""
     for k, light in enumerate(scene.lights):
         attr = _LIGHT_FIELD.get(type(light))
-        if attr is not None:
-            yield k, light, attr, scene.spectrum_of("lights", k, attr)
+        if attr is None:
+            continue
+        spectrum = scene.spectrum_of("lights", k, attr)
+        if spectrum is None and scene.is_spectral:
+            spectrum = Spectrum.constant(float(getattr(light, attr)[0]))
+        yield k, light, attr, spectrum
 
 
 def shape_area(shape: Any) -> float | None:
@@ -104,7 +110,7 @@ def colour_items(scene: Scene) -> list[dict]:
     out = []
     for k, light, attr, spectrum in _lights(scene):
         value = getattr(light, attr)
-        if spectrum is None and not any(value):
+        if not any(value) and (spectrum is None or not any(spectrum.values)):
             continue
         out.append(_item(scene, f"lights[{k}].{attr} ({light.kind})", "light", value, spectrum))
     for k, shape in enumerate(scene.shapes):

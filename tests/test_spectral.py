@@ -745,6 +745,58 @@ def test_terms_and_nodes_agree_on_a_scene_with_every_kind_of_term(tmp_path):
     assert diff <= 1e-8
 
 
+UNSHADOWED_SPECULAR_SCENE = """\
+name = "unshadowed"
+spectral_step = 10.0
+shadows = false
+[[shapes]]
+name = "lamp"
+type = "rectangle"
+center = [0.0, 0.0, 0.05]
+normal = [0.0, 0.0, -1.0]
+size = [1.0, 1.0]
+bsdf = { type = "lambert", kd = 0.0 }
+[[shapes]]
+name = "ball"
+type = "sphere"
+center = [1.5, 0.0, 0.5]
+radius = 0.4
+bsdf = { type = "lambert", kd = 0.5 }
+[[shapes]]
+name = "floor"
+type = "rectangle"
+center = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+size = [4.0, 4.0]
+bsdf = { type = "phong", kd = { type = "samples", wavelengths = [400.0, 550.0, 700.0], values = [0.2, 0.6, 0.4] }, ks = 0.3, exponent = 10.0 }
+[[lights]]
+type = "area"
+shape = "lamp"
+radiance = { type = "constant", value = 0.5 }
+[camera]
+origin = [0.0, -3.0, 2.0]
+target = [0.0, 0.0, 0.0]
+fov = 60.0
+width = 6
+height = 5
+spp = 4
+"""
+
+
+def test_terms_do_not_depend_on_how_they_share_passes(tmp_path):
+    """An area light over a receiver with a specular part and no possible occluder (shadows off): the renderer
+    integrates it by quadrature because of the specular part. A pass carrying that receiver's kd term without its
+    ks term would see a Lambertian receiver and use the closed form instead (2.9e-3 apart with D65 light, at 16
+    samples); kd and ks of one (light, shape) share a pass, so the terms agree with the per-wavelength render.
+    Every spectrum here is piecewise linear with its breakpoints on the 10 nm nodes (a flat lamp, a sampled kd
+    at 400/550/700 nm), so both methods are exact: 1e-8 as above."""
+    scene = load_scene(write(tmp_path, "unshadowed", UNSHADOWED_SPECULAR_SCENE))
+    terms = render_spectral(scene, method="terms")
+    nodes = render_spectral(scene, method="nodes")
+    diff = float(np.max(np.abs(terms.xyz - nodes.xyz))) / float(np.max(np.abs(nodes.xyz)))
+    assert diff <= 1e-8, diff
+
+
 def test_clamp_is_refused_for_spectral_scenes(tmp_path):
     # the seed's clamp acts per RGB channel: no spectral meaning; refused at load and by the renderer
     with pytest.raises(LightlabError, match="clamp"):

@@ -151,3 +151,41 @@ def test_probe_reports_illuminance_of_the_candela_source():
     # L_v of the kd = 0.6 Lambertian floor: kd E_v / pi
     assert by_name["d=2"]["L_v_cd_per_m2"] == pytest.approx(0.6 * 25.0 / np.pi, rel=1e-12)
     assert doc["units"]["E_v"] == "lx" and "D65" in doc["photometric_basis"]
+
+
+GREY_LIGHT_IN_SPECTRAL_SCENE = """\
+name = "greyspec"
+[[shapes]]
+name = "floor"
+type = "rectangle"
+size = [4.0, 4.0]
+bsdf = { type = "lambert", kd = { type = "samples", wavelengths = [400.0, 700.0], values = [0.5, 0.5] } }
+[[lights]]
+type = "point"
+position = [0.0, 0.0, 1.0]
+intensity = 1.0
+[[probes]]
+name = "p"
+position = [0.0, 0.0, 0.0]
+view = [0.0, 0.0, 1.0]
+"""
+
+
+def test_grey_light_in_a_spectral_scene_is_a_flat_spectrum_in_the_tables(tmp_path):
+    """In a spectral scene a grey light of 1 is the flat spectrum 1 W/(sr nm) (both renderers take it so): its
+    luminous intensity is K_m int ybar = 683 x 106.857 cd, computed here from colour-science's table, and its
+    chromaticity is the equal-energy point, not D65. The probe's illuminance 1 m below says the same."""
+    (tmp_path / "g.toml").write_text(GREY_LIGHT_IN_SPECTRAL_SCENE)
+    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
+    ybar_integral = float(np.trapezoid(cmfs.values[:, 1][(cmfs.wavelengths >= 360) & (cmfs.wavelengths <= 830)],
+                                       cmfs.wavelengths[(cmfs.wavelengths >= 360) & (cmfs.wavelengths <= 830)]))
+    r = run_units(str(tmp_path / "g.toml"), "--json")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    row = {x["quantity"]: x for x in doc["photometry"][0]["rows"]}["radiant intensity"]
+    # 1e-9: the 1 nm table's trapezoid is exactly the integral of its linear interpolant
+    assert row["photometric"] == pytest.approx(K_M * ybar_integral, rel=1e-9)
+    light = [c for c in doc["colours"] if c["kind"] == "light"][0]
+    assert light["xy"] == pytest.approx([1 / 3, 1 / 3], abs=1e-4)  # E's chromaticity (CMF table rounding)
+    p = run_lightlab("probe", str(tmp_path / "g.toml"), "--json")
+    assert json.loads(p.stdout)["probes"][0]["E_v_lx"] == pytest.approx(K_M * ybar_integral, rel=1e-9)

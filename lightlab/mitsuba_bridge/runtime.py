@@ -69,6 +69,8 @@ def mitsuba(variant: str | None = None, spectral: bool = False) -> Any:
         # a spectral scene needs a spectral variant, an RGB scene an RGB one: the same backend if usable
         twin = chosen.replace("_rgb", "_spectral") if spectral else chosen.replace("_spectral", "_rgb")
         try:
+            if ("spectral" in twin) != spectral:  # e.g. a mono variant: no twin of the right kind
+                raise LightlabError(twin)
             chosen = choose_variant(twin, spectral)
         except LightlabError:
             chosen = choose_variant(None, spectral)

@@ -793,6 +793,11 @@ class Renderer:
 
     def probes(self) -> list[ProbeResult]:
         """Irradiance E and outgoing radiance L at every probe of the scene."""
+        # sums near the largest float overflow to inf in float32: silenced, capped and flagged below
+        with np.errstate(over="ignore", invalid="ignore"):
+            return self._probes()
+
+    def _probes(self) -> list[ProbeResult]:
         out = []
         dt = self.dtype
         for pr in self.scene.probes:

@@ -11,8 +11,9 @@ hold against each other:
   G_ls,s ks_s(lambda) I_l(lambda) + G_e Le(lambda) + ...``. The geometric factors do not depend on
   the wavelength, so the RGB renderer computes them, three per pass (each channel switched on for
   one light and one BRDF component only), and ``XYZ = sum_t G_t int S_t(lambda) cmf(lambda) dl /
-  int ybar dl`` with each term's spectral product integrated exactly on its own breakpoints. No
-  wavelength grid, no grid error; a scene with a light and two shapes takes one pass.
+  int ybar dl`` with each term's spectral product sampled on the union of its factors' breakpoints and
+  a 1 nm grid and integrated exactly against the CMF table (the product of two linear pieces is
+  quadratic: about 1e-5 at 1 nm). No render grid; a scene with a light and two shapes takes one pass.
 - ``"nodes"`` (probes, and images on request): per-wavelength radiance at wavelength nodes, as
   described next.
 
@@ -260,6 +261,40 @@ def _term_pass(scene: Scene, terms: list[Term]) -> Scene:
     return dataclasses.replace(scene, lights=tuple(lights), shapes=tuple(shapes), fog=fog, spectra=())
 
 
+def _passes_of(terms: list[Term]) -> list[list[Term]]:
+    """Terms packed three to a pass, the kd and ks terms of one (light, shape) pair always together.
+
+    The renderer picks how it integrates an area light over a receiver from the receiver's BRDF (the
+    closed form when it is Lambertian, quadrature when it has a specular part): a pass that carried a
+    shape's kd term without its ks term would see a Lambertian receiver and integrate that term
+    differently from the scene itself.
+
+    Examples
+    --------
+    >>> from lightlab.colour import Spectrum
+    >>> flat = Spectrum.constant(1.0)
+    >>> ts = [Term("emission", 0, -1, flat), Term("kd", 0, 1, flat), Term("kd", 0, 2, flat), Term("ks", 0, 2, flat)]
+    >>> [[(t.kind, t.shape) for t in p] for p in _passes_of(ts)]
+    [[('emission', -1), ('kd', 1)], [('kd', 2), ('ks', 2)]]
+    """
+    units: list[list[Term]] = []
+    for t in terms:
+        if t.kind == "ks" and units and units[-1][0].kind == "kd" and (units[-1][0].light, units[-1][0].shape) == (
+                t.light, t.shape):
+            units[-1].append(t)
+        else:
+            units.append([t])
+    passes: list[list[Term]] = []
+    for unit in units:
+        for p in passes:
+            if len(p) + len(unit) <= 3:
+                p.extend(unit)
+                break
+        else:
+            passes.append(list(unit))
+    return passes
+
+
 def _render_terms(scene: Scene, camera: Camera, spp: int | None, progress: Progress | None) -> tuple[np.ndarray, int, int]:
     """XYZ image by the term decomposition; (xyz, footprint nodes used, passes)."""
     from lightlab.colour import spectrum_to_XYZ
@@ -268,8 +303,7 @@ def _render_terms(scene: Scene, camera: Camera, spp: int | None, progress: Progr
     # a channel lighting through an area light also sees that emitter's front directly: its emission
     # term is rendered too and subtracted from those channels
     emission = {t.light: t for t in terms if t.kind == "emission"}
-    needed = list(terms)
-    groups = [needed[i:i + 3] for i in range(0, len(needed), 3)]
+    groups = _passes_of(terms)
     G: dict[int, np.ndarray] = {}
     used = 0
     for i, group in enumerate(groups):

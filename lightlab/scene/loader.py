@@ -721,6 +721,18 @@ def _spectral_colours(lights: list, shapes: list) -> tuple[SpectralColour, ...]:
     return tuple(out)
 
 
+def _is_ambient_key(top: _Reader, key: str) -> bool:
+    """Whether ``lights[i].irradiance`` belongs to an ambient light of the file."""
+    import re
+
+    m = re.fullmatch(r"lights\[(\d+)\]\.irradiance", key)
+    lights = top.table.get("lights")
+    if not m or not isinstance(lights, list) or int(m.group(1)) >= len(lights):
+        return False
+    entry = lights[int(m.group(1))]
+    return isinstance(entry, dict) and entry.get("type") == "ambient"
+
+
 def _check_spectral(top: _Reader, colours: list, checks: list, clamp: float | None) -> None:
     """A spectral scene's other colours must be grey (flat spectra), and it has no analytic checks and
     no clamp."""
@@ -732,6 +744,9 @@ def _check_spectral(top: _Reader, colours: list, checks: list, clamp: float | No
                                 "add spectrum = { type = ... } to this light (without one it is RGB white under the "
                                 "D65 assumption, which a spectral render cannot use)")
         if isinstance(value, tuple) and len(set(value)) != 1:
+            if key.startswith("fog") or key.endswith(".irradiance") and "spectrum" not in key and _is_ambient_key(top, key):
+                raise LightlabError(f"{top.file}: {key}: in a spectral scene (some colour is a spectrum) fog and ambient "
+                                    f"colours must be grey (they cannot be spectra), got {list(value)}")
             raise LightlabError(f"{top.file}: {key}: in a spectral scene (some colour is a spectrum) every RGB colour "
                                 f"must be grey, got {list(value)}: give it as a spectrum "
                                 "({ type = \"samples\", wavelengths = [...], values = [...] })")
