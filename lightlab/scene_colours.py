@@ -38,13 +38,10 @@ from lightlab.colour import (
     linear_sRGB_to_XYZ,
     spectrum_to_XYZ,
 )
-from lightlab.lights import AmbientLight
-from lightlab.scene.schema import SPECTRAL_FIELDS, AreaLight, Disk, Rectangle, Scene, Sphere
+from lightlab.scene.schema import LIGHT_COLOUR_FIELDS, AreaLight, Disk, Rectangle, Scene, Sphere
 
 __all__ = ["colour_items", "photometry_rows", "published_checks", "colour_document", "shape_area", "PUBLISHED"]
 
-_LIGHT_FIELD = SPECTRAL_FIELDS | {AmbientLight: "irradiance"}
-"""Each light type's colour field."""
 
 
 def _lights(scene: Scene):
@@ -52,7 +49,7 @@ def _lights(scene: Scene):
     scene a grey light is the flat spectrum of its value per nanometre (as both renderers take it), not
     RGB white."""
     for k, light in enumerate(scene.lights):
-        attr = _LIGHT_FIELD.get(type(light))
+        attr = LIGHT_COLOUR_FIELDS.get(type(light))
         if attr is None:
             continue
         spectrum = scene.spectrum_of("lights", k, attr)

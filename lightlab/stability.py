@@ -235,22 +235,14 @@ def truth_normalisation_rtr(m: float) -> Any:
 def truth_beckmann_D(tan2: float, alpha: float) -> Any:
     """exp(-tan^2/alpha^2) / (pi alpha^2 cos^4), cos^2 = 1 / (1 + tan^2), in mpmath."""
     with mpmath.workdps(MP_DIGITS):
-        t2, a = _mp(tan2), _mp(alpha)
-        cos2 = 1 / (1 + t2)
-        return mpmath.exp(-t2 / a**2) / (mpmath.pi * a**2 * cos2**2)
+        return _beckmann_D_mp(_mp(tan2), _mp(alpha))
 
 
 def truth_g1_walter(c: float, alpha: float) -> Any:
     """Walter's rational G1 in mpmath, a = c / (alpha sqrt(1 - c^2))."""
     with mpmath.workdps(MP_DIGITS):
-        C, al = _mp(c), _mp(alpha)
-        if C <= 0:
-            return mpmath.mpf(0)
-        s = mpmath.sqrt(1 - C * C)
-        if C >= mpmath.mpf(1.6) * al * s:
-            return mpmath.mpf(1)
-        a = C / (al * s)
-        return (mpmath.mpf(3.535) * a + mpmath.mpf(2.181) * a**2) / (1 + mpmath.mpf(2.276) * a + mpmath.mpf(2.577) * a**2)
+        C = _mp(c)
+        return mpmath.mpf(0) if C <= 0 else _g1_mp(C, _mp(alpha))
 
 
 def truth_brdf(brdf: Any, wi: Any, wo: Any) -> Any:

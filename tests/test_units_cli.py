@@ -25,11 +25,15 @@ REPO = Path(__file__).resolve().parents[1]
 K_M = 683.0
 
 
-def run_units(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+def run_lightlab(*args: str) -> subprocess.CompletedProcess:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    return subprocess.run([sys.executable, "-m", "lightlab", "units", *args], cwd=cwd or REPO, env=env,
-                          capture_output=True, text=True, timeout=120)
+    return subprocess.run([sys.executable, "-m", "lightlab", *args], cwd=REPO, env=env, capture_output=True,
+                          text=True, timeout=120)
+
+
+def run_units(*args: str) -> subprocess.CompletedProcess:
+    return run_lightlab("units", *args)
 
 
 def _fine() -> np.ndarray:
@@ -130,12 +134,6 @@ def test_bad_input_is_one_line_exit_2(args, needle):
     assert len(lines) == 1 and needle in lines[0], r.stderr
     assert "Traceback" not in r.stderr and r.stdout == ""
 
-
-def run_lightlab(*args: str) -> subprocess.CompletedProcess:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    return subprocess.run([sys.executable, "-m", "lightlab", *args], cwd=REPO, env=env, capture_output=True,
-                          text=True, timeout=120)
 
 
 def test_probe_reports_illuminance_of_the_candela_source():

@@ -79,8 +79,19 @@ def spectral_y_bias(mi: Any) -> float:
     spectral results by this factor (and variances by its square) and says so in the comparison's
     notes; RGB variants are not affected (1.0 there).
     """
-    if "spectral" not in mi.variant():
+    variant = mi.variant()
+    if "spectral" not in variant:
         return 1.0
+    if variant not in _Y_BIAS:
+        _Y_BIAS[variant] = _y_bias(mi)
+    return _Y_BIAS[variant]
+
+
+_Y_BIAS: dict[str, float] = {}
+"""spectral_y_bias per variant: computed once per process (a 9401-point table walk)."""
+
+
+def _y_bias(mi: Any) -> float:
     wl = np.linspace(360.0, 830.0, 9401)  # 0.05 nm: the table is piecewise linear at 5 nm, trapezoid is exact
     if mi.variant().startswith("scalar_"):
         y = np.array([float(mi.cie1931_y(float(w))) for w in wl])

@@ -212,11 +212,11 @@ def scene_terms(scene: Scene) -> list[Term]:
     """
     from lightlab.colour import Spectrum
     from lightlab.lights import AmbientLight
-    from lightlab.scene.schema import SPECTRAL_FIELDS, AreaLight
+    from lightlab.scene.schema import LIGHT_COLOUR_FIELDS, AreaLight
 
     terms: list[Term] = []
     for k, light in enumerate(scene.lights):
-        attr = "irradiance" if isinstance(light, AmbientLight) else SPECTRAL_FIELDS[type(light)]
+        attr = LIGHT_COLOUR_FIELDS[type(light)]
         emitted = _colour_spectrum(scene, "lights", k, attr, getattr(light, attr))
         if emitted is None:
             continue
@@ -240,15 +240,14 @@ def _term_pass(scene: Scene, terms: list[Term]) -> Scene:
     in channel c (every other light off there), only its BRDF component on (every other off)."""
     import dataclasses
 
-    from lightlab.lights import AmbientLight
-    from lightlab.scene.schema import SPECTRAL_FIELDS
+    from lightlab.scene.schema import LIGHT_COLOUR_FIELDS
 
     def unit(hit: list[bool]) -> tuple[float, float, float]:
         return tuple(1.0 if h else 0.0 for h in hit) + (0.0,) * (3 - len(hit))  # type: ignore[return-value]
 
     lights = []
     for k, light in enumerate(scene.lights):
-        attr = "irradiance" if isinstance(light, AmbientLight) else SPECTRAL_FIELDS[type(light)]
+        attr = LIGHT_COLOUR_FIELDS[type(light)]
         lights.append(dataclasses.replace(light, **{attr: unit([t.light == k for t in terms])}))
     shapes = []
     for j, shape in enumerate(scene.shapes):

@@ -44,6 +44,7 @@ __all__ = [
     "Scene",
     "SpectralColour",
     "SPECTRAL_FIELDS",
+    "LIGHT_COLOUR_FIELDS",
     "orthonormal_basis",
 ]
 
@@ -281,6 +282,9 @@ SPECTRAL_FIELDS = {
     PointLight: "intensity", SpotLight: "intensity", DirectionalLight: "irradiance", AreaLight: "radiance",
 }
 """The colour field of each light type that may be a spectrum (ambient light and fog stay RGB)."""
+
+LIGHT_COLOUR_FIELDS = SPECTRAL_FIELDS | {AmbientLight: "irradiance"}
+"""The colour field of every light type."""
 
 
 @dataclass(frozen=True)
