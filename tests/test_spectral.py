@@ -1265,12 +1265,14 @@ def test_spectrum_dict_evaluates_in_mitsuba_as_in_lightlab():
 # ---------------------------------------------------------------------------------------------
 def test_content_hash_covers_derived_colours(monkeypatch):
     """A reference is stale when its scene's content hash changes. Colours lightlab derives (a photometric
-    value's W/sr, a spectrum table's samples) are part of that hash, so a change in how they are derived
-    (another K_D65, another colour-science table) makes the cached reference stale; literal RGB scenes
-    keep the plain hash of their file bytes."""
+    value's W/sr, a spectrum table's samples) enter that hash through the explicit
+    ``DERIVATION_VERSION`` (bumped with any change of how they are derived), not as floats computed at
+    run time (whose last bits depend on the CPU); literal RGB scenes keep the plain hash of their file
+    bytes. tests/test_content_hash.py checks the recipe in detail."""
     import hashlib
 
     import lightlab.photometry as photometry
+    import lightlab.scene.loader as loader
     from lightlab.scene.loader import REFERENCE_SCENES_DIR
 
     rgb = load_scene("lambert_sphere")
@@ -1279,4 +1281,7 @@ def test_content_hash_covers_derived_colours(monkeypatch):
 
     before = load_scene("photometric_point").content_hash
     monkeypatch.setattr(photometry, "K_D65", photometry.K_D65 * 1.001)
-    assert load_scene("photometric_point").content_hash != before
+    assert load_scene("photometric_point").content_hash == before  # floats do not enter the hash
+    monkeypatch.setattr(loader, "DERIVATION_VERSION", loader.DERIVATION_VERSION + 1)
+    assert load_scene("photometric_point").content_hash != before  # the version does
+    assert load_scene("lambert_sphere").content_hash == rgb.content_hash

@@ -50,7 +50,8 @@ from lightlab.scene.schema import (
     orthonormal_basis,
 )
 
-__all__ = ["load_scene", "reference_scene_paths", "REFERENCE_SCENES_DIR", "MAX_PIXELS", "MAX_SPP"]
+__all__ = ["load_scene", "reference_scene_paths", "REFERENCE_SCENES_DIR", "MAX_PIXELS", "MAX_SPP",
+           "DERIVATION_VERSION", "content_hash"]
 
 REFERENCE_SCENES_DIR = Path(__file__).resolve().parents[2] / "reference_scenes"
 """The shipped scenes (``reference_scenes/`` at the top of the repository)."""
@@ -73,6 +74,25 @@ SPECTRAL_CHECKS = ("images",)
 """The checks a spectral scene may declare (the analytic checks are written for RGB values)."""
 SPECTRAL_STEPS = (1.0, 2.0, 5.0, 10.0)
 """Allowed wavelength steps (nm) of lightlab's spectral rendering (they divide 360..830 nm)."""
+
+DERIVATION_VERSION = 1
+"""Version of how lightlab derives colours it does not read literally from a scene file: spectra
+from ``type = "illuminant" | "blackbody" | "samples" | "constant"`` tables (lightlab.colour and the
+colour-science tables it uses), and radiometric values from photometric ones (lightlab.photometry:
+K_D65, the CMFs, the D65 assumption of photometric white lights).
+
+It enters the content hash of every scene with a derived colour (see :func:`content_hash`), in place
+of the derived floats themselves: those are computed at run time and their last bits depend on the
+CPU (numpy's SIMD exp/log/pow paths differ between AVX2 and AVX-512), while a reference must be fresh
+on every machine. RULE: bump this integer in the same change as any change to the colour or
+photometry derivation code or tables that alters a derived value by more than rounding (a new
+constant, another table, another interpolation), and re-render the references of the spectral and
+photometric scenes (``lightlab reference <scene>``). Scenes whose colours are all literal RGB do not
+depend on it, and their references stay fresh.
+
+A tripwire test (tests/test_content_hash.py) records the derived colours of the shipped scenes to 9
+significant digits with this version, so a derivation change without a bump fails there.
+"""
 
 _SPECTRA_OF: dict[int, dict[str, Any]] = {}
 """Spectral fields of the objects built while loading (id -> {attr: Spectrum}); cleared per file."""
@@ -685,29 +705,42 @@ def _load(file: str, path: Path, data: dict, data_bytes: bytes, colours: list) -
     elif step_given is not None:
         top.fail("applies to spectral scenes only (no colour of this scene is a spectrum)", "spectral_step")
 
-    digest = hashlib.sha256()
-    for h in hashes:
-        digest.update(hashlib.sha256(h).digest())
-    derived = _derived_colours(colours)
-    if derived:  # values computed from the file (spectra, photometric conversions): a change of them is a change
-        digest.update(derived)
+    digest = content_hash(hashes, _has_derived_colours(colours))
     return Scene(name, description, tuple(checks_raw), tuple(cameras), tuple(lights), tuple(shapes.values()),
-                 tuple(probes), fog, shadows, clamp, path.resolve(), digest.hexdigest(), data,
+                 tuple(probes), fog, shadows, clamp, path.resolve(), digest, data,
                  spectra=spectra, spectral_step=step)
 
 
-def _derived_colours(colours: list) -> bytes:
-    """The colours lightlab computed rather than read (spectra from tables, RGB from photometric values),
-    as bytes for the content hash: a reference rendered from other values (another colour-science table,
-    a corrected constant) is then stale. Empty for scenes whose colours are all literal RGB."""
-    parts = []
-    for key, value in colours:
-        if isinstance(value, _PhotometricRGB):
-            parts.append(f"{key}={value!r}".encode())
-        elif not isinstance(value, tuple):  # a Spectrum
-            parts.append(key.encode() + np.asarray(value.wavelengths, dtype=float).tobytes()
-                         + np.asarray(value.values, dtype=float).tobytes())
-    return b"|".join(parts)
+def content_hash(files: list[bytes], derived: bool, derivation_version: int | None = None) -> str:
+    """The content hash of a scene: what identifies the inputs its references were rendered from.
+
+    Recipe (canonical inputs only, never floats computed at run time, so the same scene has the same
+    hash on every CPU): SHA-256 over the SHA-256 digests of ``files`` in order (the scene file's
+    bytes, then the bytes of each mesh file it references, in the order of ``[[shapes]]``), followed,
+    only when the scene has a ``derived`` colour (a spectrum table or a photometric value), by the
+    ASCII bytes ``b"lightlab-derivation-version:<N>"`` with N = ``derivation_version`` (default
+    :data:`DERIVATION_VERSION`). A scene of literal RGB colours without mesh files thus hashes to
+    ``sha256(sha256(file bytes))``.
+
+    >>> import hashlib
+    >>> content_hash([b"x"], False) == hashlib.sha256(hashlib.sha256(b"x").digest()).hexdigest()
+    True
+    >>> content_hash([b"x"], True, 1) != content_hash([b"x"], True, 2) != content_hash([b"x"], False)
+    True
+    """
+    digest = hashlib.sha256()
+    for data in files:
+        digest.update(hashlib.sha256(data).digest())
+    if derived:
+        version = DERIVATION_VERSION if derivation_version is None else derivation_version
+        digest.update(f"lightlab-derivation-version:{int(version)}".encode("ascii"))
+    return digest.hexdigest()
+
+
+def _has_derived_colours(colours: list) -> bool:
+    """Whether lightlab computed some colour rather than read it (a spectrum from a table, RGB from a
+    photometric value): then the scene's references depend on :data:`DERIVATION_VERSION` too."""
+    return any(isinstance(value, _PhotometricRGB) or not isinstance(value, tuple) for _, value in colours)
 
 
 def _spectral_colours(lights: list, shapes: list) -> tuple[SpectralColour, ...]:
