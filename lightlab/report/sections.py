@@ -61,12 +61,15 @@ def as_float(x: Any) -> float | None:
 
 def fmt(x: Any, digits: int = 4) -> str:
     """The page's number format: ``digits`` significant digits, scientific outside [1e-3, 1e5),
-    integers as they are, +-1e308 (the document's stand-in for infinity) as infinity, None as a dash.
+    integers as they are, None as a dash; a value capped at the largest float64 or float32 (within
+    a relative 1e-7: lightlab writes no inf) as capped.
 
     Examples
     --------
     >>> [fmt(v) for v in (None, 3, 0.0, 1.23456, 2.5e-12, -2.0, 1e308, "nan", True, [0.5, 1])]
-    ['—', '3', '0', '1.235', '2.500e-12', '-2', '∞', 'NaN', 'yes', '[0.5, 1]']
+    ['—', '3', '0', '1.235', '2.500e-12', '-2', '1.000e+308', 'NaN', 'yes', '[0.5, 1]']
+    >>> fmt(1.7976931348623157e308), fmt(-3.4028234663852886e38)
+    ('> 1.8e308 (capped)', '< −3.4e38 (capped at float32 max)')
     >>> fmt(-1.99999999871, 10)
     '-1.999999999'
     """
@@ -83,8 +86,11 @@ def fmt(x: Any, digits: int = 4) -> str:
         return str(x)
     if math.isnan(v):
         return "NaN"
-    if math.isinf(v) or abs(v) >= 1e308:
+    if math.isinf(v):
         return "∞" if v > 0 else "−∞"
+    for cap, text in ((1.7976931348623157e308, "1.8e308 (capped)"), (3.4028234663852886e38, "3.4e38 (capped at float32 max)")):
+        if abs(abs(v) - cap) <= 1e-7 * cap:
+            return f"> {text}" if v > 0 else f"< −{text}"
     if v == 0:
         return "0"
     if 1e-3 <= abs(v) < 1e5:
