@@ -10,15 +10,14 @@ compare their keys (required and optional) so that they cannot drift. :data:`CLO
 parts that admit no unknown key (the file's ``additionalProperties: false``); the other parts
 require their keys but take additions (free-form ``data``/``extra`` objects and measurement blobs).
 
-This is the only module that imports ``jsonschema``.
+This is the only module that imports ``jsonschema``. (No ``from __future__ import annotations`` here:
+the TypedDicts' ``NotRequired`` keys must be seen at class creation.)
 
 - :func:`validate_document` the one check (raises :class:`ResultsSchemaError`: the JSON path and
   the problem, one line); :func:`parse_json` reads JSON text keeping NaN/Infinity tokens and
   out-of-range numbers visible to that check; :func:`load_schema`, :data:`SCHEMA_FILE`.
 - :data:`FLOAT64_MAX`, :data:`FLOAT32_MAX` the capped values.
 """
-
-from __future__ import annotations
 
 import functools
 import json
