@@ -275,3 +275,7 @@ def test_the_page_number_filter_prints_capped_values_as_capped():
 
     num = _environment().filters["num"]
     assert num(F64) == "> 1.8e308 (capped)" and num(F32) == "> 3.4e38 (capped at float32 max)"
+
+
+def test_nothing_evaluated_is_no_pass():
+    assert summarise([{"declared_checks": [], "checks": [], "analytic_only": None}])["verdict"] == "fail"

@@ -159,7 +159,7 @@ def summarise(scenes: list[dict], colour_checks: list[dict] | None = None) -> di
     """The ``summary``: counts over every scene's check records and the colour checks
     (``colour.checks``) by status. A check a scene declares (``declared_checks``) with no record
     of that name counts as not evaluated. The verdict is ``"pass"`` only when every check was
-    evaluated and passed. A record without ``status`` (the older form) counts by ``passed``.
+    evaluated and passed (and there is at least one: nothing evaluated is no pass). A record without ``status`` (the older form) counts by ``passed``.
 
     Examples
     --------
@@ -181,7 +181,7 @@ def summarise(scenes: list[dict], colour_checks: list[dict] | None = None) -> di
     total = sum(counts.values())
     return {"checks": total, "passed": counts["pass"], "failed": counts["fail"],
             "not_evaluated": counts["not_evaluated"], "error": counts["error"],
-            "verdict": "pass" if counts["pass"] == total else "fail", "scenes": len(scenes),
+            "verdict": "pass" if total and counts["pass"] == total else "fail", "scenes": len(scenes),
             "analytic_only": sum(1 for s in scenes if s.get("analytic_only"))}
 
 
