@@ -145,7 +145,8 @@ K_m V(555 nm) for the lumen)."""
 def _check(name: str, quantity: str, value: float, expected: float, tolerance: float, source: str) -> dict:
     err = abs(value - expected) / abs(expected)
     return {"name": name, "quantity": quantity, "value": float(value), "expected": float(expected),
-            "rel_error": float(err), "tolerance": tolerance, "passed": bool(err <= tolerance), "source": source}
+            "rel_error": float(err), "tolerance": tolerance, "passed": bool(err <= tolerance),
+            "status": "pass" if err <= tolerance else "fail", "source": source}
 
 
 def published_checks() -> list[dict]:

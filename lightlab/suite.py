@@ -24,10 +24,13 @@ from typing import Any
 
 import numpy as np
 
-from lightlab import analytic
+from lightlab.checks.context import SceneRun
+from lightlab.checks.registry import evaluate
+from lightlab.checks.summary import summarise
 from lightlab.io.exr import write_exr
-from lightlab.results import SCHEMA_VERSION, summarise
+from lightlab.results import SCHEMA_VERSION
 from lightlab.scene import load_scene, reference_scene_paths
+from lightlab.scene.checks import mitsuba_counterpart_missing
 from lightlab.scene.schema import Scene
 
 __all__ = ["run_suite", "energy_table", "ENERGY_CASES", "QUICK_ENERGY_CASES"]
@@ -77,43 +80,6 @@ def energy_table(cases: list[tuple[str, dict]], angles: list[float] | None = Non
     return out
 
 
-def _energy_checks(scene: Scene) -> list[analytic.CheckResult]:
-    """The scene's BRDFs: conserving or not (a finding, reported), and whether lightlab's albedo at
-    normal incidence matches the closed form where one exists (the check)."""
-    from lightlab.brdfs.blinn_phong import albedo_normal_incidence_rtr
-    from lightlab.energy import analyse_brdf
-
-    results = []
-    seen = set()
-    for s in scene.shapes:
-        b = s.bsdf
-        key = (b.name, tuple(sorted(b.params.items(), key=lambda kv: kv[0])).__repr__())
-        if key in seen:
-            continue
-        seen.add(key)
-        rep = analyse_brdf(b, angles_deg=[0.0] + QUICK_ANGLES[1:]).to_dict()
-        a0 = rep["albedo"][0]
-        a0 = a0 if isinstance(a0, (int, float)) else max(a0)
-        closed = None
-        m = getattr(b, "exponent", None)
-        kd = max(b.kd)
-        ks = max(b.ks)
-        if b.name in ("modified-phong", "blinn-phong-exact"):
-            closed = kd + ks
-        elif b.name == "normalized-blinn-phong":
-            closed = kd + ks * albedo_normal_incidence_rtr(m)
-        elif b.name == "lambert":
-            closed = kd
-        detail = f"{rep['verdict']}: max albedo {rep['max_albedo'] if not isinstance(rep['max_albedo'], list) else max(rep['max_albedo']):.6f} at {rep['argmax_deg']:.1f} deg"
-        if closed is None:
-            continue  # no closed form to check lightlab's albedo against: its energy table still shows the BRDF
-        else:
-            err = abs(a0 - closed)
-            results.append(analytic.CheckResult("energy", err <= 1e-7, f"{b.name} {b.params}: |albedo(0) - closed form|",
-                                                err, 1e-7, "1", "lightlab", detail, {"report": rep, "closed_form": closed}))
-    return results
-
-
 def _write_artefacts(out: Path, scene: str, camera: str, images: dict[str, np.ndarray]) -> dict[str, str]:
     folder = out / "artefacts" / scene
     folder.mkdir(parents=True, exist_ok=True)
@@ -127,92 +93,51 @@ def _write_artefacts(out: Path, scene: str, camera: str, images: dict[str, np.nd
 
 
 def _scene_result(scene: Scene, out: Path, refresh: bool, variant: str | None, refs: Path | None,
-                  with_mitsuba: bool) -> dict:
-    from lightlab.render.renderer import Renderer
-    from lightlab.validation import validate_scene
-
-    checks: list[analytic.CheckResult] = []
-    entry: dict[str, Any] = {"name": scene.name, "description": scene.description, "declared_checks": list(scene.checks),
-                             "images": [], "probes": [], "notes": [], "analytic_only": None}
+                  with_mitsuba: bool, mitsuba_reason: str) -> dict:
+    """Run the scene's declared checks (:func:`lightlab.checks.registry.evaluate`) on one shared
+    :class:`~lightlab.checks.context.SceneRun`, and write the images they made as artefacts."""
     t0 = time.perf_counter()
-    validation = validate_scene(scene, refresh=refresh, refs=refs, variant=variant) if with_mitsuba else None
-    t_val = time.perf_counter() - t0
-    ours = Renderer(scene).probes() if scene.probes and not scene.is_spectral else []
+    run = SceneRun(scene, with_mitsuba=with_mitsuba, mitsuba_reason=mitsuba_reason, refresh=refresh, refs=refs,
+                   variant=variant)
+    records = evaluate(run)
+    missing = mitsuba_counterpart_missing(scene)
+    entry: dict[str, Any] = {"name": scene.name, "description": scene.description, "declared_checks": list(scene.checks),
+                             "images": [], "probes": [], "notes": list(run.comparable[2]), "analytic_only": missing}
     if scene.is_spectral:
         from lightlab.render.spectral import scene_nodes
+        from lightlab.validation import spectral_note
 
         entry["spectral"] = True
+        entry["notes"].append(spectral_note(scene))
         entry["spectral_info"] = {"nodes": len(scene_nodes(scene)), "step_nm": scene.spectral_step,
                                   "image_method": "spectral terms (exact integrals)",
-                                  "mitsuba_variant": _spectral_variant(validation),
+                                  "mitsuba_variant": _spectral_variant(with_mitsuba and missing is None),
                                   "note": "every colour is sent to Mitsuba as a spectrum (no RGB upsampling); Mitsuba's "
                                           "spectral results divided by its CMF normalisation bias 1.0010"}
-    mitsuba_probes = None
-    if validation is not None:
-        entry["analytic_only"] = validation.analytic_only
-        entry["notes"] = validation.notes
-        for r in validation.images:
-            paths = _write_artefacts(out, scene.name, r.camera, {"lightlab": r.lightlab, "mitsuba": r.mitsuba,
-                                                                  "diff": r.comparison.diff, "z": r.comparison.z})
-            entry["images"].append({"camera": r.camera, **paths, "reference": r.reference_status,
-                                    "reference_spp": r.reference_spp, "lightlab_s": r.lightlab_seconds,
-                                    "mitsuba_s": r.mitsuba_seconds, **r.comparison.to_dict()})
-            checks.append(analytic.CheckResult("images", r.comparison.passed, f"[{r.camera}] rejected pixel-channels (z-test)",
-                                               float(r.comparison.rejected), float(r.comparison.allowed), "count",
-                                               "lightlab vs mitsuba",
-                                               f"rel L2 {r.comparison.rel_l2:.2e}, max z {r.comparison.max_z:.1f}, "
-                                               f"{r.reference_spp} spp reference"))
-        if validation.probes:
-            entry["probes"] = [p.to_dict() for p in validation.probes]
-            worst = max(validation.probes, key=lambda p: p.ratio)
-            checks.append(analytic.CheckResult("probes", all(p.passed for p in validation.probes),
-                                               "worst probe error / allowed error (E and L vs Mitsuba)", worst.ratio, 1.0,
-                                               "ratio", "lightlab vs mitsuba",
-                                               f"{worst.name} {worst.quantity}: relative error {worst.rel_error:.2e}; "
-                                               f"{worst.method}"))
-            from lightlab.mitsuba_bridge.references import load_probe_reference
-
-            loaded = load_probe_reference(scene, refs)
-            mitsuba_probes = loaded[0] if loaded else None
-    if validation is None or validation.analytic_only:
-        # the lightlab images still go in the report
-        r = Renderer(scene)
-        for cam in scene.cameras:
-            if scene.is_spectral:
-                from lightlab.render.spectral import render_spectral
-
-                img = render_spectral(scene, cam)
-            else:
-                img = r.render(cam)
-            paths = _write_artefacts(out, scene.name, cam.name, {"lightlab": img.radiance})
-            entry["images"].append({"camera": cam.name, **paths, "lightlab_s": img.seconds})
-    for c in scene.checks:
-        if c in ("inverse_square", "cosine_law", "attenuation", "falloff"):
-            checks += analytic.check_probes(scene, ours, mitsuba_probes, c)
-        elif c == "radiance_invariance":
-            imgs = {}
-            r = Renderer(scene)
-            for cam in scene.cameras:
-                imgs[cam.name] = r.render(cam).radiance
-            checks += analytic.check_radiance_invariance(scene, imgs)
-        elif c == "fog":
-            checks += analytic.check_fog(scene)
-        elif c == "shading":
-            checks += analytic.check_shading(scene)
-        elif c == "ambient":
-            checks += analytic.check_ambient(scene)
-        elif c == "energy":
-            checks += _energy_checks(scene)
-    entry["checks"] = [c.to_dict() for c in checks]
-    entry["timings"] = {"lightlab_s": validation.timings.get("lightlab_s") if validation else None,
-                        "mitsuba_s": validation.timings.get("mitsuba_s") if validation else None,
-                        "wall_s": time.perf_counter() - t0, "validation_s": t_val}
+    for r in records:
+        if r.name == "probes" and r.data.get("comparisons"):
+            entry["probes"] = r.data["comparisons"]
+    for cam in scene.cameras:
+        compared = cam.name in run._comparisons
+        images = {"lightlab": run.image(cam) if compared else run.image(cam, comparable=False)}
+        extra: dict[str, Any] = {}
+        if compared:
+            cmp = run.comparison(cam)
+            ref = run.reference(cam)
+            images |= {"mitsuba": ref.image.mean, "diff": cmp.diff, "z": cmp.z}
+            extra = {"reference": ref.status, "reference_spp": ref.image.spp,
+                     "mitsuba_s": ref.image.seconds + ref.image.first_pass_seconds, **cmp.to_dict()}
+        paths = _write_artefacts(out, scene.name, cam.name, images)
+        entry["images"].append({"camera": cam.name, **paths, **extra})
+    entry["checks"] = [r.to_dict() for r in records]
+    entry["timings"] = {"lightlab_s": run.timings["lightlab_s"], "mitsuba_s": run.timings["mitsuba_s"],
+                        "wall_s": time.perf_counter() - t0}
     return entry
 
 
-def _spectral_variant(validation: Any) -> str | None:
-    """The Mitsuba variant that rendered a spectral scene's references (None without Mitsuba)."""
-    if validation is None or validation.analytic_only:
+def _spectral_variant(compared: bool) -> str | None:
+    """The Mitsuba variant that renders a spectral scene's references (None without Mitsuba)."""
+    if not compared:
         return None
     from lightlab.mitsuba_bridge.runtime import choose_variant
 
@@ -288,7 +213,8 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     t0 = time.perf_counter()
     with progress_bar("scenes", len(loaded), progress) as update:
         for i, scene in enumerate(loaded):
-            results.append(_scene_result(scene, out, refresh, variant, refs, with_mitsuba))
+            results.append(_scene_result(scene, out, refresh, variant, refs, with_mitsuba,
+                                          env.fix or "Mitsuba is not usable here (see 'lightlab doctor')"))
             update(i + 1, len(loaded))
     t_scenes = time.perf_counter() - t0
     t0 = time.perf_counter()

@@ -28,7 +28,7 @@ from lightlab.errors import LightlabError
 from lightlab.render.renderer import Renderer
 from lightlab.scene.schema import Camera, Mesh, Scene
 
-__all__ = ["ImageResult", "SceneValidation", "validate_scene", "comparable_scene", "spectral_note"]
+__all__ = ["ImageResult", "SceneValidation", "validate_scene", "comparable_scene", "compare_probes", "spectral_note"]
 
 
 def spectral_note(scene: Scene) -> str:
@@ -105,6 +105,38 @@ class SceneValidation:
         }
 
 
+def compare_probes(scene: Scene, ours: list, mitsuba_probes: list[dict]) -> tuple[list[ProbeComparison], list[str]]:
+    """lightlab's probes (:class:`~lightlab.render.renderer.ProbeResult`) against Mitsuba's (the
+    cached probe reference's entries), E and L of each: to a relative tolerance under delta lights,
+    z-tested (Sidak over every value) under area lights, ambient, and in spectral scenes (Mitsuba
+    samples wavelengths there). Returns the comparisons and the notes on the translation's own
+    error (a baked spot profile).
+
+    Raises
+    ------
+    LightlabError
+        The reference lacks one of the scene's probes (it is stale: regenerate it).
+    """
+    from lightlab.mitsuba_bridge.translate import translation_tolerance
+
+    deterministic = not scene.area_lights and scene.ambient is None and not scene.is_spectral
+    extra, why = translation_tolerance(scene)
+    n = 2 * len(ours)
+    scales = {q: max([float(np.max(np.abs(t[q]))) for t in mitsuba_probes] or [0.0]) for q in ("E", "L")}
+    by_name = {t["name"]: t for t in mitsuba_probes}
+    missing = [p.name for p in ours if p.name not in by_name]
+    if missing:
+        raise LightlabError(f"{scene.name}: the Mitsuba probe reference has no probe {missing[0]!r}; "
+                            f"regenerate it with 'lightlab reference {scene.name}'")
+    out = []
+    for mine, theirs in ((p, by_name[p.name]) for p in ours):
+        for q in ("E", "L"):
+            out.append(compare_probe(mine.name, q, getattr(mine, q), np.asarray(theirs[q]),
+                                     np.asarray(theirs[f"{q}_var_xyz"]), int(theirs["spp"]), deterministic,
+                                     n_tests=n, extra_rtol=2.0 * extra, scene_scale=scales[q]))
+    return out, why
+
+
 def validate_scene(scene: Scene, refresh: bool = False, spp: int | None = None, refs: Path | None = None,
                    variant: str | None = None, cameras: tuple[Camera, ...] | None = None,
                    lightlab_spp: int | None = None) -> SceneValidation:
@@ -120,7 +152,7 @@ def validate_scene(scene: Scene, refresh: bool = False, spp: int | None = None, 
         Reference folder (default :func:`lightlab.mitsuba_bridge.references.refs_dir`).
     """
     from lightlab.mitsuba_bridge.references import ensure_probe_reference, ensure_reference
-    from lightlab.mitsuba_bridge.translate import Untranslatable, translation_tolerance
+    from lightlab.mitsuba_bridge.translate import Untranslatable
 
     result = SceneValidation(scene.name)
     comparable, notes = comparable_scene(scene)
@@ -150,23 +182,9 @@ def validate_scene(scene: Scene, refresh: bool = False, spp: int | None = None, 
             ours = probe_spectral(comparable) if comparable.is_spectral else renderer.probes()
             t_ll += time.perf_counter() - t0
             t_mi += float(meta.get("seconds", 0.0))
-            # Mitsuba's spectral variants sample wavelengths: even delta lights give noisy probes there
-            deterministic = not comparable.area_lights and comparable.ambient is None and not comparable.is_spectral
-            extra, why = translation_tolerance(comparable)
+            comparisons, why = compare_probes(comparable, ours, mitsuba_probes)
             result.notes.extend(why)
-            n = 2 * len(ours)
-            scales = {q: max([float(np.max(np.abs(t[q]))) for t in mitsuba_probes] or [0.0]) for q in ("E", "L")}
-            by_name = {t["name"]: t for t in mitsuba_probes}
-            missing = [p.name for p in ours if p.name not in by_name]
-            if missing:
-                raise LightlabError(f"{scene.name}: the Mitsuba probe reference has no probe {missing[0]!r}; "
-                                    f"regenerate it with 'lightlab reference {scene.name}'")
-            for mine, theirs in ((p, by_name[p.name]) for p in ours):
-                for q in ("E", "L"):
-                    result.probes.append(compare_probe(mine.name, q, getattr(mine, q), np.asarray(theirs[q]),
-                                                       np.asarray(theirs[f"{q}_var_xyz"]), int(theirs["spp"]),
-                                                       deterministic, n_tests=n, extra_rtol=2.0 * extra,
-                                                       scene_scale=scales[q]))
+            result.probes.extend(comparisons)
     except Untranslatable as exc:
         result.images.clear()
         result.probes.clear()

@@ -52,6 +52,7 @@ from lightlab.brdfs.beckmann import Beckmann
 from lightlab.brdfs.lambert import Lambert
 from lightlab.fog import ExponentialFog, LinearFog
 from lightlab.lights import AmbientLight, CosineProfile, DirectionalLight, MitsubaProfile, PointLight, SpotLight
+from lightlab.scene.checks import mitsuba_counterpart_missing
 from lightlab.scene.schema import AreaLight, Camera, Disk, Mesh, Probe, Rectangle, Scene, Sphere, orthonormal_basis
 
 __all__ = ["Untranslatable", "scene_dict", "probe_scene_dict", "BRIDGE_VERSION", "SPOT_TEXELS", "integrator",
@@ -253,12 +254,6 @@ def integrator(scene: Scene, moment: bool = False) -> dict:
     return {"type": "moment", "nested": inner} if moment else inner
 
 
-def _check_fog(scene: Scene) -> None:
-    if isinstance(scene.fog, LinearFog):
-        raise Untranslatable("linear fog has no Mitsuba counterpart (the check is analytic only)")
-    if isinstance(scene.fog, ExponentialFog) and any(scene.fog.colour):
-        raise Untranslatable("exponential fog with a fog colour: Mitsuba reproduces only the absorption "
-                             "(set color = [0, 0, 0]; the colour term follows by linearity)")
 
 
 def _scene_extent(scene: Scene) -> tuple[np.ndarray, float]:
@@ -280,22 +275,13 @@ def _scene_extent(scene: Scene) -> tuple[np.ndarray, float]:
     return centre, float(np.linalg.norm(hi - lo)) + 1.0
 
 
-def _check_ambient(scene: Scene) -> None:
-    if scene.ambient is None:
-        return
-    if len(scene.shapes) > 1 or any(isinstance(s, Mesh) for s in scene.shapes):
-        raise Untranslatable("ambient light: Mitsuba's constant environment equals lightlab's ambient term only "
-                             "where nothing occludes the sky (one convex shape); this scene has several shapes")
-    for s in scene.shapes:
-        if s.bsdf.has_lobe and any(s.bsdf.ks):
-            raise Untranslatable(f"ambient light: shape {s.name!r} is not Lambertian, and a constant environment "
-                                 "is reflected by its specular lobe too, unlike the seed's ambient term kd E_amb / pi")
 
 
 def _base(mi: Any, scene: Scene, replace_bsdf: dict[str, Any] | None = None,
           lights: set[int] | None = None) -> dict:
-    _check_fog(scene)
-    _check_ambient(scene)
+    missing = mitsuba_counterpart_missing(scene)
+    if missing:
+        raise Untranslatable(missing)
     d: dict[str, Any] = {"type": "scene"}
     def wanted(k: int) -> bool:
         return lights is None or k in lights

@@ -10,8 +10,12 @@ contain for it to make sense (the loader enforces the latter).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-__all__ = ["Check", "CHECKS"]
+if TYPE_CHECKING:
+    from lightlab.scene.schema import Scene
+
+__all__ = ["Check", "CHECKS", "mitsuba_counterpart_missing"]
 
 
 @dataclass(frozen=True)
@@ -24,6 +28,8 @@ class Check:
     needs_fog: bool = False
     needs_lights: tuple[str, ...] = ()
     """At least one light of one of these types (empty: no requirement)."""
+    needs_mitsuba: bool = False
+    """The scene must have a Mitsuba counterpart (:func:`mitsuba_counterpart_missing`)."""
 
 
 CHECKS: dict[str, Check] = {
@@ -33,7 +39,9 @@ CHECKS: dict[str, Check] = {
                         needs_lights=("directional", "point")),
     "radiance_invariance": Check("pixel radiance of a surface does not change with viewing distance",
                                  needs_camera=True),
-    "images": Check("radiance images against the Mitsuba reference", needs_camera=True),
+    "images": Check("radiance images against the Mitsuba reference", needs_camera=True, needs_mitsuba=True),
+    "probes": Check("probe irradiance and radiance against Mitsuba's radiancemeters", needs_probes=True,
+                    needs_mitsuba=True),
     "falloff": Check("spot-light falloff profile along the lit surface", needs_probes=True, needs_lights=("spot",)),
     "attenuation": Check("the seed's 1/(kc + kl d + kq d^2) attenuation at probes", needs_probes=True,
                          needs_lights=("point", "spot")),
@@ -42,7 +50,48 @@ CHECKS: dict[str, Check] = {
     "area_light": Check("irradiance from area emitters against closed forms", needs_probes=True,
                         needs_lights=("area",)),
     "ambient": Check("ambient term of the Phong illumination model", needs_lights=("ambient",)),
-    "energy": Check("energy conservation of the scene's BRDFs (directional albedo <= 1)"),
+    "energy": Check("energy conservation of the scene's BRDFs: the directional albedo's maximum over incidence, "
+                    "and the albedo at normal incidence against its closed form where one exists"),
     "highlights": Check("specular highlights of the Phong family", needs_camera=True),
 }
 """The known checks, by name."""
+
+
+def mitsuba_counterpart_missing(scene: "Scene") -> str | None:
+    """Why Mitsuba cannot render ``scene`` as lightlab does, or None when it can.
+
+    The features of the seed's lecture models that have no physical counterpart in Mitsuba 3:
+    linear fog, a fog colour, the lecture's attenuation with kc or kl, ambient light where anything
+    occludes the sky or reflects it specularly, area lights on meshes, exponential fog with meshes.
+    The Mitsuba bridge refuses exactly these (one home for the rule), and the loader refuses the
+    checks that need Mitsuba (``images``, ``probes``) on such a scene.
+    """
+    from lightlab.fog import ExponentialFog, LinearFog
+    from lightlab.lights import PointLight, SpotLight
+    from lightlab.scene.schema import AreaLight, Mesh
+
+    if isinstance(scene.fog, LinearFog):
+        return "linear fog has no Mitsuba counterpart (the fog check is analytic only)"
+    if isinstance(scene.fog, ExponentialFog) and any(scene.fog.colour):
+        return ("exponential fog with a fog colour: Mitsuba reproduces only the absorption "
+                "(set color = [0, 0, 0]; the colour term follows by linearity)")
+    if isinstance(scene.fog, ExponentialFog) and any(isinstance(s, Mesh) for s in scene.shapes):
+        return "exponential fog with meshes is not supported by the Mitsuba translation"
+    for light in scene.lights:
+        if isinstance(light, (PointLight, SpotLight)) and light.attenuation is not None:
+            a = light.attenuation
+            if a.kc != 0 or a.kl != 0:
+                return (f"attenuation [kc, kl, kq] = [{a.kc:g}, {a.kl:g}, {a.kq:g}] has no physical counterpart in "
+                        "Mitsuba (only [0, 0, kq] is an inverse square)")
+    meshes = {s.name for s in scene.shapes if isinstance(s, Mesh)}
+    if any(isinstance(light, AreaLight) and light.shape in meshes for light in scene.lights):
+        return "area lights on meshes are not supported"
+    if scene.ambient is not None:
+        if len(scene.shapes) > 1 or meshes:
+            return ("ambient light: Mitsuba's constant environment equals lightlab's ambient term only where "
+                    "nothing occludes the sky (one convex shape); this scene has several shapes")
+        for s in scene.shapes:
+            if s.bsdf.has_lobe and any(s.bsdf.ks):
+                return (f"ambient light: shape {s.name!r} is not Lambertian, and a constant environment is reflected "
+                        "by its specular lobe too, unlike the seed's ambient term kd E_amb / pi")
+    return None

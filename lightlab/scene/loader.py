@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextvars
 import difflib
 import hashlib
+import json
 import math
 import tomllib
 from dataclasses import replace
@@ -35,7 +36,7 @@ from lightlab.lights import (
     PointLight,
     SpotLight,
 )
-from lightlab.scene.checks import CHECKS
+from lightlab.scene.checks import CHECKS, mitsuba_counterpart_missing
 from lightlab.scene.schema import (
     SPECTRAL_FIELDS,
     AreaLight,
@@ -70,7 +71,7 @@ SPECTRUM_TYPES = ("samples", "illuminant", "blackbody", "constant")
 """The kinds of spectrum table a colour may be (see reference_scenes/README.md)."""
 MAX_SPECTRUM_SAMPLES = 100_000
 """Most samples a sampled spectrum may have."""
-SPECTRAL_CHECKS = ("images",)
+SPECTRAL_CHECKS = ("images", "probes")
 """The checks a spectral scene may declare (the analytic checks are written for RGB values)."""
 SPECTRAL_STEPS = (1.0, 2.0, 5.0, 10.0)
 """Allowed wavelength steps (nm) of lightlab's spectral rendering (they divide 360..830 nm)."""
@@ -648,7 +649,7 @@ def _load(file: str, path: Path, data: dict, data_bytes: bytes, colours: list) -
     shadows = top.boolean("shadows", True)
     clamp = top.number("clamp", None, lo=0.0, lo_open=True)
 
-    hashes = [data_bytes]
+    hashes = [canonical_render_text(data)]
     base = path.resolve().parent
     shapes: dict[str, Any] = {}
     for i, t in enumerate(top.table_list("shapes")):
@@ -706,9 +707,34 @@ def _load(file: str, path: Path, data: dict, data_bytes: bytes, colours: list) -
         top.fail("applies to spectral scenes only (no colour of this scene is a spectrum)", "spectral_step")
 
     digest = content_hash(hashes, _has_derived_colours(colours))
-    return Scene(name, description, tuple(checks_raw), tuple(cameras), tuple(lights), tuple(shapes.values()),
-                 tuple(probes), fog, shadows, clamp, path.resolve(), digest, data,
-                 spectra=spectra, spectral_step=step)
+    scene = Scene(name, description, tuple(checks_raw), tuple(cameras), tuple(lights), tuple(shapes.values()),
+                  tuple(probes), fog, shadows, clamp, path.resolve(), digest, data,
+                  spectra=spectra, spectral_step=step)
+    needing = [c for c in checks_raw if CHECKS[c].needs_mitsuba]
+    if needing:
+        missing = mitsuba_counterpart_missing(scene)
+        if missing:
+            top.fail(f"check {needing[0]!r} compares with Mitsuba, and this scene has no Mitsuba counterpart: "
+                     f"{missing}", "checks")
+    return scene
+
+
+NOT_RENDERED_KEYS = ("checks", "description")
+"""Top-level scene keys that do not change what is rendered: left out of the content hash, so that
+declaring another check or rewording the description keeps the references fresh."""
+
+
+def canonical_render_text(data: dict) -> bytes:
+    """The parsed scene file as canonical JSON (keys sorted, no whitespace), without
+    :data:`NOT_RENDERED_KEYS`: comments, layout and key order do not enter the content hash. The
+    numbers are those parsed from the file's decimal text (correctly rounded on every CPU), not
+    computed.
+
+    >>> canonical_render_text({"name": "a", "checks": ["images"], "shapes": [{"radius": 0.5}]})
+    b'{"name":"a","shapes":[{"radius":0.5}]}'
+    """
+    kept = {k: v for k, v in data.items() if k not in NOT_RENDERED_KEYS}
+    return json.dumps(kept, sort_keys=True, separators=(",", ":"), ensure_ascii=True, default=str).encode("ascii")
 
 
 def content_hash(files: list[bytes], derived: bool, derivation_version: int | None = None) -> str:
@@ -716,11 +742,11 @@ def content_hash(files: list[bytes], derived: bool, derivation_version: int | No
 
     Recipe (canonical inputs only, never floats computed at run time, so the same scene has the same
     hash on every CPU): SHA-256 over the SHA-256 digests of ``files`` in order (the scene file's
-    bytes, then the bytes of each mesh file it references, in the order of ``[[shapes]]``), followed,
+    :func:`canonical_render_text`, then the bytes of each mesh file it references, in the order of ``[[shapes]]``), followed,
     only when the scene has a ``derived`` colour (a spectrum table or a photometric value), by the
     ASCII bytes ``b"lightlab-derivation-version:<N>"`` with N = ``derivation_version`` (default
     :data:`DERIVATION_VERSION`). A scene of literal RGB colours without mesh files thus hashes to
-    ``sha256(sha256(file bytes))``.
+    ``sha256(sha256(canonical text))``.
 
     >>> import hashlib
     >>> content_hash([b"x"], False) == hashlib.sha256(hashlib.sha256(b"x").digest()).hexdigest()
