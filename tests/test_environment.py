@@ -102,3 +102,62 @@ class TestCommandLine:
         proc = run_lightlab("frobnicate")
         assert proc.returncode == 2
         assert "frobnicate" in proc.stderr and "Traceback" not in proc.stderr
+
+
+# ---------------------------------------------------------------------------------------------
+# CPU features (what Dr.Jit compiles its kernels for)
+# ---------------------------------------------------------------------------------------------
+SAMPLE_CPUINFO = """processor\t: 0
+vendor_id\t: AuthenticAMD
+model name\t: AMD EPYC 7B13
+flags\t\t: fpu vme de pse tsc msr sse sse2 ssse3 fma cx16 sse4_1 sse4_2 avx f16c avx2 bmi2
+
+processor\t: 1
+vendor_id\t: AuthenticAMD
+model name\t: AMD EPYC 7B13
+flags\t\t: fpu vme de pse tsc msr sse sse2 ssse3 fma cx16 sse4_1 sse4_2 avx f16c avx2 bmi2
+"""
+
+
+def test_cpu_features_parsed_from_a_cpuinfo_text(tmp_path):
+    from lightlab.environment import CPU_FEATURES, cpu_features, parse_cpuinfo
+
+    info = parse_cpuinfo(SAMPLE_CPUINFO)
+    assert info["model"] == "AMD EPYC 7B13"
+    assert info["features"] == {"avx2": True, "avx512f": False, "fma": True}
+    assert "reason" not in info
+    avx512 = SAMPLE_CPUINFO.replace("avx2 bmi2", "avx2 bmi2 avx512f avx512dq avx512vl")
+    assert parse_cpuinfo(avx512)["features"]["avx512f"] is True
+    # a file with another layout (no flags line: not x86) or none at all: "unknown" with the reason
+    no_flags = parse_cpuinfo("processor : 0\nBogoMIPS : 50.00\n")
+    assert set(no_flags["features"].values()) == {"unknown"} and "flags" in no_flags["reason"]
+    missing = cpu_features(str(tmp_path / "no-cpuinfo"))
+    assert set(missing["features"]) == set(CPU_FEATURES) and set(missing["features"].values()) == {"unknown"}
+    assert "cannot read" in missing["reason"] and isinstance(missing["model"], str)
+    path = tmp_path / "cpuinfo"
+    path.write_text(SAMPLE_CPUINFO)
+    assert cpu_features(str(path))["features"] == info["features"]
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/cpuinfo"), reason="no /proc/cpuinfo (not Linux)")
+def test_real_cpu_features_are_booleans():
+    from lightlab.environment import CPU_FEATURES, cpu_features, format_cpu_features
+
+    info = cpu_features()
+    assert isinstance(info["model"], str) and info["model"]
+    assert set(info["features"]) == set(CPU_FEATURES)
+    import platform
+
+    if platform.machine() in ("x86_64", "AMD64"):
+        assert all(isinstance(v, bool) for v in info["features"].values()), info
+    assert "avx2" in format_cpu_features(info)
+
+
+def test_doctor_reports_cpu_features(tmp_path):
+    proc = run_lightlab("doctor", "--json", cache_dir=tmp_path)
+    env = json.loads(proc.stdout)
+    assert isinstance(env["cpu"], str)  # the model name, as results files record it
+    assert set(env["cpu_features"]["features"]) == {"avx2", "avx512f", "fma"}
+    assert env["cpu_features"]["model"] == env["cpu"] or env["cpu_features"].get("reason")
+    text = run_lightlab("doctor", cache_dir=tmp_path).stdout
+    assert "cpu features" in text and "avx512f" in text

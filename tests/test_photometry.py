@@ -261,8 +261,11 @@ def test_spectral_point_light_candela_is_k_m_integral():
 def test_directional_and_ambient_lights():
     for light in (DirectionalLight((0.0, 0.0, -1.0), irradiance=5.0), AmbientLight(5.0)):
         (row,) = light_table(light)
-        assert (row.quantity, row.radiometric, row.radiometric_unit, row.photometric_unit) == (
-            "irradiance", 5.0, "W/m^2", "lx")
+        assert (row.quantity, row.radiometric_unit, row.photometric_unit) == ("irradiance", "W/m^2", "lx")
+        # RGB_LUMINANCE . (5, 5, 5): a 3-term float64 dot product whose weights sum to 1 only to the last
+        # bit, summed in an order (and with or without FMA) that depends on the CPU's BLAS/SIMD path:
+        # 5.0 on one machine, 4.999999999999999 (1 ulp) on another. A few ulps: rel 1e-14.
+        assert row.radiometric == pytest.approx(5.0, rel=1e-14)
         assert row.photometric == pytest.approx(5.0 * K_D65, rel=RTOL_CLOSED_FORM)
     (row,) = light_table(DirectionalLight(irradiance=1.0), Spectrum.monochromatic(555.0, 2.0))
     assert row.photometric == pytest.approx(2.0 * 683.0, rel=1e-15)  # 2 W/m^2 at 555 nm: 1366 lx
