@@ -345,6 +345,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
             print(f"  note: {note}")
         for r in result.images:
             print(f"  image [{r.camera}] {r.comparison.summary()}; reference {r.reference_status}")
+            for t in r.comparison.tests:
+                print(f"    {'pass' if t.passed else 'FAIL'} {t.name}: {t.description}")
         if result.probes:
             worst = max(result.probes, key=lambda p: p.ratio)
             failed = [p for p in result.probes if not p.passed]

@@ -100,10 +100,19 @@ FAMILY_SIGNIFICANCE = 0.01
 
 N_SEEDS = 50
 
+N_FAMILY = 4
+"""compare_image's tests: per-pixel, mean bias, lit mean bias, dispersion; each at the Sidak level
+of a family of 4 (the per-pixel test then Sidak-corrects its share over the pixel-channels)."""
+
 
 def sidak(significance: float, n: int) -> float:
     """Per-test level keeping the family-wise level at ``significance`` over n independent tests."""
     return 1.0 - (1.0 - significance) ** (1.0 / n)
+
+
+def per_pixel_alpha(significance: float, n: int) -> float:
+    """The per-pixel-channel level: the per-pixel test's share of the family, over n channels."""
+    return sidak(sidak(significance, N_FAMILY), n)
 
 
 def synthetic_reference(seed: int, mu_rgb: np.ndarray, rel_sd: float, spp: int):
@@ -149,7 +158,7 @@ class TestImageZTest:
         c = compare_image(test_rgb, ref_rgb, ref_xyz, var_xyz, SPP_NULL)
         z = (rgb_to_xyz(test_rgb) - ref_xyz) / np.sqrt(var_xyz / SPP_NULL)
         np.testing.assert_allclose(c.z, z, rtol=1e-12)
-        alpha = sidak(FAMILY_SIGNIFICANCE, N_CHANNELS)
+        alpha = per_pixel_alpha(FAMILY_SIGNIFICANCE, N_CHANNELS)
         assert c.alpha == pytest.approx(alpha, rel=1e-12)
         p = np.vectorize(lambda v: math.erfc(abs(v) / math.sqrt(2.0)))(z)
         assert c.rejected == int(np.count_nonzero(p < alpha))
@@ -164,9 +173,10 @@ class TestImageZTest:
         h = n // 3
         mu = np.full((h, 1, 3), 0.5)
         c = compare_image(mu, mu, rgb_to_xyz(mu), np.full((h, 1, 3), 0.01), 64, significance=significance)
-        assert c.alpha == pytest.approx(1.0 - (1.0 - significance) ** (1.0 / n), rel=1e-12)
-        # the family-wise level of n independent tests at the Sidak level is exactly `significance`
-        assert 1.0 - (1.0 - c.alpha) ** n == pytest.approx(significance, rel=1e-9)
+        assert c.alpha == pytest.approx(1.0 - (1.0 - significance) ** (1.0 / (N_FAMILY * n)), rel=1e-12)
+        # the family-wise level of the 4 tests, n independent per-pixel tests in the first, at the
+        # Sidak level is exactly `significance`
+        assert 1.0 - (1.0 - c.alpha) ** (N_FAMILY * n) == pytest.approx(significance, rel=1e-9)
 
     def test_correct_image_passes_at_the_nominal_rate(self):
         """Over 50 independent references of the true image, the verdict fails about as often as
@@ -198,7 +208,7 @@ class TestImageZTest:
         n = z.size
         assert abs(float(z.mean())) < 5.0 / math.sqrt(n)
         assert abs(float(z.std()) - 1.0) < 5.0 / math.sqrt(2.0 * n)
-        alpha = sidak(0.99, N_CHANNELS)
+        alpha = per_pixel_alpha(0.99, N_CHANNELS)
         expected = n * alpha
         assert abs(rejected - expected) < 5.0 * math.sqrt(expected * (1.0 - alpha)), (rejected, expected)
 
@@ -314,7 +324,8 @@ class TestFigures:
         d = c.to_dict()
         assert "diff" not in d and "z" not in d
         assert set(d) == {"passed", "rejected", "total", "allowed", "alpha", "max_z", "rel_l2", "max_rel",
-                          "relmse", "spp"}
+                          "relmse", "spp", "tests"}
+        assert [t["name"] for t in d["tests"]] == ["per_pixel", "mean_bias", "mean_bias_lit", "dispersion"]
         assert c.summary().startswith("PASS" if c.passed else "FAIL")
 
 
