@@ -512,8 +512,9 @@ def _unsupported(scene: Scene) -> str | None:
 def parabola_peak(f: np.ndarray) -> tuple[float, float, tuple[int, int]] | None:
     """Sub-pixel (row, column) of the maximum of a 2-D window, in pixel-centre coordinates of the
     window (pixel (i, j) is centred at (i, j)): the argmax refined by a parabola through it and its
-    two neighbours along each axis, offset (f[-1] - f[+1]) / (2 (f[-1] - 2 f[0] + f[+1])). None
-    when the argmax lies on the window's edge (the peak is not inside it).
+    two neighbours along each axis, offset (f[-1] - f[+1]) / (2 (f[-1] - 2 f[0] + f[+1])). NaN marks
+    pixels to leave out. None when the argmax has no usable neighbour on some side (the window's
+    edge or a NaN: the peak is not inside the usable part).
 
     Examples
     --------
@@ -521,16 +522,21 @@ def parabola_peak(f: np.ndarray) -> tuple[float, float, tuple[int, int]] | None:
     >>> r, c, _ = parabola_peak(-((y - 2.3) ** 2) - (x - 1.8) ** 2)
     >>> round(r, 12), round(c, 12)
     (2.3, 1.8)
+    >>> parabola_peak(np.array([[0.0, 1.0, 2.0], [0.0, 1.0, 3.0], [0.0, 1.0, 2.0]])) is None  # on the edge
+    True
     """
-    i, j = np.unravel_index(int(np.argmax(f)), f.shape)
-    if not (0 < i < f.shape[0] - 1 and 0 < j < f.shape[1] - 1):
+    g = np.where(np.isnan(f), -np.inf, f)
+    i, j = np.unravel_index(int(np.argmax(g)), g.shape)
+    if not (0 < i < g.shape[0] - 1 and 0 < j < g.shape[1] - 1):
+        return None
+    if not np.all(np.isfinite([g[i - 1, j], g[i + 1, j], g[i, j - 1], g[i, j + 1], g[i, j]])):
         return None
 
     def offset(a: float, b: float, c: float) -> float:
         den = a - 2.0 * b + c
         return 0.5 * (a - c) / den if den < 0 else 0.0
 
-    return i + offset(f[i - 1, j], f[i, j], f[i + 1, j]), j + offset(f[i, j - 1], f[i, j], f[i, j + 1]), (int(i), int(j))
+    return i + offset(g[i - 1, j], g[i, j], g[i + 1, j]), j + offset(g[i, j - 1], g[i, j], g[i, j + 1]), (int(i), int(j))
 
 
 def _parabola_sigma(f: np.ndarray, sd: np.ndarray, ij: tuple[int, int]) -> tuple[float, float]:
@@ -696,31 +702,38 @@ def _cases(scene: Scene) -> tuple[list[_Case], list[dict]]:
 
 def _truth_window(scene: Scene, case: _Case) -> str | None:
     """Closed-form footprint averages over the window around the projected mirror point, and their
-    fitted peak; the reason when the window holds something else than the lit lobe."""
+    fitted peak; the reason when the fit cannot be made. Pixels whose footprint holds anything but
+    the lit lobe's shape (its silhouette, an occluder, a shadow boundary) are left out (NaN), in the
+    truth and in the images compared with it."""
     cam = case.camera
     c0, r0 = int(math.floor(case.pixel[0])), int(math.floor(case.pixel[1]))
-    rows = slice(r0 - WINDOW, r0 + WINDOW + 1)
-    cols = slice(c0 - WINDOW, c0 + WINDOW + 1)
-    if rows.start < 0 or cols.start < 0 or rows.stop > cam.height or cols.stop > cam.width:
-        return "the window around the mirror point leaves the image"
+    rows = slice(max(r0 - WINDOW, 0), min(r0 + WINDOW + 1, cam.height))
+    cols = slice(max(c0 - WINDOW, 0), min(c0 + WINDOW + 1, cam.width))
     rr, cc = np.mgrid[rows, cols]
     d, w = film_directions(cam, rr.ravel(), cc.ravel(), FOOTPRINT_NODES)
     eye = np.asarray(cam.origin, dtype=float)
     t, idx = nearest_hit(scene, eye[None, :], d.reshape(-1, 3))
     k = scene.shapes.index(case.shape)
-    if not np.all(idx == k):
-        return "the window holds more than the lobe's shape (an edge or an occluder)"
-    p = eye + t[:, None] * d.reshape(-1, 3)
+    on_shape = np.all((idx == k).reshape(d.shape[:2]), axis=1)
+    p = eye + np.where(np.isfinite(t), t, 0.0)[:, None] * d.reshape(-1, 3)
     L, lit = _closed_form(scene, case.shape, p, -d.reshape(-1, 3))
-    if not np.all(lit):
-        return "a shadow boundary crosses the window"
+    clean = on_shape & np.all(lit.reshape(d.shape[:2]), axis=1)
+    pixels = np.einsum("pnk,n->pk", L.reshape(d.shape[0], -1, 3), w)
+    pixels[~clean] = np.nan
     case.window = (rows, cols)
-    case.truth_pixels = np.einsum("pnk,n->pk", L.reshape(d.shape[0], -1, 3), w).reshape(*rr.shape, 3)
+    case.truth_pixels = pixels.reshape(*rr.shape, 3)
+    case.row["window_pixels_left_out"] = int(np.sum(~clean))
     fit = parabola_peak(rgb_to_xyz(case.truth_pixels)[..., 1])
     if fit is None:
-        return "the closed form's maximum lies on the window's edge (a lobe too broad to locate)"
+        return ("the closed form's maximum lies on the edge of the window's usable pixels (a lobe too broad "
+                "to locate, or one beside the shape's silhouette or a shadow)")
     case.truth_peak = (fit[0], fit[1])
     return None
+
+
+def _masked(case: _Case, Y: np.ndarray) -> np.ndarray:
+    """An image's window with the pixels the truth leaves out set to NaN."""
+    return np.where(np.isnan(case.truth_pixels[..., 1]), np.nan, Y)
 
 
 # ---- the check -----------------------------------------------------------------------------------
@@ -813,10 +826,10 @@ def _lightlab_location(run: SceneRun, cases: list[_Case], skipped: list[dict]) -
     for case in located:
         rows, cols = case.window
         img = run.image(case.camera)[rows, cols]
-        fit = parabola_peak(rgb_to_xyz(img)[..., 1])
+        fit = parabola_peak(_masked(case, rgb_to_xyz(img)[..., 1]))
         err = math.inf if fit is None else max(abs(fit[0] - case.truth_peak[0]), abs(fit[1] - case.truth_peak[1]))
-        case.row["location_error_px"] = err
-        case.row["truth_peak_px"] = [cols.start + case.truth_peak[1] + 0.5, rows.start + case.truth_peak[0] + 0.5]
+        case.row["location_error_px"] = float(err)
+        case.row["truth_peak_px"] = [float(cols.start + case.truth_peak[1] + 0.5), float(rows.start + case.truth_peak[0] + 0.5)]
         case.row["mirror_to_peak_px"] = math.hypot(case.row["truth_peak_px"][0] - case.pixel[0],
                                                    case.row["truth_peak_px"][1] - case.pixel[1])
         worst = max(worst, err)
@@ -898,7 +911,7 @@ def _mitsuba(run: SceneRun, cases: list[_Case], skipped: list[dict]) -> list[Che
     for case in located:
         ref = refs[case.camera.name]
         rows, cols = case.window
-        Y = ref.mean_xyz[rows, cols, 1]
+        Y = _masked(case, ref.mean_xyz[rows, cols, 1])
         sdY = np.sqrt(np.maximum(ref.var_xyz[rows, cols, 1], 0.0) / ref.spp)
         fit = parabola_peak(Y)
         if fit is None:
@@ -908,7 +921,7 @@ def _mitsuba(run: SceneRun, cases: list[_Case], skipped: list[dict]) -> list[Che
             er, ec = abs(fit[0] - case.truth_peak[0]), abs(fit[1] - case.truth_peak[1])
             br, bc = LOCATION_TOL_PX + z_loc * sr, LOCATION_TOL_PX + z_loc * sc
             err, bound = (er, br) if er / br >= ec / bc else (ec, bc)
-            case.row.update(mitsuba_location_error_px=[ec, er], mitsuba_location_sd_px=[sc, sr])
+            case.row.update(mitsuba_location_error_px=[float(ec), float(er)], mitsuba_location_sd_px=[float(sc), float(sr)])
         ok &= err <= bound
         if err / bound > worst_ratio:
             worst_ratio, worst, bound_of_worst = err / bound, err, bound
