@@ -1238,16 +1238,29 @@ def mitsuba_cases(spp_list: tuple[int, ...] = ACCUMULATION_SPP,
                   grazing: tuple[float, ...] = (1e-1, 1e-2, 1e-3, 1e-4), steps: int = 16) -> list[dict]:
     """Cases that need Mitsuba: magnitudes, accumulation, huge planes, normals, the spot cutoff,
     disk lights and grazing directional light (and their thresholds, bisected in ``steps`` halvings
-    of the log range).
+    of the log range). Each record's ``extra["cpu"]`` is the CPU they were measured on
+    (:func:`lightlab.environment.cpu_features`): the thresholds depend on it (Dr.Jit compiles for
+    the host CPU: e.g. the vertex-normal length below which Mitsuba reads 0 was measured below 1e-21
+    on an AVX-512 machine and at 1.08e-19 -- where float32's squared length leaves the normal range --
+    on an AVX2 one).
 
     Raises whatever importing Mitsuba raises when it is not usable (:func:`run_stability` catches it).
     """
     from lightlab.mitsuba_bridge.runtime import mitsuba
 
+    from lightlab.environment import cpu_features
+
     mi = mitsuba()
-    return (_mitsuba_magnitudes(mi) + _accumulation_cases(spp_list) + _grazing_plane_cases(grazing)
-            + _mitsuba_normal_cases(mi, steps) + _mitsuba_spot_cases(mi, steps) + _mitsuba_disk_cases(mi, steps)
-            + _mitsuba_grazing_cases(mi, steps))
+    cases = (_mitsuba_magnitudes(mi) + _accumulation_cases(spp_list) + _grazing_plane_cases(grazing)
+             + _mitsuba_normal_cases(mi, steps) + _mitsuba_spot_cases(mi, steps) + _mitsuba_disk_cases(mi, steps)
+             + _mitsuba_grazing_cases(mi, steps))
+    # Dr.Jit compiles Mitsuba's kernels for the host CPU (AVX2 or AVX-512, FMA or not, denormals kept
+    # or flushed), so Mitsuba's values and thresholds are data of the machine they were measured on:
+    # every Mitsuba record says which (model and features, lightlab.environment.cpu_features)
+    cpu = cpu_features()
+    for c in cases:
+        c["extra"] = dict(c["extra"]) | {"cpu": cpu}
+    return cases
 
 
 def run_stability(with_mitsuba: bool = True, spp_list: tuple[int, ...] = ACCUMULATION_SPP,
