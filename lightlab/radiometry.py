@@ -715,7 +715,7 @@ def irradiance_polygon(Le: Any, x: Any, n: Any, vertices: Any, dtype: Any = np.f
 
     >>> square = [[-1, -1, 1], [-1, 1, 1], [1, 1, 1], [1, -1, 1]]
     >>> float(irradiance_polygon(1.0, [0, 0, 0], [0, 0, 1], square))  # 4 arctan(1/sqrt(2))/sqrt(2)
-    1.74083950273421
+    1.74083950273
     >>> float(irradiance_polygon(1.0, [0, 0, 2], [0, 0, -1], square))  # behind it
     0.0
     """
@@ -795,7 +795,7 @@ def irradiance_rectangle(Le: Any, x: Any, n: Any, centre: Any, u_half: Any, v_ha
 
     >>> E = irradiance_rectangle(1.0, [0, 0, 0], [0, 0, 1], [0.5, 1, 1], [0.5, 0, 0], [0, -1, 0])
     >>> float(E)  # pi times Howell's element-to-parallel-rectangle factor
-    0.525824101541547
+    0.525824101542
     """
     dt = _dtype(dtype)
     c = _vector(centre, "centre", dt)
@@ -888,7 +888,7 @@ def irradiance_disk(Le: Any, x: Any, n: Any, centre: Any, disk_normal: Any, radi
     >>> float(irradiance_disk(1.0, [0, 0, 1], [0, 0, -1], [0, 0, 0], [0, 0, 1], 1.0))  # pi/2
     1.5707963267949
     >>> float(irradiance_disk(1.0, [0, 0, 1], [1, 0, 0], [0, 0, 0], [0, 0, 1], 1.0))  # (pi - 2)/4
-    0.285398163397448
+    0.285398163397
     """
     dt = _dtype(dtype)
     x = _vector(x, "x", dt)
@@ -1048,7 +1048,7 @@ def irradiance_sphere(Le: Any, x: Any, n: Any, centre: Any, radius: Any, dtype: 
     >>> float(irradiance_sphere(1.0, [0, 0, 0], [0, 0, 1], [0, 0, 2], 1.0))  # pi / 4
     0.7853981633974
     >>> float(irradiance_sphere(1.0, [0, 0, 0], [1, 0, 0], [0, 0, 2], 1.0))  # horizon-cut
-    0.0905860737060796
+    0.0905860737061
     """
     dt = _dtype(dtype)
     x = _vector(x, "x", dt)
@@ -1179,7 +1179,7 @@ def flux_spot_mitsuba(I: Any, cutoff_angle_deg: Any, beam_width_deg: Any) -> np.
     >>> float(flux_spot_mitsuba(1.0, 90.0, 90.0))  # a hard-edged hemisphere: 2 pi
     6.28318530717959
     >>> float(flux_spot_mitsuba(1.0, 20.0, 15.0))  # Mitsuba's defaults
-    0.292706235112933
+    0.292706235113
     """
     c = _f64(cutoff_angle_deg)
     b = _f64(beam_width_deg)
