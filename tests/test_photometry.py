@@ -200,7 +200,10 @@ def _by_quantity(rows: list[LightRow]) -> dict[str, LightRow]:
 def test_point_light_rgb_white():
     rows = _by_quantity(light_table(PointLight((0.0, 0.0, 1.0), intensity=1.0)))
     i, f = rows["radiant intensity"], rows["radiant flux"]
-    assert (i.radiometric, i.radiometric_unit, i.photometric_unit) == (1.0, "W/sr", "cd")
+    assert (i.radiometric_unit, i.photometric_unit) == ("W/sr", "cd")
+    # RGB_LUMINANCE . (1, 1, 1): a 3-term float64 dot product, 1 to within its rounding (summation
+    # order and FMA depend on the CPU's SIMD path; see test_directional_and_ambient_lights): rel 1e-14
+    assert i.radiometric == pytest.approx(1.0, rel=1e-14)
     assert i.photometric == pytest.approx(K_D65, rel=RTOL_CLOSED_FORM)
     assert (f.radiometric_unit, f.photometric_unit) == ("W", "lm")
     assert f.radiometric == pytest.approx(4.0 * math.pi, rel=RTOL_CLOSED_FORM)
