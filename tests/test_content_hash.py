@@ -5,6 +5,7 @@ every CPU (the last bits of numpy's exp/log/pow differ between AVX2 and AVX-512 
 from __future__ import annotations
 
 import hashlib
+import tomllib
 
 import numpy as np
 import pytest
@@ -17,6 +18,11 @@ from lightlab.scene.loader import REFERENCE_SCENES_DIR, load_scene
 DERIVED_SCENES = ("photometric_point", "spectral_area", "spectral_blackbody")
 
 
+def _canonical(path) -> bytes:
+    """What the hash reads of a scene file: its parsed content as canonical text (loader.canonical_render_text)."""
+    return loader.canonical_render_text(tomllib.loads(path.read_text()))
+
+
 def _sha(*parts: bytes) -> str:
     digest = hashlib.sha256()
     for p in parts:
@@ -25,12 +31,12 @@ def _sha(*parts: bytes) -> str:
 
 
 def test_recipe_of_the_shipped_scenes():
-    """RGB scenes: SHA-256 over the SHA-256 of the file's bytes. Scenes with derived colours: the same,
-    then the ASCII text of the derivation version."""
-    raw = (REFERENCE_SCENES_DIR / "lambert_sphere.toml").read_bytes()
+    """RGB scenes: SHA-256 over the SHA-256 of the file's canonical text. Scenes with derived colours:
+    the same, then the ASCII text of the derivation version."""
+    raw = _canonical(REFERENCE_SCENES_DIR / "lambert_sphere.toml")
     assert load_scene("lambert_sphere").content_hash == _sha(raw)
     for name in DERIVED_SCENES:
-        raw = (REFERENCE_SCENES_DIR / f"{name}.toml").read_bytes()
+        raw = _canonical(REFERENCE_SCENES_DIR / f"{name}.toml")
         digest = hashlib.sha256(hashlib.sha256(raw).digest())
         digest.update(f"lightlab-derivation-version:{loader.DERIVATION_VERSION}".encode())
         assert load_scene(name).content_hash == digest.hexdigest(), name
@@ -69,7 +75,9 @@ def test_hash_follows_the_file_bytes_and_the_derivation_version(tmp_path, monkey
     h1 = load_scene(path).content_hash
     assert load_scene(path).content_hash == h1
 
-    path.write_text(src + "\n# a comment is a change of the file\n")
+    path.write_text(src + "\n# a comment is not a change of what is rendered\n")
+    assert load_scene(path).content_hash == h1
+    path.write_text(src.replace("temperature = 3000.0", "temperature = 3001.0"))
     h2 = load_scene(path).content_hash
     assert h2 != h1
 
@@ -78,7 +86,7 @@ def test_hash_follows_the_file_bytes_and_the_derivation_version(tmp_path, monkey
     h3 = load_scene(path).content_hash
     assert h3 not in (h1, h2)
     # RGB scenes do not depend on the derivation version: their references stay fresh
-    raw = (REFERENCE_SCENES_DIR / "lambert_sphere.toml").read_bytes()
+    raw = _canonical(REFERENCE_SCENES_DIR / "lambert_sphere.toml")
     assert load_scene("lambert_sphere").content_hash == _sha(raw)
 
 

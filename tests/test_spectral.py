@@ -1275,8 +1275,10 @@ def test_content_hash_covers_derived_colours(monkeypatch):
     import lightlab.scene.loader as loader
     from lightlab.scene.loader import REFERENCE_SCENES_DIR
 
+    import tomllib
+
     rgb = load_scene("lambert_sphere")
-    raw = (REFERENCE_SCENES_DIR / "lambert_sphere.toml").read_bytes()
+    raw = loader.canonical_render_text(tomllib.loads((REFERENCE_SCENES_DIR / "lambert_sphere.toml").read_text()))
     assert rgb.content_hash == hashlib.sha256(hashlib.sha256(raw).digest()).hexdigest()
 
     before = load_scene("photometric_point").content_hash
