@@ -242,6 +242,8 @@ class ImageTest:
     estimate
         per_pixel: largest |z|; mean_bias*: the worst channel's relative bias b (lightlab minus
         reference, relative to lightlab); dispersion: the worst channel's mean(z^2).
+    std_error
+        mean_bias*: the standard error se of that b (0 for the other tests).
     """
 
     name: str
@@ -251,12 +253,13 @@ class ImageTest:
     description: str
     count: int = 0
     estimate: float = 0.0
+    std_error: float = 0.0
 
     def to_dict(self) -> dict:
         """JSON-ready fields (plain str, float, int, bool)."""
         return {"name": self.name, "statistic": float(self.statistic), "threshold": float(self.threshold),
                 "passed": bool(self.passed), "description": self.description, "count": int(self.count),
-                "estimate": float(self.estimate)}
+                "estimate": float(self.estimate), "std_error": float(self.std_error)}
 
 
 @dataclass(frozen=True)
@@ -365,7 +368,7 @@ def _bias_test(name: str, what: str, z: np.ndarray, u: np.ndarray, use: np.ndarr
     passed = t <= zc
     return ImageTest(name, t, zc, passed,
                      f"{what}: relative bias {b:+.2e} +- {se:.1e} in {_CHANNELS[c]} over {n} pixel-channels "
-                     f"({'within' if passed else 'beyond'} margin {BIAS_MARGIN:g} + {zc:.2f} se)", count, b)
+                     f"({'within' if passed else 'beyond'} margin {BIAS_MARGIN:g} + {zc:.2f} se)", count, b, se)
 
 
 def _wilson_hilferty(q: float, n: int) -> float:

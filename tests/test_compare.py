@@ -132,6 +132,12 @@ def smooth_image(seed: int = 0) -> np.ndarray:
     return 0.1 + 0.9 * rng.random((H, W, 3))
 
 
+def smooth_image_of(h: int, w: int, seed: int = 0) -> np.ndarray:
+    """smooth_image at another size."""
+    rng = np.random.default_rng(3000 + seed)
+    return 0.1 + 0.9 * rng.random((h, w, 3))
+
+
 REL_SD = 0.3
 """Per-sample relative standard deviation of the synthetic references (Mitsuba's direct lighting
 under area lights is of this order); far above the floors (TAU = 1e-3 relative, ABS_FLOOR of the
@@ -278,6 +284,288 @@ class TestImageZTest:
         test[2, 3] += np.linalg.inv(SRGB_TO_XYZ)[:, 1] * 3.0 * sd
         c = compare_image(test, mu, ref_xyz, var0, spp)
         assert c.z[2, 3, 1] == pytest.approx(3.0, rel=1e-9)
+
+
+# ---------------------------------------------------------------------------------------------
+# Aggregate tests: mean bias, lit mean bias, dispersion
+# ---------------------------------------------------------------------------------------------
+BIAS_MARGIN = 1e-3
+"""The documented systematic relative bias the mean-bias tests accept."""
+
+N_NULL_TRIALS = 200
+MAX_NULL_FAILURES = 6
+"""The family-wise level is 1 % per image (Sidak over the four tests; the margins and the per-pixel
+allowance make it lower still): failures over 200 independent null trials are then at most
+Binomial(200, 0.01), mean 2, and P(X >= 7) = 0.45 %; more than 6 rejects "false alarms <= 1 %"."""
+
+
+def binomial_tail(k: int, n: int, p: float) -> float:
+    """P(X >= k) for X ~ Binomial(n, p), summed from its definition."""
+    return sum(math.comb(n, j) * p**j * (1.0 - p) ** (n - j) for j in range(k, n + 1))
+
+
+def by_name(c) -> dict:
+    return {t.name: t for t in c.tests}
+
+
+def weighted_bias(test_rgb, ref_xyz, var_xyz, spp, channel, mask=None):
+    """The inverse-variance-weighted relative bias of one channel and its standard error, from the
+    definition: r_i = (x_i - mu_i) / x_i, se_i = sd_i / x_i (reference variances above the floors
+    here), b = sum(r_i / se_i^2) / sum(1 / se_i^2), se = 1 / sqrt(sum(1 / se_i^2))."""
+    x = rgb_to_xyz(test_rgb)[..., channel]
+    mu = ref_xyz[..., channel]
+    sd = np.sqrt(var_xyz[..., channel] / spp)
+    m = np.ones(x.shape, bool) if mask is None else mask
+    r = ((x - mu) / x)[m]
+    w = (x / sd)[m] ** 2
+    return float(np.sum(w * r) / np.sum(w)), float(1.0 / math.sqrt(np.sum(w)))
+
+
+def split_image(seed: int = 0, h: int = 16, w: int = 16):
+    """A lit region (top quarter, 0.5 .. 1, per-sample relative sd 0.3: direct light from an area
+    source) over a dark, smooth background (0.04 .. 0.06, below 10 % of the peak, per-sample
+    relative sd 0.05: much less noisy than the lit part, as ambient or indirect light often is).
+    Returns the image and its per-pixel relative per-sample sd."""
+    rng = np.random.default_rng(2000 + seed)
+    mu = 0.04 + 0.02 * rng.random((h, w, 3))
+    rel = np.full((h, w, 3), 0.05)
+    mu[: h // 4] = 0.5 + 0.5 * rng.random((h // 4, w, 3))
+    rel[: h // 4] = 0.3
+    return mu, rel
+
+
+def reference_with_rel_sd(seed: int, mu_rgb, rel_sd, spp: int):
+    """synthetic_reference with a per-pixel relative sd array."""
+    rng = np.random.default_rng(seed)
+    mu_xyz = mu_rgb @ matrix_from_chromaticities(SRGB_PRIMARIES, D65_XYZ).T
+    var_xyz = (rel_sd * mu_xyz) ** 2
+    ref_xyz = mu_xyz + rng.normal(0.0, 1.0, mu_xyz.shape) * np.sqrt(var_xyz / spp)
+    return ref_xyz @ np.linalg.inv(SRGB_TO_XYZ).T, ref_xyz, var_xyz
+
+
+class TestAggregateTests:
+    """The tests the per-pixel z-test cannot replace. Synthetic references as above (mean drawn as
+    N(mu, var / spp) with a seeded RNG, lightlab's image = mu exactly); per-sample relative sd 0.3
+    at 1024 spp is a relative standard error of 0.94 % per pixel-channel."""
+
+    def test_records_every_test_with_its_verdict(self):
+        mu = smooth_image()
+        c = compare_image(mu, *synthetic_reference(0, mu, REL_SD, SPP_NULL), SPP_NULL)
+        assert [t.name for t in c.tests] == list(compare.TESTS)
+        assert c.passed == all(t.passed for t in c.tests)
+        for t in c.tests:
+            assert t.passed == (t.statistic <= t.threshold)
+            d = t.to_dict()
+            assert set(d) == {"name", "statistic", "threshold", "passed", "description", "count", "estimate",
+                              "std_error"}
+            assert type(d["passed"]) is bool and type(d["name"]) is str and type(d["count"]) is int
+            assert all(type(d[k]) is float for k in ("statistic", "threshold", "estimate", "std_error"))
+        assert by_name(c)["per_pixel"].statistic == c.rejected and by_name(c)["per_pixel"].threshold == c.allowed
+
+    def test_thresholds_are_the_sidak_quantiles(self):
+        """Each test at a = 1 - 0.99^(1/4); the mean-bias tests two-sided over 3 channels
+        (z at a3 / 2 with a3 = 1 - (1 - a)^(1/3)), the dispersion test one-sided (z at a3)."""
+        mu = smooth_image()
+        t = by_name(compare_image(mu, *synthetic_reference(0, mu, REL_SD, SPP_NULL), SPP_NULL))
+        a = sidak(FAMILY_SIGNIFICANCE, N_FAMILY)
+        a3 = sidak(a, 3)
+        assert t["mean_bias"].threshold == pytest.approx(NormalDist().inv_cdf(1.0 - a3 / 2.0), rel=1e-9)
+        assert t["mean_bias_lit"].threshold == t["mean_bias"].threshold
+        assert t["dispersion"].threshold == pytest.approx(NormalDist().inv_cdf(1.0 - a3), rel=1e-9)
+        # the per-pixel threshold: the rejected count is the count of |z| beyond the two-sided quantile
+        zc = NormalDist().inv_cdf(1.0 - per_pixel_alpha(FAMILY_SIGNIFICANCE, N_CHANNELS) / 2.0)
+        c = compare_image(mu * 1.03, *synthetic_reference(0, mu, REL_SD, SPP_NULL), SPP_NULL)
+        assert c.rejected == int(np.count_nonzero(np.abs(c.z) > zc)) > 0
+
+    def test_mean_bias_statistic_follows_its_definition(self):
+        mu = smooth_image()
+        ref_rgb, ref_xyz, var_xyz = synthetic_reference(5, mu, REL_SD, SPP_NULL)
+        test = mu * 1.004
+        mb = by_name(compare_image(test, ref_rgb, ref_xyz, var_xyz, SPP_NULL))["mean_bias"]
+        per_channel = [weighted_bias(test, ref_xyz, var_xyz, SPP_NULL, k) for k in range(3)]
+        ts = [(abs(b) - BIAS_MARGIN) / se for b, se in per_channel]
+        k = int(np.argmax(ts))
+        assert mb.statistic == pytest.approx(ts[k], rel=1e-9)
+        assert mb.estimate == pytest.approx(per_channel[k][0], rel=1e-9)
+        assert mb.std_error == pytest.approx(per_channel[k][1], rel=1e-9)
+        assert mb.count == N_CHANNELS
+        # the estimate recovers the planted bias: r = 1 - mu_ref / (1.004 mu) ~ 0.004 / 1.004
+        assert mb.estimate == pytest.approx(0.004 / 1.004, abs=4.0 * mb.std_error)
+
+    def test_dispersion_statistic_follows_its_definition(self):
+        """Wilson-Hilferty deviate of sum(z^2) / 1.5 with n degrees of freedom, worst channel; the
+        transform itself checked against the exact chi-square quantile for even n (closed form)."""
+        mu = smooth_image()
+        ref_rgb, ref_xyz, var_xyz = synthetic_reference(6, mu, REL_SD, SPP_NULL)
+        c = compare_image(mu, ref_rgb, ref_xyz, var_xyz, SPP_NULL)
+        n = H * W
+
+        def wh(q, dof):
+            v = 2.0 / (9.0 * dof)
+            return ((q / dof) ** (1.0 / 3.0) - (1.0 - v)) / math.sqrt(v)
+
+        qs = [float(np.sum(c.z[..., k] ** 2)) for k in range(3)]
+        ws = [wh(q / 1.5, n) for q in qs]
+        d = by_name(c)["dispersion"]
+        assert d.statistic == pytest.approx(max(ws), rel=1e-9)
+        assert d.estimate == pytest.approx(qs[int(np.argmax(ws))] / n, rel=1e-9)
+        # exact upper tail of chi-square with 2m dof: exp(-q/2) sum_{j<m} (q/2)^j / j!
+        m = n // 2
+        q = 300.0
+
+        def log_tail(q):
+            return -q / 2.0 + math.log(sum(math.exp(j * math.log(q / 2.0) - math.lgamma(j + 1)) for j in range(m)))
+
+        assert 1.0 - NormalDist().cdf(wh(q, n)) == pytest.approx(math.exp(log_tail(q)), rel=0.05)
+
+    def test_one_percent_uniform_bias_below_the_pixel_noise(self):
+        """1 % is 1.07 standard errors per pixel-channel: the per-pixel test alone passes it (the
+        problem this suite had: on 64 x 64 x 3 channels it expects 0.2 rejections, 30 allowed), the
+        mean-bias test does not (about 60 se beyond its margin)."""
+        mu = smooth_image_of(64, 64)
+        for seed in range(10):
+            c = compare_image(mu * 1.01, *synthetic_reference(seed, mu, REL_SD, SPP_NULL), SPP_NULL)
+            t = by_name(c)
+            assert t["per_pixel"].passed and c.rejected <= c.allowed, c.summary()
+            assert not t["mean_bias"].passed and not c.passed
+            assert "mean_bias" in c.failed_tests and "mean_bias" in c.summary()
+            assert t["mean_bias"].estimate == pytest.approx(0.01 / 1.01, abs=4.0 * t["mean_bias"].std_error)
+
+    def test_bias_confined_to_the_lit_part(self):
+        """1 % only in the lit quarter (0.94 % standard error per pixel there): the dark, much less
+        noisy background dominates the image-wide weighted mean (the planted bias is diluted to
+        ~1e-3, within the margin), so mean_bias passes; mean_bias_lit (lightlab > 10 % of the peak)
+        fails, and the per-pixel test passes."""
+        mu, rel = split_image()
+        biased = mu.copy()
+        biased[: H // 4] *= 1.01
+        for seed in range(10):
+            ref = reference_with_rel_sd(seed, mu, rel, SPP_NULL)
+            t = by_name(compare_image(biased, *ref, SPP_NULL))
+            assert t["per_pixel"].passed
+            assert t["mean_bias"].passed, t["mean_bias"].description
+            assert not t["mean_bias_lit"].passed, t["mean_bias_lit"].description
+            assert t["mean_bias_lit"].count == 3 * (H // 4) * W
+            assert compare_image(mu, *ref, SPP_NULL).passed
+
+    def test_bias_confined_to_the_bright_half(self):
+        """1 % on the brighter half of the pixels of an image that spans 0.1 .. 1 (most pixels are
+        above 10 % of the peak): the image-wide and the lit tests both catch it."""
+        mu = smooth_image()
+        y = rgb_to_xyz(mu)[..., 1]
+        bright = y > np.median(y)
+        biased = np.where(bright[..., None], mu * 1.01, mu)
+        for seed in range(10):
+            c = compare_image(biased, *synthetic_reference(seed, mu, REL_SD, SPP_NULL), SPP_NULL)
+            t = by_name(c)
+            assert t["per_pixel"].passed
+            assert not t["mean_bias_lit"].passed and not c.passed
+
+    def test_reference_variance_too_small(self):
+        """A reference whose recorded variance is too small (e.g. the variance of the mean stored
+        where the per-sample variance belongs, or samples miscounted): the z's are too wide.
+        2x too small (z 1.41x too wide, mean z^2 = 2): only the dispersion test sees it on a 64 x 64
+        image; 4x too small: the dispersion test and the per-pixel test both fail."""
+        mu = smooth_image_of(64, 64)
+        for seed in range(5):
+            ref_rgb, ref_xyz, var_xyz = synthetic_reference(seed, mu, REL_SD, SPP_NULL)
+            ok = by_name(compare_image(mu, ref_rgb, ref_xyz, var_xyz, SPP_NULL))
+            assert ok["dispersion"].passed and ok["dispersion"].estimate == pytest.approx(1.0, abs=0.1)
+            half = by_name(compare_image(mu, ref_rgb, ref_xyz, var_xyz / 2.0, SPP_NULL))
+            assert not half["dispersion"].passed and half["dispersion"].estimate == pytest.approx(2.0, abs=0.15)
+            assert half["per_pixel"].passed and half["mean_bias"].passed and half["mean_bias_lit"].passed
+            quarter = by_name(compare_image(mu, ref_rgb, ref_xyz, var_xyz / 4.0, SPP_NULL))
+            assert not quarter["dispersion"].passed and not quarter["per_pixel"].passed
+
+    def test_checkerboard_error_that_cancels_in_the_mean(self):
+        """lightlab's image off by +-2 % on a pixel checkerboard (2.1 standard errors per channel):
+        the mean cancels (mean_bias passes), few channels pass |z| > z_crit (per-pixel passes), the
+        spread of z (mean z^2 ~ 5.5) fails the dispersion test."""
+        mu = smooth_image_of(64, 64)
+        rows, cols = np.indices(mu.shape[:2])
+        sign = np.where((rows + cols) % 2 == 0, 1.0, -1.0)[..., None]
+        for seed in range(5):
+            c = compare_image(mu * (1.0 + 0.02 * sign), *synthetic_reference(seed, mu, REL_SD, SPP_NULL), SPP_NULL)
+            t = by_name(c)
+            assert t["per_pixel"].passed and t["mean_bias"].passed and t["mean_bias_lit"].passed
+            assert not t["dispersion"].passed and t["dispersion"].estimate > 4.0
+            assert c.failed_tests == ("dispersion",)
+
+    def test_false_alarm_rate_on_null_data(self):
+        """200 independent references of the true image (16 x 16, and the split image): at most 6
+        failures (see MAX_NULL_FAILURES); and the weighted bias b / se computed from the definition
+        is N(0, 1) over the trials (mean within 5 / sqrt(600), sd within 5 / sqrt(1200) of 1),
+        which is what the test's level rests on."""
+        assert binomial_tail(MAX_NULL_FAILURES + 1, N_NULL_TRIALS, FAMILY_SIGNIFICANCE) < 0.005
+        mu = smooth_image()
+        split, rel = split_image()
+        failures = 0
+        ratios = []
+        for seed in range(N_NULL_TRIALS):
+            ref = synthetic_reference(10_000 + seed, mu, REL_SD, SPP_NULL)
+            failures += not compare_image(mu, *ref, SPP_NULL).passed
+            failures += not compare_image(split, *reference_with_rel_sd(20_000 + seed, split, rel, SPP_NULL),
+                                          SPP_NULL).passed
+            ratios += [b / se for b, se in (weighted_bias(mu, ref[1], ref[2], SPP_NULL, k) for k in range(3))]
+        assert failures <= 2 * MAX_NULL_FAILURES, f"{failures}/{2 * N_NULL_TRIALS} null failures"
+        r = np.array(ratios)
+        assert abs(float(r.mean())) < 5.0 / math.sqrt(r.size)
+        assert abs(float(r.std()) - 1.0) < 5.0 / math.sqrt(2.0 * r.size)
+
+    def test_summary_names_the_failed_test(self):
+        mu = smooth_image()
+        ref = synthetic_reference(0, mu, REL_SD, SPP_NULL)
+        bad = compare_image(mu * 1.01, *ref, SPP_NULL)
+        assert bad.summary().startswith("FAIL [failed: ") and "mean_bias" in bad.failed_tests
+        assert f"FAIL [failed: {', '.join(bad.failed_tests)}]" in bad.summary()
+        good = compare_image(mu, *ref, SPP_NULL)
+        assert good.summary().startswith("PASS:") and good.failed_tests == ()
+        d = bad.to_dict()
+        assert [t["passed"] for t in d["tests"]] == [t.passed for t in bad.tests]
+        import json
+
+        assert json.loads(json.dumps(d))["tests"][1]["name"] == "mean_bias"
+
+
+class TestDetectableBias:
+    def test_formulas_on_a_flat_reference(self):
+        """Flat reference: u = mu / sd the same everywhere. mean_bias: margin + z(a3/2) / (u sqrt(P))
+        with P pixels per channel; per_pixel: z_crit / u; dispersion: sqrt((Q_crit - n) / (n u^2))."""
+        h, w, spp = 16, 16, 1024
+        mu = np.full((h, w, 3), 0.5)
+        var = np.full((h, w, 3), 0.01)
+        d = compare.detectable_bias(mu, var, spp)
+        u = 0.5 / math.sqrt(0.01 / spp)
+        a = sidak(FAMILY_SIGNIFICANCE, N_FAMILY)
+        a3 = sidak(a, 3)
+        p = h * w
+        assert d["mean_bias"] == pytest.approx(BIAS_MARGIN + NormalDist().inv_cdf(1 - a3 / 2) / (u * math.sqrt(p)),
+                                               rel=1e-9)
+        assert d["mean_bias_lit"] == pytest.approx(d["mean_bias"], rel=1e-12)  # every pixel is lit
+        zpp = NormalDist().inv_cdf(1 - per_pixel_alpha(FAMILY_SIGNIFICANCE, 3 * p) / 2)
+        assert d["per_pixel"] == pytest.approx(zpp / u, rel=1e-9)
+        v = 2.0 / (9.0 * p)
+        q_crit = 1.5 * p * (1 - v + NormalDist().inv_cdf(1 - a3) * math.sqrt(v)) ** 3
+        assert d["dispersion"] == pytest.approx(math.sqrt((q_crit - p) / (p * u * u)), rel=1e-9)
+        assert d["image"] == min(d["per_pixel"], d["mean_bias"], d["mean_bias_lit"], d["dispersion"])
+
+    def test_predicts_the_verdict(self):
+        """A uniform bias 3 standard errors beyond the predicted mean-bias threshold (99.9 % power)
+        fails every seed; a bias of half the margin passes."""
+        mu = smooth_image()
+        ref_xyz = rgb_to_xyz(mu)
+        var = (REL_SD * ref_xyz) ** 2
+        b = compare.detectable_bias(ref_xyz, var, SPP_NULL)["mean_bias"]
+        assert 0.001 < b < 0.01  # a 1 % bias is detectable here
+        for seed in range(10):
+            ref = synthetic_reference(seed, mu, REL_SD, SPP_NULL)
+            se = (b - BIAS_MARGIN) / NormalDist().inv_cdf(1 - sidak(sidak(FAMILY_SIGNIFICANCE, N_FAMILY), 3) / 2)
+            assert not by_name(compare_image(mu * (1 + b + 3 * se), *ref, SPP_NULL))["mean_bias"].passed
+            assert by_name(compare_image(mu * (1 + 0.5 * BIAS_MARGIN), *ref, SPP_NULL))["mean_bias"].passed
+
+    def test_black_reference(self):
+        d = compare.detectable_bias(np.zeros((4, 4, 3)), np.zeros((4, 4, 3)), 64)
+        assert all(v == math.inf for v in d.values())
 
 
 # ---------------------------------------------------------------------------------------------
