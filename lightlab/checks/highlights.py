@@ -97,8 +97,8 @@ RADIANCE_RTOL = 1e-12
 form. Both evaluate the same formula in float64 at the same point: the differences are rounding
 (r.v and n.h are 1 to a few ulp at the peak; the intersection moves the point by ~1e-16 m, which at
 the flank, where the lobe's relative slope is ~sqrt(m) per radian, changes it by ~sqrt(m) 1e-16:
-3e-15 at m = 1024) and cos^m of a cosine rounded to 1 ulp (m 1e-16: 1e-13 at m = 1024). Measured:
-at most ~1e-15 on the shipped scenes. A 1 % brighter light gives 1e-2; a normalisation or an
+3e-15 at m = 1024) and cos^m of a cosine rounded to 1 ulp (m 1e-16: 1e-13 at m = 1024). Measured
+on the shipped scenes: at most 3e-16 at the peaks, 5e-14 on the flanks. A 1 % brighter light gives 1e-2; a normalisation or an
 exponent change of an unnormalised lobe's flank gives >= 1e-2."""
 
 WINDOW = 3
@@ -109,13 +109,16 @@ FOOTPRINT_NODES = 16
 pixel of the Mitsuba radiance record uses twice as many, and its change from this rule is reported
 (``quadrature_change``) so that the rule's error is shown to lie far below the reference's noise."""
 
-LOCATION_TOL_PX = 0.02
+LOCATION_TOL_PX = 1e-3
 """Allowed distance, in pixels per axis, between the parabola-refined maximum of lightlab's image
 and that of the closed form's pixel values. lightlab's pixels are a 4 x 4 Gauss rule (16 spp), the
-truth's a 16 x 16 rule: on the shipped scenes the fitted maxima agree to ~1e-3 px (the highlights
-span several pixels; the m = 1024 sphere's is below one pixel and is measured separately in the
-table). A one-pixel shift of the image gives 1 px, 50x the bound. For Mitsuba the bound adds
-z_crit times the fit's standard deviation propagated from the reference's per-pixel variance."""
+truth's a 16 x 16 rule over the same footprints, so both fits see the same peak up to the rules'
+difference: measured at most 9e-6 px on the shipped scenes (m = 1 to 1024). The bound is 100x that.
+A one-pixel shift of the image gives 1 px; a shift by a blend of 0.01 px gives 0.0098 px; an
+exponent 32 -> 33 of phong_vs_blinn's Blinn-Phong ball moves the fitted maximum by 0.010 px (the
+kd and cos / d^2 gradients displace the total radiance's maximum from the mirror point by an
+amount that scales as 1/m). For Mitsuba the bound adds z_crit times the fit's standard deviation
+propagated from the reference's per-pixel variance (1e-3 to 5e-3 px on the shipped references)."""
 
 SIGNIFICANCE = 0.01
 """Family-wise level of the Mitsuba z-tests (Sidak over lobes and channels, or lobes and axes)."""
@@ -354,8 +357,8 @@ def project(camera: Camera, p: Any) -> tuple[float, float, float]:
     >>> cam = Camera(origin=(0.0, 0.0, 0.0), target=(0.0, 1.0, 0.0), fov=90.0, width=64, height=32)
     >>> project(cam, (0.0, 2.0, 0.0))
     (32.0, 16.0, 2.0)
-    >>> project(cam, (1.0, 1.0, 0.5))  # right edge, half-way up
-    (64.0, 0.0, 1.0)
+    >>> [round(v, 12) for v in project(cam, (1.0, 1.0, 0.25))]  # the right edge, a quarter of the way down
+    [64.0, 8.0, 1.0]
     """
     right, up, forward = _frame(camera)
     d = np.asarray(p, dtype=float) - np.asarray(camera.origin, dtype=float)
@@ -536,7 +539,8 @@ def parabola_peak(f: np.ndarray) -> tuple[float, float, tuple[int, int]] | None:
         den = a - 2.0 * b + c
         return 0.5 * (a - c) / den if den < 0 else 0.0
 
-    return i + offset(g[i - 1, j], g[i, j], g[i + 1, j]), j + offset(g[i, j - 1], g[i, j], g[i, j + 1]), (int(i), int(j))
+    return (float(i + offset(g[i - 1, j], g[i, j], g[i + 1, j])), float(j + offset(g[i, j - 1], g[i, j], g[i, j + 1])),
+            (int(i), int(j)))
 
 
 def _parabola_sigma(f: np.ndarray, sd: np.ndarray, ij: tuple[int, int]) -> tuple[float, float]:
