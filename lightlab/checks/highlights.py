@@ -790,7 +790,7 @@ def _lightlab_radiance(run: SceneRun, cases: list[_Case], skipped: list[dict]) -
         errs = []
         for i, (p, truth) in enumerate(zip(pts, truths)):
             hit_name = names[hits.shape[i]] if hits.shape[i] >= 0 else None
-            rel = float(np.max(np.abs(L[i] - truth) / np.abs(truth)))
+            rel = float(np.max(np.abs(L[i] - truth) / np.maximum(np.abs(truth), 1e-300)))  # a black channel: 0 / tiny
             errs.append(rel if hit_name == case.shape.name else math.inf)
         peak_err.append(errs[0])
         flank_err.extend(errs[1:])

@@ -174,13 +174,14 @@ def test_reference_faults_fail_the_mitsuba_records(phong_vs_blinn):
 
 
 # ---- small scenes built here: the plane path and a swapped normalisation -------------------------
-def _sphere_scene(bsdf_name: str) -> Scene:
+def _sphere_scene(bsdf_name: str, **params) -> Scene:
     """blinn_phong_exponents' m = 32 sphere of one row, alone, under its directional light."""
+    params = params or {"ks": 1.0, "exponent": 32.0}
     return Scene(
         "one_sphere", checks=("highlights",),
         cameras=(Camera(origin=(0.0, -8.0, 0.0), target=(0.0, 0.0, 0.0), fov=30.0, width=40, height=32, spp=16),),
         lights=(DirectionalLight((-0.3, 1.0, -0.4), irradiance=3.0),),
-        shapes=(Sphere("ball", make_brdf(bsdf_name, ks=1.0, exponent=32.0), centre=(0.0, 0.0, 0.0), radius=1.0),))
+        shapes=(Sphere("ball", make_brdf(bsdf_name, **params), centre=(0.0, 0.0, 0.0), radius=1.0),))
 
 
 def test_swapped_normalisation_fails_the_peak():
@@ -192,6 +193,14 @@ def test_swapped_normalisation_fails_the_peak():
     # (m + 8) / (8 pi) against (m + 2)(m + 4) / (8 pi (2^(-m/2) + m)) at m = 32: 4.58 % more
     giesen = 34 * 36 / (8 * math.pi * (2 ** -16 + 32))
     assert not peak.passed and peak.value == pytest.approx(40 / (8 * math.pi) / giesen - 1, rel=1e-9)
+
+
+@pytest.mark.parametrize("name, params", [("beckmann", {"kd": 0.1, "ks": 0.9, "alpha": 0.2}),
+                                          ("modified-phong", {"ks": 0.5, "exponent": 200.0}),
+                                          ("phong", {"kd": (0.2, 0.1, 0.0), "ks": 0.5, "exponent": 10.0})])
+def test_other_lobes_pass(name, params):
+    recs = check_highlights(SceneRun(_sphere_scene(name, **params), with_mitsuba=False))
+    assert all(r.passed for r in _records(recs, "lightlab")), [(r.metric, r.value, r.reason) for r in recs]
 
 
 def test_plane_highlight_and_mitsuba_not_evaluated():
