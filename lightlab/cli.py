@@ -397,12 +397,8 @@ def cmd_report(args: argparse.Namespace) -> int:
         raise LightlabError(f"--out {args.out}: an existing folder that is not a lightlab report (no results.json); "
                             "choose another")
     if args.from_results:
-        from lightlab.results import summarise
-
-        doc = read_results(args.from_results)
+        doc = read_results(args.from_results)  # validated: its summary is the one its records give
         source = Path(args.from_results).resolve().parent
-        # recounted: the page shows what the checks say
-        doc["summary"] = summarise(doc["scenes"], (doc.get("colour") or {}).get("checks"))
     else:
         doc = None
         source = None
@@ -438,10 +434,10 @@ def cmd_report(args: argparse.Namespace) -> int:
     except BaseException:
         shutil.rmtree(work, ignore_errors=True)
         raise
-    s = doc["summary"]
-    print(f"lightlab report: {s['passed']} checks passed, {s['failed']} failed "
-          f"({len(doc['scenes'])} scenes, {s.get('analytic_only', 0)} analytic only); {out / 'index.html'}")
-    return 0 if s["failed"] == 0 else 1
+    from lightlab.checks.summary import exit_status, summary_line
+
+    print(f"lightlab report: {summary_line(doc['summary'])}; {out / 'index.html'}")
+    return exit_status(doc["summary"])
 
 
 def _dtype_name(text: str) -> str:
@@ -673,6 +669,31 @@ def cmd_stability(args: argparse.Namespace) -> int:
     return 0 if not bad else 1
 
 
+def cmd_selftest(args: argparse.Namespace) -> int:
+    """Plant every fault of the matrix and measure each check's smallest detected error; exit 0 when
+    every planted fault is detected and every unperturbed case passes."""
+    from lightlab.checks.selftest import selftest, selftest_lines
+    from lightlab.environment import inspect_environment
+    from lightlab.results import jsonable
+
+    with_mitsuba = not args.no_mitsuba and inspect_environment().ok
+    if with_mitsuba:
+        _mitsuba_setup(args)
+    scenes = None
+    if args.scenes:
+        from lightlab.scene import load_scene
+
+        scenes = [load_scene(s) for s in args.scenes.split(",") if s]  # a bad name is one line, exit 2
+    doc = selftest(with_mitsuba=with_mitsuba, scenes=scenes)
+    if args.json:
+        print(json.dumps(jsonable(doc), indent=1))
+    else:
+        for line in selftest_lines(doc):
+            print(line)
+    complete = scenes is not None or not doc["summary"]["checks_without"]  # the whole matrix covers every check
+    return 0 if all(r["detected"] for r in doc["faults"]) and complete else 1
+
+
 def _mitsuba_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--variant", help="Mitsuba variant (default: llvm_ad_rgb when usable, else scalar_rgb; "
                    "llvm_ad_spectral / scalar_spectral for spectral scenes)")
@@ -783,6 +804,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-mitsuba", action="store_true", help="lightlab's cases only")
     _mitsuba_options(p)
     p.set_defaults(func=cmd_stability)
+
+    p = sub.add_parser("selftest", help="plant faults in what each check judges: every verdict must flip; "
+                       "the smallest error each check detects")
+    p.add_argument("--json", action="store_true", help="emit JSON")
+    p.add_argument("--scenes", help="comma-separated scene names or files (default: every RGB reference scene); "
+                   "faults are planted in the reference scenes among them, sensitivity is measured on all")
+    p.add_argument("--no-mitsuba", action="store_true", help="lightlab's records only (Mitsuba faults not evaluated)")
+    _mitsuba_options(p)
+    p.set_defaults(func=cmd_selftest)
 
     p = sub.add_parser("report", help="the validation report: every scene, Mitsuba and energy")
     p.add_argument("--out", default="reports/latest", help="report folder (default reports/latest; the previous "

@@ -143,10 +143,14 @@ K_m V(555 nm) for the lumen)."""
 
 
 def _check(name: str, quantity: str, value: float, expected: float, tolerance: float, source: str) -> dict:
+    """A published value as a check record (:class:`lightlab.checks.record.CheckRecord`'s fields)."""
     err = abs(value - expected) / abs(expected)
-    return {"name": name, "quantity": quantity, "value": float(value), "expected": float(expected),
-            "rel_error": float(err), "tolerance": tolerance, "passed": bool(err <= tolerance),
-            "status": "pass" if err <= tolerance else "fail", "source": source}
+    passed = bool(err <= tolerance)
+    return {"name": "colour", "status": "pass" if passed else "fail", "passed": passed,
+            "metric": f"{name}: relative error of the {quantity}", "value": float(err), "tolerance": float(tolerance),
+            "unit": "1", "renderer": "lightlab", "detail": f"lightlab {value:.6g}, published {expected:.6g}",
+            "truth": source, "reason": None,
+            "data": {"label": name, "quantity": quantity, "value": float(value), "expected": float(expected)}}
 
 
 def published_checks() -> list[dict]:

@@ -252,6 +252,15 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
         update(1, 1)
     t_colour = time.perf_counter() - t0
     t0 = time.perf_counter()
+    from lightlab.checks.selftest import selftest
+
+    with progress_bar("self-test", 1, progress) as update:
+        # full runs plant the whole fault matrix; quick runs measure the sensitivity table only
+        selftest_doc = selftest(with_mitsuba=with_mitsuba, scenes=[s for s in loaded if not s.is_spectral],
+                                matrix=not quick)
+        update(1, 1)
+    t_selftest = time.perf_counter() - t0
+    t0 = time.perf_counter()
     energy_curve = None
     bench_scenes = [s.name for s in loaded if s.name in BENCH_SCENES]
     if (not quick if bench is None else bench) and bench_scenes and with_mitsuba:
@@ -274,7 +283,7 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
         "stability": stability_doc,
         "colour": colour_doc,
         "phases": {"scenes_s": t_scenes, "energy_s": t_energy, "stability_s": t_stability, "colour_s": t_colour,
-                   "error_vs_time_s": t_bench,
+                   "error_vs_time_s": t_bench, "selftest_s": t_selftest,
                    "total_s": time.perf_counter() - t_start},
     }
     if with_mitsuba:
@@ -285,4 +294,5 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
         doc["error_vs_time"] = energy_curve
     if furnace:
         doc["white_furnace"] = furnace
+    doc["selftest"] = selftest_doc
     return doc

@@ -22,7 +22,6 @@ from lightlab.checks.fog import IMAGE_RTOL
 from lightlab.checks.geometry import nearest, pinhole_rays
 from lightlab.checks.record import CheckRecord
 from lightlab.lights import AmbientLight
-from lightlab.render.renderer import Renderer
 from lightlab.scene.schema import Sphere
 
 __all__ = ["check_ambient"]
@@ -39,10 +38,8 @@ def check_ambient(run: SceneRun) -> list[CheckRecord]:
     cam = scene.cameras[0]
     subject = run.subject
     without = dataclasses.replace(subject, lights=tuple(lt for lt in subject.lights if not isinstance(lt, AmbientLight)))
-    a = run.renderer.render(cam, spp=1, edge_subpixels=0).radiance
-    b = Renderer(without).render(cam, spp=1, edge_subpixels=0).radiance
-    if run.image_fault is not None:
-        a, b = run.image_fault(a), run.image_fault(b)
+    a = run.centre_image(cam)
+    b = run.centre_image(cam, "without ambient", without)
     d = pinhole_rays(cam)
     o = np.asarray(cam.origin, float)
     t, which = nearest(scene, o, d)

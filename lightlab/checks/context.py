@@ -48,9 +48,10 @@ class SceneRun:
         Reference handling, as ``lightlab report``'s options.
     lightlab_scene
         The scene lightlab renders (default: ``scene``); a planted fault hands another.
-    image_fault, reference_fault
-        Transforms of lightlab's images ((H, W, 3) -> (H, W, 3)) and of the reference images
-        (``MitsubaImage -> MitsubaImage``), for planted faults.
+    image_fault, reference_fault, probe_fault, mitsuba_probe_fault
+        Transforms of lightlab's images ((H, W, 3) -> (H, W, 3)), of the reference images
+        (``MitsubaImage -> MitsubaImage``), of lightlab's probes and of Mitsuba's probe values, for
+        planted faults.
     """
 
     scene: Scene
@@ -62,11 +63,22 @@ class SceneRun:
     lightlab_scene: Scene | None = None
     image_fault: Callable[[np.ndarray], np.ndarray] | None = None
     reference_fault: Callable[[Any], Any] | None = None
+    probe_fault: Callable[[list[ProbeResult]], list[ProbeResult]] | None = None
+    mitsuba_probe_fault: Callable[[list[dict]], list[dict]] | None = None
     timings: dict = dataclasses.field(default_factory=lambda: {"lightlab_s": 0.0, "mitsuba_s": 0.0})
     notes: list[str] = dataclasses.field(default_factory=list)
     _images: dict = dataclasses.field(default_factory=dict, repr=False)
+    _centre: dict = dataclasses.field(default_factory=dict, repr=False)
     _references: dict = dataclasses.field(default_factory=dict, repr=False)
     _comparisons: dict = dataclasses.field(default_factory=dict, repr=False)
+
+    def with_faults(self, **faults: Any) -> "SceneRun":
+        """The same run with other planted faults (``image_fault=``, ``probe_fault=``, ...), sharing
+        its unfaulted renders and references, so that a planted error costs no render. Not for
+        ``lightlab_scene``: a run of another rendered scene renders anew."""
+        if "lightlab_scene" in faults:
+            raise ValueError("with_faults shares the renders of the same scene: build a new SceneRun instead")
+        return dataclasses.replace(self, _comparisons={}, **faults)
 
     # ---- lightlab ---------------------------------------------------------------------------
     @property
@@ -102,7 +114,7 @@ class SceneRun:
         else:
             out = self.renderer.probes()
         self.timings["lightlab_s"] += time.perf_counter() - t0
-        return out
+        return self.probe_fault(out) if self.probe_fault else out
 
     def image(self, camera: Camera, comparable: bool = True) -> np.ndarray:
         """lightlab's (H, W, 3) radiance image of ``camera`` (W/m^2/sr, linear RGB), rendered once.
@@ -121,8 +133,22 @@ class SceneRun:
             else:
                 img = (self._comparable_renderer if key[1] else self.renderer).render(camera).radiance
             self.timings["lightlab_s"] += time.perf_counter() - t0
-            self._images[key] = self.image_fault(img) if self.image_fault else img
-        return self._images[key]
+            self._images[key] = img
+        img = self._images[key]
+        return self.image_fault(img) if self.image_fault else img
+
+    def centre_image(self, camera: Camera, variant: str = "", scene: Scene | None = None) -> np.ndarray:
+        """lightlab's image of ``camera`` at pixel centres (one ray per pixel, no edge refinement),
+        of :attr:`subject` or of a ``variant`` of it (``scene``: e.g. without its ambient light),
+        rendered once per run."""
+        key = (camera.name, variant)
+        if key not in self._centre:
+            t0 = time.perf_counter()
+            renderer = self.renderer if scene is None else Renderer(scene)
+            self._centre[key] = renderer.render(camera, spp=1, edge_subpixels=0).radiance
+            self.timings["lightlab_s"] += time.perf_counter() - t0
+        img = self._centre[key]
+        return self.image_fault(img) if self.image_fault else img
 
     # ---- Mitsuba ----------------------------------------------------------------------------
     def reference(self, camera: Camera) -> Any:
@@ -134,10 +160,11 @@ class SceneRun:
 
             ref = ensure_reference(self.comparable[0], camera, None, self.refresh, self.refs, self.variant)
             self.timings["mitsuba_s"] += ref.image.seconds + ref.image.first_pass_seconds if ref.status != "cached" else 0.0
-            if self.reference_fault is not None:
-                ref = dataclasses.replace(ref, image=self.reference_fault(ref.image))
             self._references[camera.name] = ref
-        return self._references[camera.name]
+        ref = self._references[camera.name]
+        if self.reference_fault is not None:
+            ref = dataclasses.replace(ref, image=self.reference_fault(ref.image))
+        return ref
 
     def comparison(self, camera: Camera) -> ImageComparison:
         """lightlab's image of ``camera`` against its Mitsuba reference (:func:`compare_image`)."""
@@ -155,4 +182,6 @@ class SceneRun:
         probes, meta, status = ensure_probe_reference(self.comparable[0], self.refresh, self.refs, self.variant)
         if status != "cached":
             self.timings["mitsuba_s"] += float(meta.get("seconds", 0.0))
+        if self.mitsuba_probe_fault is not None:
+            probes = self.mitsuba_probe_fault(probes)
         return probes, meta, status

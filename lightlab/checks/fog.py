@@ -43,9 +43,7 @@ def check_fog(run: SceneRun) -> list[CheckRecord]:
         return [CheckRecord.not_evaluated("fog", "the closed form needs one Lambertian rectangle under directional "
                                           "lights and a camera")]
     cam = scene.cameras[0]
-    img = run.renderer.render(cam, spp=1, edge_subpixels=0).radiance
-    if run.image_fault is not None:
-        img = run.image_fault(img)
+    img = run.centre_image(cam)
     s = shapes[0]
     d = pinhole_rays(cam)
     t = distance_to(np.asarray(cam.origin, float), d, s)

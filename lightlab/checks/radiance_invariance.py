@@ -72,9 +72,7 @@ def check_radiance_invariance(run: SceneRun) -> list[CheckRecord]:
         return out
     worst = 0.0
     for cam in scene.cameras:
-        img = run.renderer.render(cam, spp=1, edge_subpixels=0).radiance
-        if run.image_fault is not None:
-            img = run.image_fault(img)
+        img = run.centre_image(cam)
         truth = _closed_form(scene, cam)
         worst = max(worst, float(np.max(np.abs(img - truth))) / max(float(np.max(np.abs(truth))), 1e-300))
     out.append(CheckRecord.judge("radiance_invariance", worst, IMAGE_RTOL,

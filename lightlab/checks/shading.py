@@ -30,7 +30,6 @@ from lightlab.checks.context import SceneRun
 from lightlab.checks.geometry import pinhole_rays
 from lightlab.checks.record import CheckRecord
 from lightlab.lights import DirectionalLight, PointLight
-from lightlab.render.renderer import Renderer
 from lightlab.scene.schema import Mesh
 
 __all__ = ["check_shading", "uv_sphere_params"]
@@ -119,9 +118,7 @@ def check_shading(run: SceneRun) -> list[CheckRecord]:
                                                                        if others else ""))]
     cam = scene.cameras[0]
     truth, which = _analytic_image(scene, [(k, p[0], p[1]) for k, p in params.items()], cam)
-    img = Renderer(dataclasses.replace(run.subject, shadows=False)).render(cam, spp=1, edge_subpixels=0).radiance
-    if run.image_fault is not None:
-        img = run.image_fault(img)
+    img = run.centre_image(cam, "no shadows", dataclasses.replace(run.subject, shadows=False))
     rows = []
     for k, (c, r, rings, segments) in params.items():
         s = scene.shapes[k]

@@ -168,6 +168,7 @@ def build_page(doc: dict, folder: Path) -> Path:
         "shading": sections.shading_models(doc),
         "error_vs_time": sections.error_vs_time(doc),
         "stability": sections.stability(doc),
+        "sensitivity": sections.sensitivity(doc),
         "environment": sections.environment(doc),
     }
     context["toc"] = [(sid, title) for sid, title, key in (
@@ -175,6 +176,7 @@ def build_page(doc: dict, folder: Path) -> Path:
         ("energy", "Energy conservation", "energy"), ("images", "Image comparisons", "images"),
         ("colour", "Colour & photometry", "colour"), ("shading", "Shading models", "shading"),
         ("error-vs-time", "Error against run time", "error_vs_time"), ("stability", "Numerical stability", "stability"),
+        ("sensitivity", "Sensitivity", "sensitivity"),
         ("environment", "Environment", "environment")) if context[key]]
     html = render_html(context)
     previews.write_previews(folder, pending)

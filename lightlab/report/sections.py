@@ -31,7 +31,7 @@ from typing import Any
 
 from lightlab.report import plots
 
-__all__ = ["summary", "laws", "energy", "shading_models", "error_vs_time", "stability", "colour", "environment", "fmt",
+__all__ = ["sensitivity", "summary", "laws", "energy", "shading_models", "error_vs_time", "stability", "colour", "environment", "fmt",
            "as_float", "scene_notes", "spectral_info", "THRESHOLDS"]
 
 THRESHOLDS = (1e-2, 1e-3, 1e-4)
@@ -163,65 +163,58 @@ def scene_notes(scene: dict) -> dict:
             "notes": list(scene.get("notes") or []), "spectral": spectral_info(scene)}
 
 
+_STATUS_LABELS = {"pass": "pass", "fail": "fail", "not_evaluated": "n/e", "error": "error"}
+
+
 def _status(c: dict) -> str:
-    if not c.get("passed"):
-        return "fail"
-    if c.get("value") is None and c.get("metric") == "not evaluated":
-        return "n/e"
-    return "pass"
-
-
-def _expected(c: dict) -> float | None:
-    """The value a check's figure is judged against when it is not 0 (the fitted inverse-square
-    slope: -2, tolerance meaning |value + 2|); None for the usual ``value <= tolerance``."""
-    if c.get("name") == "inverse_square" and "slope" in str(c.get("metric", "")) and c.get("tolerance") is not None:
-        return -2.0
-    return None
+    """The page's badge of a record's status (pass, fail, n/e: not evaluated, error)."""
+    return _STATUS_LABELS.get(str(c.get("status")), "error")
 
 
 def summary(doc: dict) -> dict:
     """Every check of every scene, failures first, with the headline numbers; the scenes, failing
-    first; the counts; the analytic-only scenes and their reasons."""
+    first; the counts (the document's one summary, :func:`lightlab.checks.summary.summarise`); the
+    analytic-only scenes and their reasons."""
     rows = []
     scenes = []
-    order = {"fail": 0, "pass": 1, "n/e": 2}
+    order = {"fail": 0, "error": 0, "n/e": 1, "pass": 2}
     for si, s in enumerate(doc.get("scenes", [])):
         checks = s.get("checks", [])
-        n_fail = sum(1 for c in checks if not c.get("passed"))
+        n_bad = sum(1 for c in checks if _status(c) != "pass")
         for ci, c in enumerate(checks):
             st = _status(c)
             rows.append({"scene": s.get("name", "?"), "check": c.get("name", "?"), "status": st,
                          "metric": c.get("metric", ""), "value": c.get("value"), "tolerance": c.get("tolerance"),
-                         "unit": c.get("unit", ""), "renderer": c.get("renderer", ""), "detail": c.get("detail", ""),
-                         "expected": _expected(c), "order": (order[st], si, ci)})
+                         "unit": c.get("unit", ""), "renderer": c.get("renderer", ""),
+                         "detail": c.get("reason") or c.get("detail", "") if st in ("n/e", "error") else c.get("detail", ""),
+                         "truth": c.get("truth", ""), "expected": None, "order": (order[st], si, ci)})
         scenes.append({"name": s.get("name", "?"), "description": s.get("description", ""),
-                       "status": "fail" if n_fail else ("pass" if checks else "n/e"),
-                       "passed": len(checks) - n_fail, "failed": n_fail, "checks": len(checks),
+                       "status": "fail" if n_bad else ("pass" if checks else "n/e"),
+                       "passed": len(checks) - n_bad, "failed": n_bad, "checks": len(checks),
                        "analytic_only": s.get("analytic_only"), "notes": list(s.get("notes") or []),
                        "spectral": spectral_info(s), "images": len(s.get("images") or []),
-                       "timings": s.get("timings") or {}, "order": (0 if n_fail else 1, si)})
+                       "timings": s.get("timings") or {}, "order": (0 if n_bad else 1, si)})
     for ci, c in enumerate((doc.get("colour") or {}).get("checks") or []):
         # the published colour values count as checks too (failures first, like every other)
-        st = "pass" if c.get("passed") else "fail"
+        st = _status(c)
         rows.append({"scene": "(colour)", "check": "published value", "status": st,
-                     "metric": f"{c.get('name', '?')}: relative error ({c.get('quantity', '')})",
-                     "value": c.get("rel_error"), "tolerance": c.get("tolerance"), "unit": "relative",
-                     "renderer": "lightlab", "detail": f"{fmt(c.get('value'), 6)} vs {fmt(c.get('expected'), 6)}; "
-                     f"{c.get('source', '')}", "expected": None, "order": (order[st], 10**6, ci)})
+                     "metric": c.get("metric", ""), "value": c.get("value"), "tolerance": c.get("tolerance"),
+                     "unit": "relative", "renderer": "lightlab", "detail": f"{c.get('detail', '')}; {c.get('truth', '')}",
+                     "truth": c.get("truth", ""), "expected": None, "order": (order[st], 10**6, ci)})
     rows.sort(key=lambda r: r["order"])
     scenes.sort(key=lambda r: r["order"])
-    counted = {"passed": sum(1 for r in rows if r["status"] != "fail"), "failed": sum(1 for r in rows if r["status"] == "fail"),
-               "not_evaluated": sum(1 for r in rows if r["status"] == "n/e"),
+    one = doc.get("summary") or {}
+    counted = {"passed": one.get("passed", 0), "failed": one.get("failed", 0) + one.get("error", 0),
+               "not_evaluated": one.get("not_evaluated", 0), "error": one.get("error", 0),
+               "checks": one.get("checks", len(rows)), "verdict": one.get("verdict", "fail"),
                "analytic_only": sum(1 for s in scenes if s["analytic_only"])}
     left_out = [r for r in (doc.get("options") or {}).get("left_out") or [] if isinstance(r, dict)]
-    return {"checks": rows, "scenes": scenes, "counts": counted, "document_summary": doc.get("summary", {}),
+    return {"checks": rows, "scenes": scenes, "counts": counted, "document_summary": one,
             "left_out": [{"scene": r.get("scene", "?"), "why": r.get("why", "")} for r in left_out],
             "analytic_only": [s for s in scenes if s["analytic_only"]],
             "failed_scenes": sum(1 for s in scenes if s["status"] == "fail"),
-            "failed_colour": sum(1 for r in rows if r["scene"] == "(colour)" and r["status"] == "fail")}
+            "failed_colour": sum(1 for r in rows if r["scene"] == "(colour)" and r["status"] != "pass")}
 
-
-# --- radiometric laws ----------------------------------------------------------------------------
 
 def _match_probe(rows: list[dict], E: float) -> dict | None:
     """The probe row whose lightlab E is ``E`` (the slope fit's points are lightlab's probes)."""
@@ -838,14 +831,15 @@ def colour(doc: dict) -> dict | None:
                        "assumed": any(r["assumed"] for r in rows)})
     keys = ("radiometric", "symbol", "unit", "photometric", "photometric_symbol", "photometric_unit")
     quantities = [{k: q.get(k, "") for k in keys} for q in part.get("quantities") or [] if isinstance(q, dict)]
-    checks = [{"name": c.get("name", "?"), "quantity": c.get("quantity", ""), "value": c.get("value"),
-               "expected": c.get("expected"), "rel_error": c.get("rel_error"), "tolerance": c.get("tolerance"),
-               "passed": c.get("passed"), "source": c.get("source", "")}
+    checks = [{"name": (c.get("data") or {}).get("label", "?"), "quantity": (c.get("data") or {}).get("quantity", ""),
+               "value": (c.get("data") or {}).get("value"), "expected": (c.get("data") or {}).get("expected"),
+               "rel_error": c.get("value"), "tolerance": c.get("tolerance"), "passed": c.get("status") == "pass",
+               "source": c.get("truth", "")}
               for c in part.get("checks") or [] if isinstance(c, dict)]
     spectral = [{"name": s.get("name", "?"), "info": spectral_info(s),
                  "images": sum(1 for e in s.get("images") or [] if isinstance(e, dict) and e.get("mitsuba")),
                  "checks": len(s.get("checks") or []),
-                 "failed": sum(1 for c in s.get("checks") or [] if not c.get("passed"))}
+                 "failed": sum(1 for c in s.get("checks") or [] if c.get("status") != "pass")}
                 for s in doc.get("scenes", []) if spectral_info(s)]
     white = _numbers(part.get("white_point_xy"), 2)
     counts = {"items": len(items), "lights": sum(1 for r in items if r["kind"] == "light"),
@@ -857,3 +851,49 @@ def colour(doc: dict) -> dict | None:
     return {"observer": part.get("observer", ""), "white_point_xy": white, "items": items, "plot": plot,
             "outside": [r for r in items if r["flagged"]], "photometry": lights, "quantities": quantities,
             "checks": checks, "spectral": spectral, "counts": counts, "ticks_nm": plots.LOCUS_TICKS_NM}
+
+
+_RENDERER_LABELS = {"lightlab": "lightlab vs truth", "mitsuba": "Mitsuba vs truth", "lightlab vs mitsuba": "lightlab vs Mitsuba"}
+
+
+def _relative(e: float | None) -> str:
+    """A relative error as a percentage (or a plain number below 1e-4 %), '–' when none."""
+    if e is None:
+        return "–"
+    return f"{100 * e:.3g} %" if e >= 1e-6 else f"{e:.2g}"
+
+
+def sensitivity(doc: dict) -> dict | None:
+    """The self-test: each check's smallest detected brightness error (with the image tests'
+    analytic power) and the planted-fault matrix, undetected faults first.
+
+    >>> r = sensitivity({"selftest": {"faults": [{"fault": "f", "scene": "s", "check": "c", "renderer": "lightlab",
+    ...     "clean": "pass", "planted": "fail", "detected": True}], "sensitivity": [{"scene": "s", "check": "c",
+    ...     "renderer": "lightlab", "smallest_error": 1e-12}], "summary": {"faults": 1, "detected": 1,
+    ...     "checks_without": []}, "seconds": 1.0}})
+    >>> r["rows"][0]["smallest"], r["verdict"]
+    ('1e-12', 'all 1 planted faults detected')
+    """
+    st = doc.get("selftest")
+    if not isinstance(st, dict):
+        return None
+    rows = []
+    for r in st.get("sensitivity") or []:
+        analytic = r.get("analytic") or {}
+        power = [v.get("image") for v in analytic.values() if isinstance(v, dict) and v.get("image") is not None]
+        rows.append({"scene": r.get("scene", "?"), "check": r.get("check", "?"),
+                     "judged": _RENDERER_LABELS.get(r.get("renderer"), r.get("renderer", "")),
+                     "smallest": _relative(r.get("smallest_error")), "analytic": _relative(max(power)) if power else "–",
+                     "note": r.get("reason") or ""})
+    faults = sorted((dict(r, judged=_RENDERER_LABELS.get(r.get("renderer"), r.get("renderer", ""))) for r in
+                     st.get("faults") or []), key=lambda r: bool(r.get("detected")))
+    summ = st.get("summary") or {}
+    n, k = summ.get("faults", len(faults)), summ.get("detected", 0)
+    if n:
+        verdict = f"all {n} planted faults detected" if k == n else f"{n - k} of {n} planted faults NOT detected"
+        if summ.get("checks_without"):
+            verdict += f"; checks without a detected fault: {', '.join(summ['checks_without'])}"
+    else:
+        verdict = "no fault planted in this run (the full report and 'lightlab selftest' plant the matrix)"
+    return {"rows": rows, "faults": faults, "verdict": verdict, "failed": k < n or bool(summ.get("checks_without")),
+            "seconds": st.get("seconds")}

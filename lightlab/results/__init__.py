@@ -95,6 +95,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from lightlab.checks.summary import summarise
 from lightlab.errors import LightlabError
 from lightlab.io import write_text_atomically
 from lightlab.results.schema import (FLOAT32_MAX, FLOAT64_MAX, ResultsSchemaError, json_path, parse_json,
@@ -153,36 +154,6 @@ def jsonable(value: Any, _path: tuple = ()) -> Any:
     if isinstance(value, Path):
         return str(value)
     raise ResultsSchemaError(json_path(_path), f"a {type(value).__name__} is not JSON data")
-
-
-def summarise(scenes: list[dict], colour_checks: list[dict] | None = None) -> dict:
-    """The ``summary``: counts over every scene's check records and the colour checks
-    (``colour.checks``) by status. A check a scene declares (``declared_checks``) with no record
-    of that name counts as not evaluated. The verdict is ``"pass"`` only when every check was
-    evaluated and passed (and there is at least one: nothing evaluated is no pass). A record without ``status`` (the older form) counts by ``passed``.
-
-    Examples
-    --------
-    >>> s = summarise([{"declared_checks": ["a", "b"], "analytic_only": None,
-    ...                 "checks": [{"name": "a", "status": "pass"}, {"name": "a", "status": "fail"}]}])
-    >>> s["checks"], s["passed"], s["failed"], s["not_evaluated"], s["verdict"]
-    (3, 1, 1, 1, 'fail')
-    >>> summarise([], [{"name": "x", "status": "pass", "passed": True}])["verdict"]
-    'pass'
-    """
-    counts = {"pass": 0, "fail": 0, "not_evaluated": 0, "error": 0}
-    records = [c for s in scenes for c in s.get("checks") or []] + list(colour_checks or [])
-    for c in records:
-        status = c.get("status") or ("pass" if c.get("passed") else "fail")
-        counts[status if status in counts else "error"] += 1
-    for s in scenes:
-        named = {c.get("name") for c in s.get("checks") or []}
-        counts["not_evaluated"] += sum(1 for d in s.get("declared_checks") or [] if d not in named)
-    total = sum(counts.values())
-    return {"checks": total, "passed": counts["pass"], "failed": counts["fail"],
-            "not_evaluated": counts["not_evaluated"], "error": counts["error"],
-            "verdict": "pass" if total and counts["pass"] == total else "fail", "scenes": len(scenes),
-            "analytic_only": sum(1 for s in scenes if s.get("analytic_only"))}
 
 
 def write_results(path: Path, doc: dict) -> Path:

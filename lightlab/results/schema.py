@@ -332,6 +332,17 @@ class Phases(TypedDict):
     colour_s: float
     error_vs_time_s: float
     total_s: float
+    selftest_s: NotRequired[float]
+
+
+class SelfTest(TypedDict):
+    """``selftest``: the planted-fault matrix and each check's smallest detected error
+    (:mod:`lightlab.checks.selftest`)."""
+
+    faults: list[dict[str, Any]]
+    sensitivity: list[dict[str, Any]]
+    summary: dict[str, Any]
+    seconds: float
 
 
 class Document(TypedDict):
@@ -349,6 +360,7 @@ class Document(TypedDict):
     phases: Phases
     white_furnace: NotRequired[list[FurnaceRow]]
     error_vs_time: NotRequired[ErrorVsTime]
+    selftest: NotRequired[SelfTest]
 
 
 DEFINITIONS: dict[str, type] = {
@@ -357,7 +369,7 @@ DEFINITIONS: dict[str, type] = {
     "EnergyRow": EnergyRow, "StabilityCase": StabilityCase, "StabilitySummary": StabilitySummary,
     "Stability": Stability, "ColourItem": ColourItem, "PhotometryRow": PhotometryRow, "Photometry": Photometry,
     "Quantity": Quantity, "Colour": Colour, "FurnaceRow": FurnaceRow, "CurvePoint": CurvePoint,
-    "ErrorVsTime": ErrorVsTime, "Phases": Phases,
+    "ErrorVsTime": ErrorVsTime, "Phases": Phases, "SelfTest": SelfTest,
 }
 """``$defs`` name of results.schema.json (``"Document"``: its top level) -> the type here."""
 

@@ -1,0 +1,191 @@
+"""
+The self-test
+=============
+
+``lightlab selftest``: proof that every verdict can fail, outside pytest.
+
+1. **The fault matrix** (:data:`lightlab.checks.faults.FAULTS`): for each planted fault, the
+   check it targets is evaluated on the unperturbed shipped scene (its records of that renderer
+   must pass) and with the fault planted (at least one must fail).
+2. **Sensitivity**: for each check that a brightness error reaches without a new render
+   (:data:`~lightlab.checks.faults.SCALE_FAULTS`), on each shipped scene that declares it, the
+   smallest relative brightness error e of lightlab's output (images or probes times 1 + e) that
+   the check's verdict detects, found by bisection on log10(e) between 1e-15 and 0.5 (to a factor
+   of 1.05). For images, the analytic detection power of each of the comparison's tests on that
+   reference (:func:`lightlab.compare.detectable_bias`) stands beside it.
+
+- :func:`run_matrix`, :func:`sensitivity`, :func:`selftest`, :func:`selftest_lines`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+from lightlab.checks.context import SceneRun
+from lightlab.checks.faults import FAULTS, SCALE_FAULTS, Fault
+from lightlab.checks.record import Status
+from lightlab.checks.registry import REGISTRY, evaluate
+from lightlab.scene import load_scene
+from lightlab.scene.schema import Scene
+
+__all__ = ["run_matrix", "sensitivity", "selftest", "selftest_lines"]
+
+E_LOW, E_HIGH = 1e-15, 0.5
+"""The brightness errors the sensitivity search spans."""
+E_FACTOR = 1.05
+"""The search stops when its bracket is narrower than this factor."""
+
+
+def _records(run: SceneRun, check: str, renderer: str):
+    return [r for r in evaluate(run, (check,)) if r.renderer == renderer]
+
+
+def _verdict(records) -> str:
+    """fail when any record fails or errs, not_evaluated when none was evaluated, else pass."""
+    if not records:
+        return "no record"
+    if any(r.status in (Status.FAIL, Status.ERROR) for r in records):
+        return "fail"
+    if all(r.status is Status.NOT_EVALUATED for r in records):
+        return "not_evaluated"
+    return "pass" if all(r.status is Status.PASS for r in records) else "not_evaluated"
+
+
+def run_matrix(faults: tuple[Fault, ...] = FAULTS, with_mitsuba: bool = True,
+               progress: Callable[[int, int], None] | None = None) -> list[dict]:
+    """Each fault's row: the unperturbed verdict, the planted one, and whether it was detected."""
+    rows = []
+    scenes: dict[str, Scene] = {}
+    for i, fault in enumerate(faults):
+        t0 = time.perf_counter()
+        scene = scenes.setdefault(fault.scene, load_scene(fault.scene))
+        row = {"fault": fault.name, "scene": fault.scene, "check": fault.check, "renderer": fault.renderer}
+        if fault.mitsuba and not with_mitsuba:
+            rows.append(row | {"clean": "not_evaluated", "planted": "not_evaluated", "detected": False,
+                               "reason": "Mitsuba is not usable here", "seconds": 0.0})
+            continue
+        base = SceneRun(scene, with_mitsuba=with_mitsuba)
+        clean = _records(base, fault.check, fault.renderer)
+        planted = _records(SceneRun(scene, with_mitsuba=with_mitsuba, **fault.run_kwargs(scene)), fault.check,
+                           fault.renderer)
+        flipped = [r for r in planted if r.status is not Status.PASS]
+        row |= {"clean": _verdict(clean), "planted": _verdict(planted),
+                "detected": _verdict(clean) == "pass" and _verdict(planted) == "fail",
+                "figure": None if not flipped else {"metric": flipped[0].metric, "value": flipped[0].value,
+                                                    "tolerance": flipped[0].tolerance, "unit": flipped[0].unit},
+                "seconds": time.perf_counter() - t0}
+        rows.append(row)
+        if progress:
+            progress(i + 1, len(faults))
+    return rows
+
+
+def _smallest_detected(base: SceneRun, check: str, renderer: str, make: Callable[[float], dict]) -> float | None:
+    """Smallest e in [E_LOW, E_HIGH] whose brightness error 1 + e the check detects (None: none)."""
+    def detects(e: float) -> bool:
+        return _verdict(_records(base.with_faults(**make(1.0 + e)), check, renderer)) == "fail"
+
+    if not detects(E_HIGH):
+        return None
+    if detects(E_LOW):
+        return E_LOW
+    lo, hi = math.log10(E_LOW), math.log10(E_HIGH)
+    while hi - lo > math.log10(E_FACTOR):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if detects(10.0 ** mid) else (mid, hi)
+    return 10.0 ** hi
+
+
+def sensitivity(scenes: list[Scene], with_mitsuba: bool = True,
+                progress: Callable[[int, int], None] | None = None) -> list[dict]:
+    """Per (scene, check) of :data:`SCALE_FAULTS`: the smallest detected brightness error."""
+    rows = []
+    todo = []
+    for scene in scenes:
+        for check in scene.checks:
+            if check in SCALE_FAULTS:
+                todo.append((scene, check))
+    for i, (scene, check) in enumerate(todo):
+        renderer, make = SCALE_FAULTS[check]
+        t0 = time.perf_counter()
+        row = {"scene": scene.name, "check": check, "renderer": renderer, "description": REGISTRY[check].description}
+        if renderer != "lightlab" and not with_mitsuba:
+            rows.append(row | {"smallest_error": None, "reason": "Mitsuba is not usable here", "seconds": 0.0})
+            continue
+        base = SceneRun(scene, with_mitsuba=with_mitsuba)
+        if _verdict(_records(base, check, renderer)) != "pass":
+            rows.append(row | {"smallest_error": None, "reason": "the unperturbed scene does not pass",
+                               "seconds": time.perf_counter() - t0})
+            continue
+        e = _smallest_detected(base, check, renderer, make)
+        row["smallest_error"] = e
+        if e is None:
+            row["reason"] = f"a brightness error of {E_HIGH:g} is not detected"
+        if check == "images":
+            from lightlab.compare import detectable_bias
+
+            row["analytic"] = {}
+            for cam in scene.cameras:
+                ref = base.reference(cam).image
+                row["analytic"][cam.name] = {k: (v if math.isfinite(v) else None)
+                                             for k, v in detectable_bias(ref.mean_xyz, ref.var_xyz, ref.spp).items()}
+        row["seconds"] = time.perf_counter() - t0
+        rows.append(row)
+        if progress:
+            progress(i + 1, len(todo))
+    return rows
+
+
+def selftest(with_mitsuba: bool = True, scenes: list[Scene] | None = None, matrix: bool = True,
+             progress: Callable[[str, int, int], None] | None = None) -> dict:
+    """The matrix (faults planted in the shipped scenes among ``scenes``) and the sensitivity table
+    of ``scenes`` (default: every RGB reference scene) — ``lightlab selftest --json``'s document."""
+    from lightlab.scene import reference_scene_paths
+
+    t0 = time.perf_counter()
+    if scenes is None:
+        scenes = [load_scene(p) for p in reference_scene_paths() if not p.stem.startswith("spectral")]
+    shipped = {p.stem: p.resolve() for p in reference_scene_paths()}
+    planted_in = {s.name for s in scenes if s.path is not None and shipped.get(s.name) == s.path}
+    faults = tuple(f for f in FAULTS if f.scene in planted_in) if matrix else ()
+    rows = run_matrix(faults, with_mitsuba, (lambda i, n: progress("faults", i, n)) if progress else None)
+    table = sensitivity(scenes, with_mitsuba, (lambda i, n: progress("sensitivity", i, n)) if progress else None)
+    covered = {r["check"] for r in rows if r["detected"]}
+    return {"faults": rows, "sensitivity": table,
+            "summary": {"faults": len(rows), "detected": sum(1 for r in rows if r["detected"]),
+                        "checks": sorted(REGISTRY), "checks_with_a_detected_fault": sorted(covered),
+                        "checks_without": sorted(set(REGISTRY) - covered) if matrix else []},
+            "seconds": time.perf_counter() - t0}
+
+
+def _percent(e: float | None) -> str:
+    if e is None:
+        return "not detected"
+    return f"{100 * e:.3g} %" if e >= 1e-4 else f"{e:.2g} (relative)"
+
+
+def selftest_lines(doc: dict) -> list[str]:
+    """The self-test for a terminal: each fault, then each check's smallest detected error, then the
+    verdict line."""
+    lines = ["planted faults (each must pass unperturbed and fail planted):"]
+    for r in doc["faults"]:
+        mark = "detected" if r["detected"] else "NOT DETECTED"
+        why = f" ({r['reason']})" if r.get("reason") else ""
+        lines.append(f"  {mark:<12} {r['scene']:<22} {r['check']:<20} {r['renderer']:<20} {r['fault']}: "
+                     f"unperturbed {r['clean']}, planted {r['planted']}{why}")
+    lines.append("smallest brightness error each check detects (lightlab's output times 1 + e):")
+    for r in doc["sensitivity"]:
+        extra = ""
+        if r.get("analytic"):
+            best = [v.get("image") for v in r["analytic"].values() if v.get("image") is not None]
+            if best:
+                extra = f"; analytic power of the image tests: {_percent(max(best))}"
+        why = f" ({r['reason']})" if r.get("reason") else ""
+        lines.append(f"  {r['scene']:<22} {r['check']:<20} {_percent(r['smallest_error'])}{why}{extra}")
+    s = doc["summary"]
+    missing = f"; checks without a detected fault: {', '.join(s['checks_without'])}" if s["checks_without"] else ""
+    head = "PASS" if s["detected"] == s["faults"] and not s["checks_without"] else "FAIL"
+    lines.append(f"{head}: {s['detected']} of {s['faults']} planted faults detected{missing} ({doc['seconds']:.0f} s)")
+    return lines
