@@ -19,8 +19,17 @@ Every case is one dict (:func:`run_stability`)::
 - ``overflow`` is true where the true value lies beyond the largest float64 (lightlab then returns
   the largest float, by contract: never Inf, never a silent 0); ``finding`` says what was seen,
   with the threshold where a Mitsuba effect starts.
-- Values that do not fit JSON (NaN, +-Inf, values too small to hold) are given as strings
-  (``"nan"``, ``"inf"``, ``"1e-400"``): the result is JSON-ready.
+- Every number is a finite float (the results document's one rule, :mod:`lightlab.results`): a
+  truth beyond float64 is written as its nearest float64, ``0.0`` below the smallest subnormal
+  (``extra["truth_underflow"]``) or the largest float 1.7976931348623157e308 above the largest
+  (``extra["truth_overflow"]``, and ``overflow``), with its decimal exponent ``extra["truth_log10"]``
+  (``log10 |truth|`` from mpmath) and ``extra["truth_mantissa"]`` / ``extra["truth_exponent"]``
+  (``truth = mantissa 10^exponent``, 1 <= |mantissa| < 10); an infinite ``tolerance`` (no bound:
+  the verdict is an exact comparison, stated in ``finding``) is ``null``; a renderer's value that
+  is not finite (Mitsuba's float32 overflow) is ``null`` with its error, and
+  ``extra["mitsuba_overflow"]`` (or ``"mitsuba_nan"``, ``"lightlab_overflow"``, ``"lightlab_nan"``)
+  says what it was. A relative error beyond float64 (of finite values) is capped at the largest
+  float. The result is JSON-ready.
 
 Groups: ``exponents`` (pow of a cosine near 1, Blinn-Phong normalisations up to m = 1e300,
 Beckmann D and G1), ``geometry`` (grazing and degenerate directions for every BRDF, tiny normals,
@@ -78,6 +87,7 @@ from lightlab.brdfs.blinn_phong import normalisation_exact, normalisation_rtr
 from lightlab.illumination import phong_illumination
 from lightlab.lights import DirectionalLight, MitsubaProfile, PointLight, SpotLight
 from lightlab.radiometry import irradiance_disk, irradiance_point
+from lightlab.results.schema import FLOAT64_MAX
 
 __all__ = [
     "MP_DIGITS",
@@ -162,38 +172,102 @@ def rel_error(value: Any, truth: Any) -> float:
         return float(d / abs(t)) if t != 0 else float(d)
 
 
-def _json_number(x: Any) -> Any:
-    """A float for JSON, or a string for what JSON cannot hold (NaN, Inf, a value beyond float64)."""
+def _json_number(x: Any) -> float | None:
+    """A finite float for JSON: an mpmath number beyond float64 as its nearest float64 (0.0 below
+    the smallest subnormal, +-1.7976931348623157e308 above the largest), a float's +-inf capped at
+    +-1.7976931348623157e308, NaN as None (no such value: the caller says what it was).
+
+    Examples
+    --------
+    >>> _json_number(mpmath.mpf("1e400")), _json_number(mpmath.mpf("-1e-400")), _json_number(float("-inf"))
+    (1.7976931348623157e+308, -0.0, -1.7976931348623157e+308)
+    >>> _json_number(float("nan")) is None
+    True
+    """
     if x is None:
         return None
-    if isinstance(x, mpmath.mpf):
-        f = float(x)
-        if x != 0 and (f == 0.0 or not math.isfinite(f)):
-            return mpmath.nstr(x, 6)  # below the smallest or beyond the largest float64
-        return f
     f = float(x)
     if math.isnan(f):
-        return "nan"
+        return None
     if math.isinf(f):
-        return "inf" if f > 0 else "-inf"
+        return math.copysign(FLOAT64_MAX, f)
     return f
+
+
+def _beyond_float64(x: Any) -> dict:
+    """``extra`` entries of a truth beyond float64 (an mpmath number that rounds to 0 or to inf):
+    ``truth_overflow`` or ``truth_underflow``, ``truth_log10`` (log10 |x|) and ``truth_mantissa`` /
+    ``truth_exponent`` (x = mantissa 10^exponent); ``{}`` for a truth float64 holds.
+
+    Examples
+    --------
+    >>> _beyond_float64(mpmath.mpf("1.5e316"))
+    {'truth_overflow': True, 'truth_log10': 316.1760912590557, 'truth_mantissa': 1.5, 'truth_exponent': 316}
+    >>> _beyond_float64(mpmath.mpf(2.0)), _beyond_float64(1e-320)
+    ({}, {})
+    """
+    if not isinstance(x, mpmath.mpf) or x == 0 or not mpmath.isfinite(x):
+        return {}
+    f = float(x)
+    if f != 0.0 and math.isfinite(f):
+        return {}
+    with mpmath.workdps(MP_DIGITS):
+        lg = mpmath.log10(abs(x))
+        e = int(mpmath.floor(lg))
+        m = x / mpmath.power(10, e)
+        if abs(m) >= 10:  # log10 rounded up to the next integer
+            e, m = e + 1, m / 10
+        elif abs(m) < 1:
+            e, m = e - 1, m * 10
+        return {("truth_underflow" if f == 0.0 else "truth_overflow"): True, "truth_log10": float(lg),
+                "truth_mantissa": float(m), "truth_exponent": e}
+
+
+def _non_finite(who: str, x: Any) -> dict:
+    """``extra`` flag of a renderer's value that is not finite (written as null): ``{who}_overflow``
+    (+-inf) or ``{who}_nan``; ``{}`` for None or a finite value."""
+    if x is None or math.isfinite(float(x)):
+        return {}
+    return {f"{who}_nan" if math.isnan(float(x)) else f"{who}_overflow": True}
 
 
 def _case(group: str, name: str, quantity: str, lightlab: Any, truth: Any, tolerance: float,
           mitsuba: Any = None, overflow: bool = False, finding: str = "", verdict: str | None = None,
           extra: dict | None = None) -> dict:
-    """One case dict (JSON-ready)."""
+    """One case dict (JSON-ready: finite numbers or null, see the module docstring)."""
     ll = None if lightlab is None else float(lightlab)
+    ms = None if mitsuba is None else float(mitsuba)
     err = None if ll is None else rel_error(ll, truth)
-    m_err = None if mitsuba is None else rel_error(mitsuba, truth)
+    m_err = None if ms is None else rel_error(ms, truth)
     if verdict is None:
         verdict = "ok" if (ll is not None and math.isfinite(ll) and err <= tolerance) else "fail"
+    more = dict(extra or {})
+    beyond = _beyond_float64(truth)
+    more.update(beyond)
+    flags = {**_non_finite("lightlab", ll), **_non_finite("mitsuba", ms)}
+    more.update(flags)
+    for key, what in (("mitsuba_overflow", "mitsuba's value is inf (written as null)"),
+                      ("mitsuba_nan", "mitsuba's value is NaN (written as null)"),
+                      ("lightlab_overflow", "lightlab's value is inf (written as null)"),
+                      ("lightlab_nan", "lightlab's value is NaN (written as null)")):
+        if key in flags and key not in finding:  # the finding states it, or is told here
+            finding = f"{finding}; {what}" if finding else what
+
+    def value(v: float | None) -> float | None:
+        return v if v is None or math.isfinite(v) else None  # not finite: null, flagged in extra
+
+    def error(v: float | None, e: float | None) -> float | None:
+        # the error of a non-finite value is no number; a finite value's error beyond float64 is capped
+        return None if e is None or value(v) is None else _json_number(e)
+
+    tol = float(tolerance)
     return {
         "group": group, "name": name, "quantity": quantity,
-        "lightlab": _json_number(ll), "truth": _json_number(truth), "mitsuba": _json_number(mitsuba),
-        "lightlab_rel_error": _json_number(err), "mitsuba_rel_error": _json_number(m_err),
-        "tolerance": tolerance, "verdict": verdict, "overflow": bool(overflow), "finding": finding,
-        "extra": extra or {},
+        "lightlab": value(ll), "truth": _json_number(truth), "mitsuba": value(ms),
+        "lightlab_rel_error": error(ll, err), "mitsuba_rel_error": error(ms, m_err),
+        "tolerance": None if math.isinf(tol) else tol,  # inf: no bound (an exact comparison decides)
+        "verdict": verdict, "overflow": bool(overflow or beyond.get("truth_overflow")), "finding": finding,
+        "extra": more,
     }
 
 
@@ -486,7 +560,6 @@ def _magnitude_cases() -> list[dict]:
                 tol, verdict, finding = TOL_ULP, None, ""
             case = _case(g, f"point light I={I:g} d={d:g}", "E_perp = I / d^2", v, tr, tol, overflow=bool(over),
                          finding=finding, verdict=verdict)
-            case["tolerance"] = _json_number(tol)
             out.append(case)
     return out
 
@@ -676,7 +749,6 @@ def _f32_point_light_cases() -> list[dict]:
         case = _f32_case(f"point light I={I:g} d={d:g}", "E_perp = I / d^2", v32, v64, tr, tol,
                          overflow=bool(over or under), verdict=verdict, finding=finding,
                          extra={"range": "above" if over else "below" if under else "inside"})
-        case["tolerance"] = _json_number(tol)
         out.append(case)
     return out
 
@@ -891,7 +963,7 @@ def _mitsuba_magnitudes(mi: Any) -> list[dict]:
         if ms == 0.0 and I > 0:
             finding = "mitsuba flushes to 0 (float32)"
         elif not math.isfinite(ms):
-            finding = "mitsuba overflows to inf (float32)"
+            finding = "mitsuba overflows to inf (float32): its value is written as null (extra: mitsuba_overflow)"
         else:
             finding = "mitsuba finite"
         out.append(_case(g, f"mitsuba point light I={I:g} d=1", "E = I / d^2 on a Lambert plane", ll, tr, TOL_ULP,
@@ -1301,10 +1373,15 @@ def run_stability(with_mitsuba: bool = True, spp_list: tuple[int, ...] = ACCUMUL
     summary = {
         "cases": len(cases), "ok": verdicts.count("ok"), "failed": verdicts.count("fail"),
         "data": verdicts.count("data"), "groups": groups, "mitsuba": status,
-        "findings": [f"{c['name']}: {c['finding']}" for c in cases if c["mitsuba"] is not None or c["verdict"] == "data"],
+        "findings": [f"{c['name']}: {c['finding']}" for c in cases if _mitsuba_measured(c) or c["verdict"] == "data"],
         "seconds": time.perf_counter() - t0,
     }
     return {"cases": cases, "summary": summary}
+
+
+def _mitsuba_measured(c: dict) -> bool:
+    """Whether Mitsuba measured the case (its value may be null: an overflow, flagged in ``extra``)."""
+    return c["mitsuba"] is not None or bool(c["extra"].get("mitsuba_overflow") or c["extra"].get("mitsuba_nan"))
 
 
 def _fmt(x: Any) -> str:
@@ -1328,9 +1405,14 @@ def summary_lines(result: dict) -> list[str]:
     lines = []
     for c in result["cases"]:
         line = (f"{c['verdict']:<4} {c['group']}/{c['name']}: lightlab {_fmt(c['lightlab'])} truth {_fmt(c['truth'])} "
-                f"err {_fmt(c['lightlab_rel_error'])} (tol {_fmt(c['tolerance'])})")
+                f"err {_fmt(c['lightlab_rel_error'])} (tol {'none' if c['tolerance'] is None else _fmt(c['tolerance'])})")
+        if "truth_log10" in c["extra"]:
+            line += (f" [truth {c['extra']['truth_mantissa']:.6g}e{c['extra']['truth_exponent']:+d}: "
+                     f"{'above' if c['extra'].get('truth_overflow') else 'below'} float64]")
         if c["mitsuba"] is not None:
             line += f"; mitsuba {_fmt(c['mitsuba'])} err {_fmt(c['mitsuba_rel_error'])}"
+        elif _mitsuba_measured(c):
+            line += f"; mitsuba {'inf (overflow)' if c['extra'].get('mitsuba_overflow') else 'NaN'}"
         if c["group"] == "float32" and c["extra"].get("float64") is not None:
             line += f"; float64 {_fmt(c['extra']['float64'])} err {_fmt(c['extra'].get('float64_rel_error'))}"
         if c["overflow"]:

@@ -33,7 +33,7 @@ def test_lightlab_case(case):
     v = case["lightlab"]
     assert isinstance(v, float) and math.isfinite(v), "lightlab must never return NaN or Inf"
     tol = case["tolerance"]
-    tol = math.inf if tol == "inf" else tol
+    tol = math.inf if tol is None else tol  # null: no bound (an exact comparison decides the verdict)
     assert case["lightlab_rel_error"] <= tol
     assert case["verdict"] == "ok"
     if case["overflow"]:
@@ -95,6 +95,30 @@ def test_rel_error_and_json(lightlab_result):
     assert len(lines) == len(r["cases"]) + 1 and all(isinstance(s, str) for s in lines)
 
 
+def test_numbers_follow_the_results_rule(lightlab_result):
+    """Finite JSON numbers or null only (no "inf"/"nan"/"1e-400" strings): what results.json accepts."""
+    from lightlab.results import FLOAT64_MAX, jsonable
+    from lightlab.results.schema import _numbers
+
+    _numbers(jsonable(lightlab_result), [])  # raises on NaN, inf or a string standing in for a number
+    by = {(c["group"], c["name"]): c for c in lightlab_result["cases"]}
+    # a truth beyond float64: its nearest float64 (capped, flagged) and its decimal exponent from mpmath
+    big = by[("magnitudes", "point light I=1e+300 d=1e-08")]
+    assert big["truth"] == FLOAT64_MAX and big["overflow"] and big["extra"]["truth_overflow"]
+    assert big["extra"]["truth_log10"] == 316.0 and big["extra"]["truth_exponent"] == 316
+    assert big["tolerance"] is None and big["verdict"] == "ok"  # no bound: the cap itself is the verdict
+    tiny = by[("magnitudes", "point light I=1e-310 d=1e+08")]
+    assert tiny["truth"] == 0.0 and tiny["extra"]["truth_underflow"] and not tiny["overflow"]
+    assert round(tiny["extra"]["truth_log10"]) == -326
+    deep = by[("exponents", "beckmann D alpha=1 cos(h)=1e-8")]
+    assert deep["truth"] == 0.0 and deep["extra"]["truth_exponent"] == -4342944819032486
+    assert 1.0 <= deep["extra"]["truth_mantissa"] < 10.0
+    assert abs(deep["extra"]["truth_log10"] + 4342944819032485.9) < 1.0
+    # every case whose truth float64 holds carries no such entries
+    assert all("truth_log10" not in c["extra"] for c in lightlab_result["cases"]
+               if c["truth"] not in (0.0, FLOAT64_MAX) and c["truth"] is not None)
+
+
 # -- Mitsuba findings: shape only --------------------------------------------------------------
 @pytest.fixture(scope="module")
 def mitsuba_result():
@@ -116,9 +140,16 @@ def test_mitsuba_findings_reported(mitsuba_result):
         if c["lightlab"] is not None:
             assert math.isfinite(c["lightlab"])
         if c["verdict"] != "data":
-            assert c["mitsuba"] is not None
+            # Mitsuba's value, or null where it overflowed (flagged, and said in the finding)
+            assert c["mitsuba"] is not None or (c["extra"].get("mitsuba_overflow") and "null" in c["finding"])
+        for key in ("lightlab", "truth", "mitsuba", "lightlab_rel_error", "mitsuba_rel_error", "tolerance"):
+            assert c[key] is None or (isinstance(c[key], float) and math.isfinite(c[key])), (c["name"], key)
     names = {c["name"]: c for c in mitsuba_result}
     assert "overflows to inf" in names["mitsuba overflow threshold"]["finding"]
+    over = names["mitsuba point light I=1e+39 d=1"]  # float32 overflow: null, flagged, stated
+    assert over["mitsuba"] is None and over["mitsuba_rel_error"] is None and over["extra"]["mitsuba_overflow"]
+    assert "overflows to inf" in over["finding"] and over["verdict"] == "ok"
+    assert stability._mitsuba_measured(over)  # so run_stability keeps it among the summary's findings
     assert "flushes to 0" in names["mitsuba underflow threshold"]["finding"]
     acc = [c for c in mitsuba_result if c["group"] == "accumulation"]
     assert all("mitsuba_passes" in c["extra"] for c in acc)
@@ -140,7 +171,7 @@ def test_float32_case(case):
     if v is not None:
         assert isinstance(v, float) and math.isfinite(v), "no NaN or Inf leaves lightlab in float32 either"
     tol = case["tolerance"]
-    tol = math.inf if tol == "inf" else tol
+    tol = math.inf if tol is None else tol  # null: no bound (an exact comparison decides the verdict)
     if case["verdict"] == "ok":
         assert case["lightlab_rel_error"] <= tol
         # float64 is at least as accurate as float32's stated tolerance on every ok case
