@@ -62,22 +62,29 @@ positively dependent ones here). The image passes only when every test passes.
     reference's noise, so the null distribution is unchanged): a bias confined to the lit part
     is not diluted by the dark pixels' weights. ``b_min`` as above with that subset's se.
 
-``dispersion`` (chi-square of the z's, per channel)
+``dispersion`` (chi-square of the z's about a fitted uniform bias, per channel)
     Over the n pixel-channels where the reference's own variance exceeds the floor (there z is
-    N(0, 1)), ``Q = sum(z_i^2)`` is chi-square with n degrees of freedom under the null.
-    It detects what cancels in the mean: a reference variance that is too small (4x too small
-    gives Q/n = 4), a structured error (a +-2 % checkerboard). The statistic is the
-    Wilson-Hilferty normal deviate of ``Q / (1 + DISPERSION_MARGIN)``,
+    N(0, 1)), the residual sum of squares after fitting one uniform relative bias (the weighted
+    least-squares fit of z_i = b u_i),
 
-        w = ((Q / (k n))^(1/3) - (1 - 2 / (9 n))) / sqrt(2 / (9 n)),   k = 1 + DISPERSION_MARGIN,
+        Q = sum(z_i^2) - (sum(u_i z_i))^2 / sum(u_i^2),
+
+    is chi-square with n - 1 degrees of freedom under the null. A uniform bias is fitted out (it is
+    the mean-bias tests' business, with their margin), so this test sees what cancels in the mean
+    or is not uniform: a reference variance that is too small (4x too small gives Q/(n-1) = 4), a
+    structured error (a +-2 % checkerboard), a bias confined to part of the image. The statistic
+    is the Wilson-Hilferty normal deviate of ``Q / (1 + DISPERSION_MARGIN)`` with m = n - 1,
+
+        w = ((Q / (k m))^(1/3) - (1 - 2 / (9 m))) / sqrt(2 / (9 m)),   k = 1 + DISPERSION_MARGIN,
 
     one-sided (floors only make z narrower), rejecting when ``w > -NormalDist().inv_cdf(a3)``.
     DISPERSION_MARGIN = 0.5 tolerates lightlab's own deterministic error at silhouettes (there it
     integrates the pixel footprint on a midpoint grid whose error is up to ~1/(2n) of the jump):
-    measured Q/n = 1.18 .. 1.33 on edge pixel-channels of the shipped point-light scenes and
-    0.98 .. 1.04 elsewhere. Smallest detected uniform bias: Q grows by b^2 sum(u_i^2), so
-    ``b_min = sqrt((Q_crit - n) / sum(u_i^2))`` with ``Q_crit = k n (1 - 2/(9n) + w_crit
-    sqrt(2/(9n)))^3``.
+    measured mean(z^2) = 1.18 .. 1.33 on edge pixel-channels of the shipped point-light scenes and
+    0.98 .. 1.04 elsewhere. It is blind to a uniform bias by construction; its sensitivity is the
+    smallest amplitude b of a zero-mean +-b relative pattern (a checkerboard) it detects:
+    Q grows by about b^2 sum(u_i^2), so ``b_min = sqrt((Q_crit - m) / sum(u_i^2))`` with
+    ``Q_crit = k m (1 - 2/(9m) + w_crit sqrt(2/(9m)))^3``.
 
 The aggregate tests use only the pixel-channels the per-pixel test accepts (|z| <= its z_crit):
 the few outliers that Mitsuba's allowance tolerates stay the per-pixel test's business, and the
@@ -241,7 +248,8 @@ class ImageTest:
         Pixel-channels the test used.
     estimate
         per_pixel: largest |z|; mean_bias*: the worst channel's relative bias b (lightlab minus
-        reference, relative to lightlab); dispersion: the worst channel's mean(z^2).
+        reference, relative to lightlab); dispersion: the worst channel's Q / (n - 1) (1 under the
+        null).
     std_error
         mean_bias*: the standard error se of that b (0 for the other tests).
     """
@@ -377,30 +385,34 @@ def _wilson_hilferty(q: float, n: int) -> float:
     return ((q / n) ** (1.0 / 3.0) - (1.0 - v)) / math.sqrt(v)
 
 
-def _dispersion_test(z: np.ndarray, use: np.ndarray, a3: float) -> ImageTest:
-    """One-sided chi-square of sum(z^2) per channel with the DISPERSION_MARGIN, the worst channel."""
+def _dispersion_test(z: np.ndarray, u: np.ndarray, use: np.ndarray, a3: float) -> ImageTest:
+    """One-sided chi-square of the z's about a fitted uniform relative bias, per channel, with the
+    DISPERSION_MARGIN; the worst channel (module docstring)."""
     wc = -NormalDist().inv_cdf(a3)
     k = 1.0 + DISPERSION_MARGIN
     worst = None
     count = 0
     for c in range(z.shape[-1]):
-        zz = z[..., c][use[..., c]]
+        m = use[..., c]
+        zz, uu = z[..., c][m], u[..., c][m]
         n = int(zz.size)
         count += n
-        if n == 0:
+        if n < 2:
             continue
-        q = float(np.sum(zz * zz))
-        w = _wilson_hilferty(q / k, n)
+        w2 = float(np.sum(uu * uu))
+        q = float(np.sum(zz * zz)) - (float(np.sum(uu * zz)) ** 2 / w2 if w2 > 0 else 0.0)
+        dof = n - 1 if w2 > 0 else n
+        w = _wilson_hilferty(max(q, 0.0) / k, dof)
         if worst is None or w > worst[0]:
-            worst = (w, q / n, c, n)
-    what = "spread of z (chi-square of sum z^2)"
+            worst = (w, q / dof, c, n)
+    what = "spread of z about a uniform bias (chi-square)"
     if worst is None:
         return ImageTest("dispersion", -math.inf, wc, True, f"{what}: no pixel-channel whose noise exceeds the floor",
                          0, 0.0)
     w, mean_sq, c, n = worst
     passed = w <= wc
     return ImageTest("dispersion", w, wc, passed,
-                     f"{what}: mean z^2 {mean_sq:.3f} in {_CHANNELS[c]} over {n} noise-dominated pixel-channels "
+                     f"{what}: Q/dof {mean_sq:.3f} in {_CHANNELS[c]} over {n} noise-dominated pixel-channels "
                      f"({'within' if passed else 'beyond'} {k:g} x chi-square, Wilson-Hilferty {w:.2f} vs {wc:.2f})",
                      count, mean_sq)
 
@@ -430,7 +442,7 @@ def compare_image(test_rgb: np.ndarray, ref_rgb: np.ndarray, ref_xyz: np.ndarray
     True
     >>> c = compare_image(mu * 1.01, noisy, rgb_to_xyz(noisy), var, n)  # 1 % brighter: 0.3 se per pixel
     >>> c.passed, c.rejected, c.failed_tests
-    (False, 0, ('mean_bias', 'mean_bias_lit', 'dispersion'))
+    (False, 0, ('mean_bias', 'mean_bias_lit'))
     """
     test_rgb = np.asarray(test_rgb, dtype=float)
     ref_xyz = np.asarray(ref_xyz, dtype=float)
@@ -457,7 +469,7 @@ def compare_image(test_rgb: np.ndarray, ref_rgb: np.ndarray, ref_xyz: np.ndarray
         _bias_test("mean_bias", "mean bias", z, u, accepted, a3),
         _bias_test("mean_bias_lit", f"mean bias where lightlab > {LIT_FRACTION:g} of the peak", z, u,
                    accepted & _lit(test_xyz), a3),
-        _dispersion_test(z, accepted & noisy, a3),
+        _dispersion_test(z, u, accepted & noisy, a3),
     )
     eps = 1e-2 * max(float(np.max(np.abs(ref_rgb))), 1e-300)
     diff = test_rgb - ref_rgb
@@ -480,11 +492,13 @@ def compare_image(test_rgb: np.ndarray, ref_rgb: np.ndarray, ref_xyz: np.ndarray
 
 def detectable_bias(ref_xyz: np.ndarray, ref_var_xyz: np.ndarray, spp: int,
                     significance: float = SIGNIFICANCE) -> dict[str, float]:
-    """Smallest uniform relative bias b (lightlab = (1 + b) x the expectation) each test of
-    :func:`compare_image` detects on this reference, at 50 % power (the analytic estimates of the
-    module docstring, with the reference's mean standing for lightlab's image): ``per_pixel``,
-    ``mean_bias``, ``mean_bias_lit``, ``dispersion`` (the best channel of each), and ``image`` (the
-    smallest of them). ``inf`` where a test cannot detect any bias (no pixel-channel to use).
+    """Sensitivity of :func:`compare_image` on this reference, at 50 % power (the analytic
+    estimates of the module docstring, with the reference's mean standing for lightlab's image;
+    the best channel of each test): the smallest uniform relative bias b (lightlab = (1 + b) x the
+    expectation) that ``per_pixel``, ``mean_bias`` and ``mean_bias_lit`` detect, and ``image``, the
+    smallest of those three; ``dispersion``: the smallest amplitude b of a zero-mean +-b relative
+    pattern (a checkerboard, which cancels in the mean) the dispersion test detects (it is blind to
+    a uniform bias, which it fits out). ``inf`` where a test has no pixel-channel to use.
 
     Examples
     --------
@@ -513,15 +527,15 @@ def detectable_bias(ref_xyz: np.ndarray, ref_var_xyz: np.ndarray, spp: int,
     best = math.inf
     for c in range(u.shape[-1]):
         uc = u[..., c][noisy[..., c]]
-        n = int(uc.size)
+        m = int(uc.size) - 1
         w2 = float(np.sum(uc * uc))
-        if n == 0 or w2 == 0.0:
+        if m < 1 or w2 == 0.0:
             continue
-        v = 2.0 / (9.0 * n)
-        q_crit = (1.0 + DISPERSION_MARGIN) * n * (1.0 - v + wc * math.sqrt(v)) ** 3
-        best = min(best, math.sqrt(max(q_crit - n, 0.0) / w2))
+        v = 2.0 / (9.0 * m)
+        q_crit = (1.0 + DISPERSION_MARGIN) * m * (1.0 - v + wc * math.sqrt(v)) ** 3
+        best = min(best, math.sqrt(max(q_crit - m, 0.0) / w2))
+    out["image"] = min(out["per_pixel"], out["mean_bias"], out["mean_bias_lit"])
     out["dispersion"] = best
-    out["image"] = min(out.values())
     return out
 
 

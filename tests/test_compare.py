@@ -393,23 +393,34 @@ class TestAggregateTests:
         assert mb.estimate == pytest.approx(0.004 / 1.004, abs=4.0 * mb.std_error)
 
     def test_dispersion_statistic_follows_its_definition(self):
-        """Wilson-Hilferty deviate of sum(z^2) / 1.5 with n degrees of freedom, worst channel; the
-        transform itself checked against the exact chi-square quantile for even n (closed form)."""
+        """Wilson-Hilferty deviate of Q / 1.5 with n - 1 degrees of freedom, Q the residual sum of
+        squares of z after the weighted fit of one uniform relative bias (z_i = b u_i, u_i = x_i /
+        sd_i), worst channel; the transform itself checked against the exact chi-square tail for an
+        even number of degrees of freedom (closed form)."""
         mu = smooth_image()
         ref_rgb, ref_xyz, var_xyz = synthetic_reference(6, mu, REL_SD, SPP_NULL)
         c = compare_image(mu, ref_rgb, ref_xyz, var_xyz, SPP_NULL)
-        n = H * W
+        u = rgb_to_xyz(mu) / np.sqrt(var_xyz / SPP_NULL)
+        dof = H * W - 1
 
         def wh(q, dof):
             v = 2.0 / (9.0 * dof)
             return ((q / dof) ** (1.0 / 3.0) - (1.0 - v)) / math.sqrt(v)
 
-        qs = [float(np.sum(c.z[..., k] ** 2)) for k in range(3)]
-        ws = [wh(q / 1.5, n) for q in qs]
+        qs = []
+        for k in range(3):
+            zk, uk = c.z[..., k].ravel(), u[..., k].ravel()
+            b = np.sum(uk * zk) / np.sum(uk * uk)          # least squares
+            qs.append(float(np.sum((zk - b * uk) ** 2)))   # residual sum of squares
+        ws = [wh(q / 1.5, dof) for q in qs]
         d = by_name(c)["dispersion"]
         assert d.statistic == pytest.approx(max(ws), rel=1e-9)
-        assert d.estimate == pytest.approx(qs[int(np.argmax(ws))] / n, rel=1e-9)
+        assert d.estimate == pytest.approx(qs[int(np.argmax(ws))] / dof, rel=1e-9)
+        # a uniform bias is fitted out: 0.5 % (0.5 se per channel) leaves Q unchanged to first order
+        shifted = by_name(compare_image(mu * 1.005, ref_rgb, ref_xyz, var_xyz, SPP_NULL))["dispersion"]
+        assert shifted.estimate == pytest.approx(d.estimate, rel=0.02)
         # exact upper tail of chi-square with 2m dof: exp(-q/2) sum_{j<m} (q/2)^j / j!
+        n = H * W
         m = n // 2
         q = 300.0
 
@@ -480,7 +491,7 @@ class TestAggregateTests:
     def test_checkerboard_error_that_cancels_in_the_mean(self):
         """lightlab's image off by +-2 % on a pixel checkerboard (2.1 standard errors per channel):
         the mean cancels (mean_bias passes), few channels pass |z| > z_crit (per-pixel passes), the
-        spread of z (mean z^2 ~ 5.5) fails the dispersion test."""
+        spread of z (Q / dof ~ 5.5) fails the dispersion test."""
         mu = smooth_image_of(64, 64)
         rows, cols = np.indices(mu.shape[:2])
         sign = np.where((rows + cols) % 2 == 0, 1.0, -1.0)[..., None]
@@ -544,10 +555,25 @@ class TestDetectableBias:
         assert d["mean_bias_lit"] == pytest.approx(d["mean_bias"], rel=1e-12)  # every pixel is lit
         zpp = NormalDist().inv_cdf(1 - per_pixel_alpha(FAMILY_SIGNIFICANCE, 3 * p) / 2)
         assert d["per_pixel"] == pytest.approx(zpp / u, rel=1e-9)
-        v = 2.0 / (9.0 * p)
-        q_crit = 1.5 * p * (1 - v + NormalDist().inv_cdf(1 - a3) * math.sqrt(v)) ** 3
-        assert d["dispersion"] == pytest.approx(math.sqrt((q_crit - p) / (p * u * u)), rel=1e-9)
-        assert d["image"] == min(d["per_pixel"], d["mean_bias"], d["mean_bias_lit"], d["dispersion"])
+        m = p - 1
+        v = 2.0 / (9.0 * m)
+        q_crit = 1.5 * m * (1 - v + NormalDist().inv_cdf(1 - a3) * math.sqrt(v)) ** 3
+        assert d["dispersion"] == pytest.approx(math.sqrt((q_crit - m) / (p * u * u)), rel=1e-9)
+        assert d["image"] == min(d["per_pixel"], d["mean_bias"], d["mean_bias_lit"])
+
+    def test_dispersion_sensitivity_predicts_the_checkerboard_verdict(self):
+        """A zero-mean +-b checkerboard with b 1.5x the predicted dispersion threshold fails; half of
+        it passes (64 x 64: the threshold is ~1.5 % here)."""
+        mu = smooth_image_of(64, 64)
+        ref_xyz = rgb_to_xyz(mu)
+        b = compare.detectable_bias(ref_xyz, (REL_SD * ref_xyz) ** 2, SPP_NULL)["dispersion"]
+        assert 0.005 < b < 0.03
+        rows, cols = np.indices(mu.shape[:2])
+        sign = np.where((rows + cols) % 2 == 0, 1.0, -1.0)[..., None]
+        for seed in range(5):
+            ref = synthetic_reference(seed, mu, REL_SD, SPP_NULL)
+            assert not by_name(compare_image(mu * (1 + 1.5 * b * sign), *ref, SPP_NULL))["dispersion"].passed
+            assert by_name(compare_image(mu * (1 + 0.5 * b * sign), *ref, SPP_NULL))["dispersion"].passed
 
     def test_predicts_the_verdict(self):
         """A uniform bias 3 standard errors beyond the predicted mean-bias threshold (99.9 % power)
