@@ -237,7 +237,8 @@ class ImageTest:
     name
         One of :data:`TESTS`.
     statistic, threshold
-        The test passes when ``statistic <= threshold`` (per_pixel: rejected pixel-channels and the
+        The test passes when ``statistic <= threshold`` (both finite; a test with no pixel-channel to
+        use records 0 and passes) (per_pixel: rejected pixel-channels and the
         allowance; mean_bias*: the worst channel's ``(|b| - BIAS_MARGIN) / se`` and the two-sided
         critical z; dispersion: the worst channel's Wilson-Hilferty deviate and the one-sided one).
     passed
@@ -338,7 +339,7 @@ def _standard_errors(ref_xyz: np.ndarray, ref_var_xyz: np.ndarray, spp: int) -> 
     ref_var_xyz = np.asarray(ref_var_xyz, dtype=float)
     scale = float(np.max(np.abs(ref_xyz))) if ref_xyz.size else 0.0
     floor = (TAU * np.abs(ref_xyz)) ** 2 + (ABS_FLOOR * scale) ** 2
-    return np.sqrt(np.maximum(ref_var_xyz, floor) / spp), ref_var_xyz >= floor
+    return np.sqrt(np.maximum(ref_var_xyz, floor) / spp), (ref_var_xyz >= floor) & (ref_var_xyz > 0)
 
 
 def _snr(value: np.ndarray, sd: np.ndarray) -> np.ndarray:
@@ -371,7 +372,7 @@ def _bias_test(name: str, what: str, z: np.ndarray, u: np.ndarray, use: np.ndarr
         if worst is None or t > worst[0]:
             worst = (t, b, se, c, int(uc.size))
     if worst is None:
-        return ImageTest(name, -math.inf, zc, True, f"{what}: no pixel-channel to test", 0, 0.0)
+        return ImageTest(name, 0.0, zc, True, f"{what}: no pixel-channel to test (passes vacuously)", 0, 0.0)
     t, b, se, c, n = worst
     passed = t <= zc
     return ImageTest(name, t, zc, passed,
@@ -407,8 +408,8 @@ def _dispersion_test(z: np.ndarray, u: np.ndarray, use: np.ndarray, a3: float) -
             worst = (w, q / dof, c, n)
     what = "spread of z about a uniform bias (chi-square)"
     if worst is None:
-        return ImageTest("dispersion", -math.inf, wc, True, f"{what}: no pixel-channel whose noise exceeds the floor",
-                         0, 0.0)
+        return ImageTest("dispersion", 0.0, wc, True,
+                         f"{what}: no pixel-channel whose noise exceeds the floor (passes vacuously)", 0, 0.0)
     w, mean_sq, c, n = worst
     passed = w <= wc
     return ImageTest("dispersion", w, wc, passed,

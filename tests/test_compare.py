@@ -733,3 +733,16 @@ class TestProbeZTest:
         # 1 % of Y = 0.0083 is 52 standard errors (sqrt(0.04 / 65536) = 7.8e-4)
         assert not compare_probe("p", "E", self.ref * 1.01, self.ref, self.var_xyz, self.spp, False).passed
         assert compare_probe("p", "E", self.ref, self.ref, self.var_xyz, self.spp, False).passed
+
+
+class TestAggregateEdgeCases:
+    def test_black_image_is_vacuous_and_json_finite(self):
+        """No lit, no noisy pixel-channel: the aggregate tests pass vacuously with finite numbers
+        (strict JSON has no Infinity)."""
+        import json
+
+        black = np.zeros((4, 4, 3))
+        c = compare_image(black, black, black, black, 64)
+        assert c.passed
+        text = json.dumps(c.to_dict(), allow_nan=False)
+        assert all(t["count"] == 0 for t in json.loads(text)["tests"][1:])
