@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from lightlab.mitsuba_bridge.runtime import mitsuba
+from lightlab.results.schema import FLOAT64_MAX
 
 __all__ = ["FurnaceRow", "white_furnace"]
 
@@ -78,6 +79,11 @@ def white_furnace(brdf, angles_deg=(0.0, 30.0, 60.0, 80.0), spp: int = 65536, z_
         a = float(np.max(albedo)) if np.ndim(albedo) else float(albedo)
         value = float(xyz[1])  # Y of a grey result equals its value
         se = math.sqrt(max(float(var[1]), (1e-6 * value) ** 2) / spp)
-        z = (value - a) / se if se > 0 else 0.0
+        # z of the difference; a zero standard error (no variance, value 0) leaves it unbounded unless
+        # the difference is 0 too: capped at the largest float with the difference's sign (lightlab
+        # writes no inf, lightlab.results), 0 only for no difference
+        diff = value - a
+        z = diff / se if se > 0 else (math.copysign(FLOAT64_MAX, diff) if diff != 0 else 0.0)
+        z = max(-FLOAT64_MAX, min(FLOAT64_MAX, z))  # a tiny se can overflow the division too
         rows.append(FurnaceRow(deg, value, se, a, z, abs(z) <= z_limit, spp))
     return rows
