@@ -116,6 +116,8 @@ from statistics import NormalDist
 
 import numpy as np
 
+from lightlab.results.schema import FLOAT64_MAX
+
 __all__ = [
     "SRGB_TO_XYZ",
     "rgb_to_xyz",
@@ -203,17 +205,27 @@ def xyz_to_rgb(xyz: np.ndarray) -> np.ndarray:
     return np.asarray(xyz, dtype=float) @ np.linalg.inv(SRGB_TO_XYZ).T
 
 
+def _capped(v: float) -> float:
+    """``v`` as a float, +-inf capped at +-:data:`FLOAT64_MAX` (NaN kept: a bug the results encoder refuses)."""
+    f = float(v)
+    return math.copysign(FLOAT64_MAX, f) if math.isinf(f) else f
+
+
 def rel_l2(x: np.ndarray, ref: np.ndarray) -> float:
-    """Relative L2 error ||x - ref|| / ||ref|| (0 when both are 0).
+    """Relative L2 error ||x - ref|| / ||ref|| (0 when both are 0; against a zero reference, or
+    beyond the float range, capped at the largest float 1.7976931348623157e308: lightlab writes no
+    inf, :mod:`lightlab.results`).
 
     Examples
     --------
     >>> round(rel_l2(np.array([1.01, 2.02]), np.array([1.0, 2.0])), 12)
     0.01
+    >>> rel_l2(np.array([1e-3]), np.array([0.0]))
+    1.7976931348623157e+308
     """
     num = float(np.linalg.norm(np.asarray(x, float) - ref))
     den = float(np.linalg.norm(ref))
-    return num / den if den > 0 else (0.0 if num == 0 else math.inf)
+    return min(num / den, FLOAT64_MAX) if den > 0 else (0.0 if num == 0 else FLOAT64_MAX)
 
 
 def relmse(x: np.ndarray, ref: np.ndarray, eps: float = RELMSE_EPSILON) -> float:
@@ -265,10 +277,11 @@ class ImageTest:
     std_error: float = 0.0
 
     def to_dict(self) -> dict:
-        """JSON-ready fields (plain str, float, int, bool)."""
-        return {"name": self.name, "statistic": float(self.statistic), "threshold": float(self.threshold),
+        """JSON-ready fields (plain str, float, int, bool; +-inf capped at +-1.7976931348623157e308:
+        the largest |z| of a zero-variance pixel-channel is unbounded)."""
+        return {"name": self.name, "statistic": _capped(self.statistic), "threshold": _capped(self.threshold),
                 "passed": bool(self.passed), "description": self.description, "count": int(self.count),
-                "estimate": float(self.estimate), "std_error": float(self.std_error)}
+                "estimate": _capped(self.estimate), "std_error": _capped(self.std_error)}
 
 
 @dataclass(frozen=True)
@@ -309,8 +322,12 @@ class ImageComparison:
     tests: tuple[ImageTest, ...] = ()
 
     def to_dict(self) -> dict:
-        """JSON-ready fields without the images; ``tests`` as a list of :meth:`ImageTest.to_dict`."""
-        d = {k: v for k, v in self.__dict__.items() if k not in ("diff", "z", "tests")}
+        """JSON-ready fields without the images; ``tests`` as a list of :meth:`ImageTest.to_dict`.
+        An infinite figure (``max_z`` of a zero-variance pixel-channel, ``rel_l2`` against a black
+        reference) is capped at +-1.7976931348623157e308 (lightlab writes no inf,
+        :mod:`lightlab.results`); the statistics themselves keep it."""
+        d = {k: (_capped(v) if isinstance(v, (float, np.floating)) else v)
+             for k, v in self.__dict__.items() if k not in ("diff", "z", "tests")}
         d["tests"] = [t.to_dict() for t in self.tests]
         return d
 
@@ -556,8 +573,14 @@ class ProbeComparison:
     """Error over what the test allows (|test - ref| / bound, or |z| / z_critical): <= 1 passes."""
 
     def to_dict(self) -> dict:
-        """JSON-ready fields."""
-        return dict(self.__dict__)
+        """JSON-ready fields; an infinite ``ratio``, ``z`` or ``rel_error`` (a zero bound or standard
+        error with a non-zero difference) capped at +-1.7976931348623157e308 (lightlab writes no inf,
+        :mod:`lightlab.results`)."""
+        d = dict(self.__dict__)
+        for k in ("ratio", "z", "rel_error"):
+            if d[k] is not None:
+                d[k] = _capped(d[k])
+        return d
 
 
 def compare_probe(name: str, quantity: str, test: np.ndarray, ref: np.ndarray, ref_var_xyz: np.ndarray,
