@@ -83,6 +83,7 @@ from typing import Any
 import numpy as np
 
 from lightlab.compare import RELMSE_EPSILON, rel_l2, relmse, rgb_to_xyz
+from lightlab.results.schema import FLOAT64_MAX
 from lightlab.scene.schema import Camera, Scene
 
 __all__ = [
@@ -240,7 +241,22 @@ def extrapolate_time(seconds: Sequence[float], errors: Sequence[float], threshol
     if line is None or not line[0] < 0:
         return None
     slope, intercept = line
-    return float(math.exp((math.log(threshold) - intercept) / slope))
+    return _exp_capped((math.log(threshold) - intercept) / slope)
+
+
+def _exp_capped(x: float) -> float:
+    """exp(x), capped at the largest float where it overflows (a nearly flat fit's time or count is
+    unbounded: lightlab writes no inf, :mod:`lightlab.results`).
+
+    Examples
+    --------
+    >>> _exp_capped(0.0), _exp_capped(1e4)
+    (1.0, 1.7976931348623157e+308)
+    """
+    try:
+        return float(math.exp(x))
+    except OverflowError:
+        return FLOAT64_MAX
 
 
 FIT_RULE = ("Monte Carlo slopes are fit on the points where sampling dominates the time (at most twice what "
@@ -279,9 +295,9 @@ def _count_model_time(seconds: Sequence[float], counts: Sequence[float], errors:
     if line is None or not line[0] < 0:
         return None
     slope, intercept = line
-    n = math.exp((math.log(threshold) - intercept) / slope)
+    n = _exp_capped((math.log(threshold) - intercept) / slope)
     top = max(keep, key=lambda k: counts[k])
-    return {"count": n, "seconds": seconds[top] * n / counts[top], "slope": slope}
+    return {"count": n, "seconds": min(seconds[top] * n / counts[top], FLOAT64_MAX), "slope": slope}
 
 
 def _key(threshold: float) -> str:
@@ -307,7 +323,11 @@ def _slope(seconds: Sequence[float], errors: Sequence[float]) -> dict:
         s, se = slope_fit(seconds, errors)
     except ValueError as exc:
         return {"slope": None, "standard_error": None, "points": 0, "note": str(exc)}
-    return {"slope": s, "standard_error": se, "points": int(_positive_pairs(seconds, errors)[0].size)}
+    out = {"slope": s, "standard_error": se if math.isfinite(se) else None,
+           "points": int(_positive_pairs(seconds, errors)[0].size)}
+    if out["standard_error"] is None:  # slope_fit's NaN: two points leave no residual
+        out["standard_error_note"] = "null: two points leave no residual to estimate it from"
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -623,19 +643,20 @@ def _image_target(ll: dict, mi: dict) -> dict:
     if a["seconds"] is None:
         out.update(met=None, speedup=None,
                    verdict=f"not measurable: lightlab did not reach {thr:g} within its settings "
-                           f"(best {ll['best_error']:.2g} against {ll['basis']})")
+                           + (f"(best {ll['best_error']:.2g} against {ll['basis']})" if ll["best_error"] is not None
+                              else f"(no error measured against {ll['basis']})"))
     elif b["seconds"] is None:
         out.update(met=None, speedup=None,
                    verdict=f"not measurable: Mitsuba's curve neither reached {thr:g} nor gives a falling fit "
                            "to extrapolate")
     else:
-        s = b["seconds"] / a["seconds"]
+        s = min(b["seconds"] / a["seconds"], FLOAT64_MAX)  # a capped (unbounded) time stays capped
         met = s >= factor
         extra = " (Mitsuba's time extrapolated with its fitted slope)" if b["how"] == "extrapolated" else ""
         verdict = f"{'met' if met else 'missed'}: speed-up {s:.3g}x {'>=' if met else '<'} {factor:g}x{extra}"
         model = b.get("spp_model")
         if model:
-            s2 = model["seconds"] / a["seconds"]
+            s2 = min(model["seconds"] / a["seconds"], FLOAT64_MAX)
             out.update(speedup_spp_model=s2, met_spp_model=s2 >= factor)
             verdict += f"; the spp model gives {s2:.3g}x"
             if (s2 >= factor) != met:
@@ -728,11 +749,11 @@ def bench_image(scene: Scene, camera: Camera, budget_spp: int = 4096, seeds: int
     else:
         basis, le = "self-convergence", [r["self_error"] for r in ll_rows]
     ll_d = {"basis": basis, **_slope(lt, le), "time_to": _times(lt, le, THRESHOLDS, extrapolate=False),
-            "best_error": min((e for e in le if e is not None), default=math.inf)}
+            "best_error": min((e for e in le if e is not None), default=None)}  # None: no error measured
     speedup = {}
     for thr in THRESHOLDS:
         a, b = ll_d["time_to"][_key(thr)], mi_d["time_to"][_key(thr)]
-        speedup[_key(thr)] = (b["seconds"] / a["seconds"]
+        speedup[_key(thr)] = (min(b["seconds"] / a["seconds"], FLOAT64_MAX)
                               if a["seconds"] and b["seconds"] is not None else None)
     derived = {"thresholds": list(THRESHOLDS), "mitsuba": mi_d, "lightlab": ll_d, "speedup": speedup}
     if truth_se is not None and truth_se > 0:
@@ -901,9 +922,9 @@ def bench_energy(cases: Sequence[tuple[str, dict, float]] = ENERGY_CASES, sample
                    "mitsuba": {**_slope(*fit), "fit_points": [mrows[k]["samples"] for k in keep],
                                "slope_vs_samples": _slope([mrows[k]["samples"] for k in keep], fit[1])["slope"],
                                "time_to": {_key(thr): mi_t}}}
-        derived["speedup"] = (mi_t["seconds"] / ll_t["seconds"]
+        derived["speedup"] = (min(mi_t["seconds"] / ll_t["seconds"], FLOAT64_MAX)
                               if ll_t["seconds"] and mi_t["seconds"] is not None else None)
-        derived["speedup_production"] = (mi_t["seconds"] / t_prod
+        derived["speedup_production"] = (min(mi_t["seconds"] / t_prod, FLOAT64_MAX)
                                          if production["error"] <= thr and mi_t["seconds"] is not None else None)
         rows.append({"brdf": name, "params": dict(params), "theta_deg": deg, "closed_form": truth, "formula": formula,
                      "lightlab": curve, "lightlab_production": production, "mitsuba": mrows,
@@ -933,9 +954,10 @@ def bench_energy(cases: Sequence[tuple[str, dict, float]] = ENERGY_CASES, sample
         target.update(met=None, speedup=None, verdict="not measurable: some case reached no time to the threshold "
                                                       "(see the cases' derived figures)")
     else:
-        s = mi_sum / ll_sum if ll_sum > 0 else math.inf
-        s_prod = mi_sum / prod_sum if prod_sum > 0 else math.inf
-        s_model = model_sum / ll_sum if ll_sum > 0 else math.inf
+        # a zero time of lightlab's (not measurable in practice) makes the speed-up unbounded: capped
+        s = min(mi_sum / ll_sum, FLOAT64_MAX) if ll_sum > 0 else FLOAT64_MAX
+        s_prod = min(mi_sum / prod_sum, FLOAT64_MAX) if prod_sum > 0 else FLOAT64_MAX
+        s_model = min(model_sum / ll_sum, FLOAT64_MAX) if ll_sum > 0 else FLOAT64_MAX
         met = s >= factor
         target.update(met=met, speedup=s, speedup_production=s_prod, mitsuba_seconds_variance_model=model_sum,
                       speedup_variance_model=s_model, met_variance_model=s_model >= factor,
@@ -955,14 +977,25 @@ def bench_energy(cases: Sequence[tuple[str, dict, float]] = ENERGY_CASES, sample
 # The whole benchmark
 # ---------------------------------------------------------------------------------------------
 def _clean(v: Any) -> Any:
-    """JSON-ready: numpy scalars to Python, NaN/inf to None."""
+    """JSON-ready: numpy scalars to Python; a remaining +-inf (an unbounded value: a ratio over a
+    zero time, an error against a zero truth) capped at +-1.7976931348623157e308, the results
+    document's one rule (:mod:`lightlab.results`); NaN as None ("no such value": the producers
+    write None themselves where a figure cannot be formed, with a note).
+
+    Examples
+    --------
+    >>> _clean({"a": np.float64("inf"), "b": [float("-inf"), float("nan"), np.int64(2)]})
+    {'a': 1.7976931348623157e+308, 'b': [-1.7976931348623157e+308, None, 2]}
+    """
     if isinstance(v, dict):
         return {str(k): _clean(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
         return [_clean(x) for x in v]
     if isinstance(v, (np.floating, float)):
         f = float(v)
-        return f if math.isfinite(f) else None
+        if math.isnan(f):
+            return None
+        return f if math.isfinite(f) else math.copysign(FLOAT64_MAX, f)
     if isinstance(v, (np.integer,)):
         return int(v)
     if isinstance(v, np.bool_):

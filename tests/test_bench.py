@@ -95,6 +95,24 @@ def test_extrapolate_time_follows_the_fitted_line():
     assert extrapolate_time(t, 3.0 * t**0.5, 1e-3) is None  # a rising curve never gets there
 
 
+def test_unbounded_figures_are_capped_or_null():
+    """The results document's one rule for numbers: finite floats; an unbounded value capped at the
+    largest float, a figure that cannot be formed null with a note."""
+    from lightlab.bench import _clean, _slope
+    from lightlab.results import FLOAT64_MAX, jsonable
+
+    t = np.array([1.0, 4.0, 16.0])
+    # a nearly flat fit: the time to reach a low error overflows exp: capped, not an OverflowError
+    assert extrapolate_time(t, 3.0 * t**-1e-6, 1e-300) == FLOAT64_MAX
+    # two points: no standard error of the slope (slope_fit's NaN): null, and why
+    two = _slope([1.0, 4.0], [1.0, 0.5])
+    assert two["standard_error"] is None and "two points" in two["standard_error_note"]
+    assert _number(two["slope"])
+    cleaned = _clean({"speedup": np.float64(np.inf), "low": [-math.inf], "n": np.int64(3), "x": math.nan})
+    assert cleaned == {"speedup": FLOAT64_MAX, "low": [-FLOAT64_MAX], "n": 3, "x": None}
+    assert jsonable(cleaned) == cleaned
+
+
 # ---------------------------------------------------------------------------------------------
 # The closed-form truth
 # ---------------------------------------------------------------------------------------------
@@ -155,6 +173,9 @@ def _number(v) -> bool:
 def test_tiny_bench_is_well_formed(tiny_result):
     result, calls = tiny_result
     assert json.loads(json.dumps(result, allow_nan=False)) == result
+    from lightlab.results import jsonable
+
+    jsonable(result)  # the results document's encoder: no NaN, no inf, nothing JSON cannot hold
     for key in ("machine", "mitsuba", "parameters", "scenes", "skipped", "energy", "targets", "seconds"):
         assert key in result
     assert calls and calls[-1][0] == calls[-1][1]
