@@ -127,15 +127,41 @@ def colour_part() -> dict:
             {"radiometric": "irradiance", "symbol": "E", "unit": "W/m^2", "photometric": "illuminance",
              "photometric_symbol": "E_v", "photometric_unit": "lx"},
         ],
-        "checks": [
-            {"name": "1 W at 555 nm", "quantity": "luminous flux (lm)", "value": 683.0, "expected": 683.0,
-             "rel_error": 0.0, "tolerance": 1e-12, "passed": True, "source": "CIE: K_m = 683 lm/W, V(555) = 1"},
-            {"name": "D65 chromaticity", "quantity": "x", "value": 0.31271, "expected": 0.3127,
-             "rel_error": 1e-5 / 0.3127, "tolerance": 1e-4, "passed": True, "source": "CIE 015:2018, D65"},
-            {"name": "V(700 nm)", "quantity": "ybar", "value": 0.0041, "expected": 0.004102,
-             "rel_error": 2e-6 / 0.004102, "tolerance": 1e-6, "passed": False, "source": "CIE 015:2018, table"},
-        ],
+        "checks": [_colour_check(*c) for c in (
+            ("1 W at 555 nm", "luminous flux (lm)", 683.0, 683.0, 0.0, 1e-12, "CIE: K_m = 683 lm/W, V(555) = 1"),
+            ("D65 chromaticity", "x", 0.31271, 0.3127, 1e-5 / 0.3127, 1e-4, "CIE 015:2018, D65"),
+            ("V(700 nm)", "ybar", 0.0041, 0.004102, 2e-6 / 0.004102, 1e-6, "CIE 015:2018, table"))],
     }
+
+
+def _colour_check(label: str, quantity: str, value: float, expected: float, rel_error: float, tolerance: float,
+                  source: str) -> dict:
+    """A published-value check as a version-2 check record (the figures under ``data``)."""
+    status = "pass" if rel_error <= tolerance else "fail"
+    return {"name": "published_value", "status": status, "passed": status == "pass",
+            "metric": f"relative error of {quantity}", "value": rel_error, "tolerance": tolerance, "unit": "relative",
+            "renderer": "lightlab", "detail": f"{value:g} vs {expected:g}", "truth": source, "reason": None,
+            "data": {"label": label, "quantity": quantity, "value": value, "expected": expected}}
+
+
+def _v2_record(c: dict) -> dict:
+    """A check record of the hand-made (version 1) fixture in version 2's shape: ``status`` (a
+    record whose metric reads "not evaluated" is not evaluated), ``passed`` = status == "pass",
+    ``truth`` and ``reason``."""
+    not_evaluated = c.get("metric") == "not evaluated" and c.get("value") is None
+    status = "not_evaluated" if not_evaluated else ("pass" if c.get("passed") else "fail")
+    keys = ("name", "metric", "value", "tolerance", "unit", "renderer", "detail")
+    return {**{k: c.get(k) for k in keys}, "status": status, "passed": status == "pass",
+            "truth": c.get("truth", ""), "reason": c.get("detail") if not_evaluated else None,
+            "data": dict(c.get("data") or {})}
+
+
+def with_summary(doc: dict) -> dict:
+    """``doc`` with its version-2 ``summary`` recomputed from its records (the page's counts come from it)."""
+    from lightlab.checks.summary import summarise
+
+    doc["summary"] = summarise(doc["scenes"], (doc.get("colour") or {}).get("checks"))
+    return doc
 
 
 def with_colour(doc: dict) -> dict:
@@ -145,12 +171,16 @@ def with_colour(doc: dict) -> dict:
         if s["name"] == "radiance_invariance":
             s["spectral"] = True
             s["spectral_info"] = dict(SPECTRAL_INFO)
-    return doc
+    return with_summary(doc)
 
 
 def load_fixture() -> dict:
-    """A fresh copy of the hand-made results document."""
-    return json.loads(FIXTURE.read_text())
+    """A fresh copy of the hand-made results document, its check records and summary in version 2's
+    shape (the file keeps the older records: converted here)."""
+    doc = json.loads(FIXTURE.read_text())
+    for s in doc["scenes"]:
+        s["checks"] = [_v2_record(c) for c in s.get("checks", [])]
+    return with_summary(doc)
 
 
 def write_artefacts(doc: dict, folder: Path) -> list[Path]:
@@ -512,7 +542,10 @@ class TestFailures:
 
 class TestNumberFormat:
     @pytest.mark.parametrize("value, text", [(None, "—"), (0.0, "0"), (12, "12"), (0.5, "0.5"), (1e-12, "1.000e-12"),
-                                             (1e308, "∞"), ("inf", "∞"), ("nan", "NaN"), (123456.0, "1.235e+05")])
+                                             (1e308, "1.000e+308"), (1.7976931348623157e308, "> 1.8e308 (capped)"),
+                                             (-1.7976931348623157e308, "< −1.8e308 (capped)"),
+                                             (3.4028234663852886e38, "> 3.4e38 (capped at float32 max)"),
+                                             ("inf", "∞"), ("nan", "NaN"), (123456.0, "1.235e+05")])
     def test_fmt(self, value, text):
         assert sections.fmt(value) == text
 
