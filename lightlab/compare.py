@@ -51,9 +51,10 @@ positively dependent ones here). The image passes only when every test passes.
     lightlab's deterministic image, so they do not correlate with the reference's noise. The test
     rejects when ``(|b| - BIAS_MARGIN) / se > z_critical(a3)`` in any channel: BIAS_MARGIN = 1e-3
     is the systematic relative difference the comparison accepts (the order of TAU; measured on
-    the shipped scenes: |b| <= 2e-4 except spectral_blackbody's Y, -4.9e-4 +- 0.4e-4, a real
-    spectral-integration difference, while the floors make se as small as 6e-6, where float32
-    effects of 1e-5 would otherwise be "significant"). Smallest detected uniform bias:
+    the shipped scenes: |b| <= 1.6e-4, or within 1 se, except spectral_blackbody's Y image-wide,
+    -4.9e-4 +- 0.4e-4 (X: -0.7e-4 +- 0.7e-4), a real systematic difference of the spectral path, not
+    noise and not the floor; and the floors make se as small as 6e-6 (lambert_sphere), where
+    float32 effects of 1e-5 would otherwise be "significant"). Smallest detected uniform bias:
     ``b_min = BIAS_MARGIN + z_critical(a3) se`` (50 % power; + 1.64 se for 95 %).
 
 ``mean_bias_lit`` (the same over the lit part)
