@@ -115,8 +115,35 @@ def _results(tmp: Path, doc) -> str:
     return str(p)
 
 
-GOOD_RESULTS = {"version": 1, "created": "2024-01-01T00:00:00Z", "environment": {}, "summary": {},
-                "scenes": [], "energy": []}
+def _good_results() -> dict:
+    """A minimal valid version-2 results document (``validate_document`` accepts it; the same shape
+    as tests/test_results_schema.py's ``minimal``, without scenes)."""
+    from lightlab.results import summarise
+
+    doc = {
+        "version": 2, "created": "2024-01-01T00:00:00+00:00",
+        "environment": {"lightlab": "0.1.0", "python": "3.11", "platform": "x", "cpu": "x", "cpu_count": 2,
+                        "packages": {"numpy": "2.0"}, "mitsuba": {}, "llvm": {}, "usable_variants": [],
+                        "preferred_variant": None, "ok": False, "fix": "install", "warnings": []},
+        "options": {"quick": True, "refresh": False, "variant": None, "scenes": [], "left_out": []},
+        "summary": {}, "scenes": [], "energy": [],
+        "stability": {"cases": [], "summary": {"cases": 0, "ok": 0, "failed": 0, "data": 0, "groups": {},
+                                               "findings": [], "mitsuba": "skipped", "seconds": 0.0}},
+        "colour": {"observer": "CIE 1931 2 degree", "white_point_xy": [0.3127, 0.329], "K_m": 683.0, "K_D65": 184.4,
+                   "checks": [], "items": [], "photometry": [], "quantities": []},
+        "phases": {"scenes_s": 0.0, "energy_s": 0.0, "stability_s": 0.0, "colour_s": 0.0, "error_vs_time_s": 0.0,
+                   "total_s": 0.0},
+    }
+    doc["summary"] = summarise(doc["scenes"], doc["colour"]["checks"])
+    return doc
+
+
+GOOD_RESULTS = _good_results()
+
+BAD_CHECK_SCENE = {"name": "a", "description": "", "declared_checks": [], "checks": [{}], "images": [], "probes": [],
+                   "notes": [], "analytic_only": None,
+                   "timings": {"lightlab_s": None, "mitsuba_s": None, "wall_s": 0.0, "validation_s": None}}
+"""A valid scene but for its one check record (empty)."""
 
 CASES = {
     # CLI arguments
@@ -175,10 +202,10 @@ CASES = {
                          ("not JSON",)),
     "results-wrong-version": (lambda t: ["report", "--from", _results(t, GOOD_RESULTS | {"version": 99}),
                                          "--out", str(t / "out" / "latest")], ("version",)),
-    "results-missing-keys": (lambda t: ["report", "--from", _results(t, {"version": 1, "scenes": []}),
+    "results-missing-keys": (lambda t: ["report", "--from", _results(t, {"version": 2, "scenes": []}),
                                         "--out", str(t / "out" / "latest")], ("not a lightlab results",)),
     "results-list": (lambda t: ["report", "--from", _results(t, "[1, 2]"), "--out", str(t / "out" / "latest")], ()),
-    "results-bad-check": (lambda t: ["report", "--from", _results(t, GOOD_RESULTS | {"scenes": [{"name": "a", "checks": [{}]}]}),
+    "results-bad-check": (lambda t: ["report", "--from", _results(t, GOOD_RESULTS | {"scenes": [BAD_CHECK_SCENE]}),
                                      "--out", str(t / "out" / "latest")], ("scenes[0].checks[0]",)),
     "results-missing": (lambda t: ["report", "--from", str(t / "none.json"), "--out", str(t / "out" / "latest")],
                         ("no such results file",)),
@@ -262,7 +289,10 @@ def test_corrupted_reference_names_the_file(kind, refs_copy, tmp_path, capsys):
 @needs_mitsuba
 def test_stale_reference_is_rerendered_not_compared(refs_copy, tmp_path, capsys):
     scene = tmp_path / "lambert_sphere.toml"
-    scene.write_text((REFERENCE_SCENES_DIR / "lambert_sphere.toml").read_text() + "\n# edited: new content hash\n")
+    # a rendered value changed (a comment is no change of the content hash): the reference is stale
+    text = (REFERENCE_SCENES_DIR / "lambert_sphere.toml").read_text()
+    assert "intensity = 10.0" in text
+    scene.write_text(text.replace("intensity = 10.0", "intensity = 10.5"))
     status, out, err = run_cli(["compare", str(scene), "--refs", str(refs_copy), "--spp", "16"], capsys, tmp_path)
     assert status in (0, 1), err
     assert "Traceback" not in err
