@@ -34,8 +34,11 @@ def first(tmp_path_factory) -> Path:
 
 def test_report_writes_page_and_results(first):
     doc = json.loads((first / "results.json").read_text())
-    assert doc["version"] == 1 and {s["name"] for s in doc["scenes"]} == set(SCENES.split(","))
-    assert doc["summary"]["failed"] == 0 and doc["summary"]["passed"] > 5
+    assert doc["version"] == 2 and {s["name"] for s in doc["scenes"]} == set(SCENES.split(","))
+    assert doc["summary"]["failed"] == 0 and doc["summary"]["passed"] > 5 and doc["summary"]["verdict"] == "pass"
+    from lightlab.results import validate_document
+
+    validate_document(doc)  # what lightlab writes is a valid version-2 document
     page = (first / "index.html").read_text()
     assert "inverse_square" in page and "<svg" in page
     # the stability suite runs with every report: lightlab's cases within tolerance, shown on the page
@@ -44,16 +47,21 @@ def test_report_writes_page_and_results(first):
     assert not list(first.parent.glob(".latest.*.tmp"))  # no leftovers of the atomic write
 
 
-def test_from_recounts_the_checks(first, tmp_path):
+def test_from_publishes_the_documents_verdict(first, tmp_path):
+    from lightlab.checks.summary import exit_status, summarise
+
     doc = json.loads((first / "results.json").read_text())
-    doc["scenes"][0]["checks"][0]["passed"] = False  # the stored summary still says 0 failed
+    record = doc["scenes"][0]["checks"][0]
+    record["status"], record["passed"] = "fail", False  # a record of version 2: passed == (status == "pass")
+    doc["summary"] = summarise(doc["scenes"], doc["colour"]["checks"])  # --from reads the summary, never recounts
+    assert doc["summary"]["failed"] == 1 and doc["summary"]["verdict"] == "fail"
     tampered = tmp_path / "results.json"
     tampered.write_text(json.dumps(doc))
     (tmp_path / "artefacts").mkdir()
     res = run("--from", str(tampered), "--out", str(tmp_path / "again"))
-    assert res.returncode == 1, res.stderr
-    assert ", 1 failed" in res.stdout
-    assert json.loads((tmp_path / "again" / "results.json").read_text())["summary"]["failed"] == 1
+    assert res.returncode == exit_status(doc["summary"]) == 1, res.stderr
+    assert ", 1 failed" in res.stdout and "FAIL" in res.stdout
+    assert json.loads((tmp_path / "again" / "results.json").read_text())["summary"] == doc["summary"]
 
 
 def test_failed_publish_keeps_the_last_good_report(first, tmp_path):
