@@ -52,7 +52,8 @@ import numpy as np
 from lightlab.checks.context import SceneRun
 from lightlab.checks.record import CheckRecord
 from lightlab.compare import ABS_FLOOR, PROBE_FLOOR, SIGNIFICANCE, TAU, rgb_to_xyz, sidak_alpha, z_critical
-from lightlab.scene.schema import AreaLight, Disk, Rectangle, Scene, Sphere
+from lightlab.scene.checks import mitsuba_counterpart_missing
+from lightlab.scene.schema import Disk, Rectangle, Scene, Sphere
 
 __all__ = ["clip_polygon_to_horizon", "irradiance_polygon_lambert", "irradiance_disk_on_axis",
            "irradiance_disk_quadrature", "irradiance_sphere_above_horizon", "irradiance_sphere_quadrature",
@@ -65,9 +66,10 @@ TRUTH = ("written in the check: Lambert's polygon formula clipped to the receive
 
 LIGHTLAB_RTOL = 1e-12
 """lightlab's E against the truths: both are float64 evaluations of exact expressions (lightlab's
-closed forms, the check's formulas and converged quadratures), so only rounding separates them
-(measured at 3.4e-16 on the shipped scene). The check raises the bound to the truths' own stated
-accuracy if a quadrature ever reaches less (it does not on the shipped scene: 2e-16)."""
+closed forms; the check's formulas and converged quadratures), so only rounding separates them
+(measured at 5.0e-15 on the shipped scene, worst at the horizon-cut sphere). The bound is raised to
+10 x the truths' stated accuracy where a quadrature states one worse than 1e-13 (on the shipped scene
+it states at most 9.1e-15: rounding over its 96^2 nodes, the truncation error is below that)."""
 
 QUADRATURE_ORDER = 96
 """Gauss-Legendre points per axis of the quadrature truths (the accuracy is measured against
@@ -82,7 +84,8 @@ def clip_polygon_to_horizon(vertices: Any, p: Any, n: Any) -> np.ndarray:
     """The part of a planar polygon on the front side of the plane through ``p`` with normal ``n``.
 
     Sutherland & Hodgman (1974), "Reentrant polygon clipping", against one plane: each edge keeps
-    its endpoints in front (``n . (v - p) >= 0``) and gains the point where it crosses the plane.
+    its endpoints in front or on the plane (``n . (v - p) >= 0``) and gains the point where it
+    crosses the plane from one side to the other.
 
     Parameters
     ----------
@@ -111,7 +114,7 @@ def clip_polygon_to_horizon(vertices: Any, p: Any, n: Any) -> np.ndarray:
         j = (i + 1) % len(v)
         if s[i] >= 0:
             out.append(v[i])
-        if (s[i] >= 0) != (s[j] >= 0):  # the edge crosses the plane: keep the crossing
+        if s[i] * s[j] < 0:  # the edge crosses the plane strictly: keep the crossing (a vertex on it is kept once)
             t = s[i] / (s[i] - s[j])
             x = v[i] + t * (v[j] - v[i])
             x = x - ((x - p) @ n) / (n @ n) * n  # exactly on the plane (no front/back rounding)
@@ -127,7 +130,8 @@ def irradiance_polygon_lambert(Le: float, p: Any, n: Any, vertices: Any, front: 
     ordered counter-clockwise seen from the receiver,
 
     .. math:: E = \\frac{L_e}{2} \\sum_i \\beta_i \\, n \\cdot \\frac{r_{i+1} \\times r_i}{|r_{i+1} \\times r_i|},
-              \\qquad \\beta_i = \\angle(r_i, r_{i+1}) = \\operatorname{atan2}(|r_i \\times r_{i+1}|, r_i \\cdot r_{i+1}).
+              \\qquad \\beta_i = \\angle(r_i, r_{i+1})
+              = \\operatorname{atan2}(|r_i \\times r_{i+1}|, r_i \\cdot r_{i+1}).
 
     Only the part above the horizon counts (the formula integrates cos(theta) over the polygon's
     solid angle and cos(theta) < 0 below): the polygon is clipped first
@@ -458,6 +462,9 @@ def _truths(scene: Scene, order: int) -> list[dict]:
 def _mitsuba_record(run: SceneRun, truths: list[dict], rows: list[dict]) -> CheckRecord:
     if not run.with_mitsuba:
         return CheckRecord.not_evaluated("area_light", run.mitsuba_reason, renderer="mitsuba")
+    missing = mitsuba_counterpart_missing(run.scene)
+    if missing is not None:
+        return CheckRecord.not_evaluated("area_light", f"no Mitsuba counterpart: {missing}", renderer="mitsuba")
     probes, meta, status = run.mitsuba_probes
     by_name = {m["name"]: m for m in probes}
     n_tests = 3 * len(truths)
@@ -511,7 +518,7 @@ def check_area_light(run: SceneRun) -> list[CheckRecord]:
     truths = _truths(scene, QUADRATURE_ORDER)
     ours = {p.name: p for p in run.probes}
     accuracy = max((t.accuracy for row in truths for _, t, _ in row["parts"]), default=0.0)
-    tolerance = max(LIGHTLAB_RTOL, 10.0 * accuracy)
+    tolerance = max(LIGHTLAB_RTOL, 10.0 * accuracy)  # the change from half the order bounds the error (tests)
     rows, parts = [], []
     worst, worst_name = 0.0, ""
     for t in truths:
