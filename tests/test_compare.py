@@ -615,7 +615,7 @@ class TestFigures:
     def test_rel_l2_of_a_black_reference(self):
         z = np.zeros(4)
         assert rel_l2(z, z) == 0.0
-        assert rel_l2(z + 1e-3, z) == math.inf
+        assert rel_l2(z + 1e-3, z) == 1.7976931348623157e308  # capped at the largest float: no inf in results
 
     def test_relmse_closed_form(self):
         ref = np.array([0.0, 0.1, 1.0, 10.0])

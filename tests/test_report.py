@@ -355,7 +355,8 @@ class TestSummary:
         assert "9 &gt; 0" in html  # rejected pixel-channels against the allowed count
         assert "3.100e-12 &gt; 1.000e-12" in html  # the failing attenuation check
         assert "0.029 ≤ 1" in html  # Mitsuba's probes: error over the allowed error
-        assert "-1.99999998 within -2 ± 1.2e-08" in html  # Mitsuba's fitted slope
+        # the fitted slope's record is judged as |slope + 2| <= tolerance (lightlab.checks.probes): no
+        # special "within -2" form any more; the slope itself is shown in the laws section (below)
         assert "lightlab vs mitsuba" in html
 
     def test_analytic_only_scenes_with_their_reasons_and_the_caveats(self, page):

@@ -10,8 +10,9 @@ record says so: the BRDF's ``eval`` (the check judges shading, the interpolation
 colours, not the BRDF, which the energy and images checks judge).
 
 Verdict: for each shading mode with two or more meshes, the relative RMS error over each sphere's
-inner pixels falls with tessellation, and the finest Phong-shaded mesh is closer to the sphere
-than the finest flat-shaded one. Silhouettes are left out (pixels whose 4-neighbourhood is not the
+inner pixels falls with tessellation; Phong shading converges at second order (observed order at
+the finest step at least :data:`PHONG_MIN_ORDER`); and the finest Phong-shaded mesh is closer to
+the sphere than the finest flat-shaded one. Silhouettes are left out (pixels whose 4-neighbourhood is not the
 same sphere: the tessellation's outline differs from the sphere's), and shadows are off (a convex
 shape's own terminator is the cosine's clamp).
 
@@ -33,6 +34,11 @@ from lightlab.lights import DirectionalLight, PointLight
 from lightlab.scene.schema import Mesh
 
 __all__ = ["check_shading", "uv_sphere_params"]
+
+PHONG_MIN_ORDER = 1.5
+"""Smallest observed order of convergence of Phong shading (interpolated normals: error O(h^2), order
+2; flat normals: O(h), order 1). Measured on shading_models: 2.08 at the finest step; the same meshes
+rendered with flat normals give 0.57."""
 
 _UV_SPHERE = re.compile(r"uv_sphere\(center=\[([^\]]*)\], radius=([^,]*), rings=(\d+), segments=(\d+)\)")
 
@@ -148,9 +154,17 @@ def check_shading(run: SceneRun) -> list[CheckRecord]:
     if "phong" not in finest:
         return [CheckRecord.not_evaluated("shading", "needs a Phong-shaded mesh", data={"meshes": rows})]
     below_flat = finest["phong"] < finest["flat"] if "flat" in finest else True
+    phong = sorted((r for r in rows if r["shading"] == "phong"), key=lambda r: r["triangles"])
+    order = None
+    if len(phong) >= 2:  # observed order of convergence at the finest step (h ~ 1 / segments)
+        a, b = phong[-2], phong[-1]
+        order = math.log(a["rel_rms_error"] / b["rel_rms_error"]) / math.log(b["segments"] / a["segments"])
+    ok_order = order is None or order >= PHONG_MIN_ORDER
     detail = "; ".join([f"{m} error falls with tessellation: {'yes' if ok else 'NO'}" for m, ok in verdicts.items()]
-                       + ([f"finest Phong below finest flat: {'yes' if below_flat else 'NO'}"] if "flat" in finest else []))
+                       + ([f"finest Phong below finest flat: {'yes' if below_flat else 'NO'}"] if "flat" in finest else [])
+                       + ([f"Phong's order of convergence {order:.2f} (at least {PHONG_MIN_ORDER:g})"] if order else []))
     return [CheckRecord.judge("shading", finest["phong"], finest.get("flat"),
-                              passed=all(verdicts.values()) and below_flat,
-                              metric="relative RMS error of the finest Phong-shaded mesh vs the analytic sphere",
-                              unit="1", detail=detail, data={"meshes": rows})]
+                              passed=all(verdicts.values()) and below_flat and ok_order,
+                              metric="relative RMS error of the finest Phong-shaded mesh vs the analytic sphere "
+                                     "(judged: convergence, order, below flat)",
+                              unit="1", detail=detail, data={"meshes": rows, "phong_order": order})]

@@ -152,7 +152,6 @@ class Timings(TypedDict):
     lightlab_s: float | None
     mitsuba_s: float | None
     wall_s: float
-    validation_s: float | None
 
 
 class Scene(TypedDict):
