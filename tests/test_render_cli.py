@@ -78,7 +78,11 @@ def test_render_writes_exr_and_png_holding_the_renderers_image(tmp_path):
     assert meta["lightlab_spp"] == 4  # 2 x 2 footprint nodes for --spp 4
     assert isinstance(meta["lightlab_render_seconds"], float) and meta["lightlab_render_seconds"] >= 0
     # the hash identifies the scene file: SHA-256 over the SHA-256 of its bytes (no mesh files)
-    own = hashlib.sha256(hashlib.sha256((SCENES / "lambert_sphere.toml").read_bytes()).digest()).hexdigest()
+    # the recipe, written here: SHA-256 of the SHA-256 of the parsed file as canonical JSON without the
+    # keys that do not change the render (checks, description)
+    data = {k: v for k, v in read_toml("lambert_sphere").items() if k not in ("checks", "description")}
+    canonical = json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=True).encode("ascii")
+    own = hashlib.sha256(hashlib.sha256(canonical).digest()).hexdigest()
     assert meta["lightlab_scene_hash"] == own == scene.content_hash
 
     assert png_size(tmp_path / "ball.png") == (64, 64)

@@ -21,6 +21,8 @@ from lightlab.render.renderer import Renderer
 from lightlab.scene import load_scene
 
 SCENES = Path(__file__).resolve().parents[1] / "reference_scenes"
+AREA_TWO_LAMPS = Path(__file__).resolve().parent / "scenes" / "area_light_two_lamps.toml"
+"""The shipped area_light scene as it was before its sphere emitter and walls (two lamps, four probes)."""
 
 # -- tolerances ------------------------------------------------------------------------------------
 EXACT_RTOL = 1e-12
@@ -376,10 +378,10 @@ def _area_scene_emitters(data: dict, order: int):
 
 
 def test_area_light_probes_against_brute_force_quadrature():
-    data = read_toml("area_light")
+    data = read_toml(AREA_TWO_LAMPS)
     floor = _shape_table(data, "floor")
     n_r = unit(floor["normal"])
-    got = probes_by_name("area_light")
+    got = probes_by_name(AREA_TWO_LAMPS)
     assert len(got) == 4
     coarse, fine = _area_scene_emitters(data, 48), _area_scene_emitters(data, 96)
     for pr in data["probes"]:
@@ -393,7 +395,7 @@ def test_area_light_probes_against_brute_force_quadrature():
 
 def test_area_light_under_disk_closed_form():
     """On the disk's axis E_disk = pi Le R^2 / (h^2 + R^2); the panel adds Lambert's polygon formula."""
-    data = read_toml("area_light")
+    data = read_toml(AREA_TWO_LAMPS)
     disk = _shape_table(data, "disk_lamp")
     panel = _shape_table(data, "panel_lamp")
     Le = {light["shape"]: float(light["radiance"]) for light in data["lights"]}
@@ -406,13 +408,13 @@ def test_area_light_under_disk_closed_form():
     hu, hv = panel["size"][0] / 2, panel["size"][1] / 2
     corners = [c - hu * u - hv * v, c + hu * u - hv * v, c + hu * u + hv * v, c - hu * u + hv * v]
     E_panel = _polygon_irradiance(p, np.array([0.0, 0.0, 1.0]), corners, Le["panel_lamp"])
-    got = probes_by_name("area_light")["under disk"]
+    got = probes_by_name(AREA_TWO_LAMPS)["under disk"]
     assert_rel(got.E, [E_disk + E_panel] * 3, EXACT_RTOL, "under disk")
 
 
 def test_area_light_disk_alone_on_axis(tmp_path):
     """The disk's on-axis closed form alone (the panel's light removed from the file)."""
-    text = (SCENES / "area_light.toml").read_text()
+    text = AREA_TWO_LAMPS.read_text()
     text = text.replace('[[lights]]\ntype = "area"\nshape = "panel_lamp"\nradiance = 2.0\n', "")
     assert "panel_lamp\"\nradiance" not in text
     got = probes_by_name(write_scene(tmp_path, "disk_only", text))["under disk"]
@@ -423,11 +425,11 @@ def test_area_light_quadrature_path_converges_spectrally(tmp_path):
     """With shadows on (three shapes: occluders possible) the renderer integrates the emitters with
     its samples x samples Gauss rule instead of the closed forms. Against this file's converged
     quadrature: measured 3e-3, 7e-5, 1e-9, 3e-15 for samples = 2, 4, 8, 16 (smooth integrand)."""
-    data = read_toml("area_light")
+    data = read_toml(AREA_TWO_LAMPS)
     n_r = unit(_shape_table(data, "floor")["normal"])
     own = {pr["name"]: sum(_irradiance_quadrature(np.asarray(pr["position"], dtype=float), n_r, *nodes, Le)
                            for Le, nodes in _area_scene_emitters(data, 64)) for pr in data["probes"]}
-    text = (SCENES / "area_light.toml").read_text().replace("shadows = false", "shadows = true")
+    text = AREA_TWO_LAMPS.read_text().replace("shadows = false", "shadows = true")
     errors = []
     for samples in (2, 4, 8, 16):
         scene_text = text.replace("radiance = 2.0\n", f"radiance = 2.0\nsamples = {samples}\n")
@@ -441,7 +443,7 @@ def test_area_light_quadrature_path_converges_spectrally(tmp_path):
 def test_area_light_image_pixel_centres():
     """Pixel centres of area_light.toml: floor points show kd/pi E with E from this file's quadrature,
     the lamps are seen from above, their back (one-sided emitters and BRDFs): black; the sky black."""
-    data = read_toml("area_light")
+    data = read_toml(AREA_TWO_LAMPS)
     cam = data["camera"]
     o, d = pixel_centre_rays(cam)
     o, d = o.reshape(-1, 3), d.reshape(-1, 3)
@@ -474,7 +476,7 @@ def test_area_light_image_pixel_centres():
         cos_r = (dv @ n_r) / np.sqrt(r2)
         cos_e = -np.sum(dv * normals[None], axis=-1) / np.sqrt(r2)
         E += Le * np.sum(np.where((cos_r > 0) & (cos_e > 0), cos_r * cos_e / r2, 0.0) * weights, axis=-1)
-    img = Renderer(load_scene("area_light")).render(spp=1).radiance.reshape(-1, 3)
+    img = Renderer(load_scene(AREA_TWO_LAMPS)).render(spp=1).radiance.reshape(-1, 3)
     expected = kd_of(floor["bsdf"])[0] / math.pi * E
     assert np.max(np.abs(img[on_floor] / expected[:, None] - 1)) <= QUAD_RTOL
     assert (img[~on_floor] == 0.0).all()
@@ -896,7 +898,9 @@ def test_fog_exponential_ratio_is_transmittance(tmp_path):
 
 def test_fog_exponential_sky_is_fog_colour(tmp_path):
     text = (SCENES / "fog_exponential.toml").read_text().replace("color = [0.0, 0.0, 0.0]", "color = [0.2, 0.3, 0.4]")
-    assert "0.2, 0.3, 0.4" in text
+    # a fog colour has no Mitsuba counterpart: the scene may not declare the images check
+    text = text.replace('checks = ["fog", "images"]', 'checks = ["fog"]')
+    assert "0.2, 0.3, 0.4" in text and 'checks = ["fog"]' in text
     data = read_toml_text(text)
     img = Renderer(load_scene(write_scene(tmp_path, "coloured", text))).render(spp=1).radiance
     t = _floor_hits(data)

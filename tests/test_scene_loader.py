@@ -244,7 +244,7 @@ def test_reference_scene_by_name():
     by_path = load_scene(REFERENCE_SCENES_DIR / "inverse_square.toml")
     assert by_name.path == by_path.path == (REFERENCE_SCENES_DIR / "inverse_square.toml").resolve()
     assert by_name.content_hash == by_path.content_hash
-    assert by_name.checks == ("inverse_square", "cosine_law")
+    assert by_name.checks == ("inverse_square", "cosine_law", "probes")
 
 
 def test_readme_documents_every_reference_scene_and_check():

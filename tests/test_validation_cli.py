@@ -42,7 +42,7 @@ COMMITTED_REFS = SCENES / "refs"
 
 COMPARE_KEYS = {"scene", "passed", "analytic_only", "notes", "images", "probes", "probe_reference", "timings"}
 """Top-level keys of ``lightlab compare --json`` (SceneValidation.to_dict)."""
-IMAGE_KEYS = {"camera", "reference", "reference_spp", "lightlab_s", "mitsuba_s", "passed", "rejected", "total",
+IMAGE_KEYS = {"camera", "reference", "reference_spp", "lightlab_s", "mitsuba_s", "passed", "rejected", "total", "tests",
               "allowed", "alpha", "max_z", "rel_l2", "max_rel", "relmse", "spp"}
 PROBE_KEYS = {"name", "quantity", "test", "reference", "rel_error", "z", "passed", "method", "ratio"}
 MITSUBA_PROBE_KEYS = {"name", "E", "L", "E_var_xyz", "L_var_xyz", "spp", "position", "E_v_lx", "L_v_cd_per_m2"}
@@ -69,8 +69,12 @@ def read_toml(name: str) -> dict:
 
 
 def scene_hash(path: Path) -> str:
-    """SHA-256 over the SHA-256 of the file's bytes (a scene without mesh files)."""
-    return hashlib.sha256(hashlib.sha256(path.read_bytes()).digest()).hexdigest()
+    """SHA-256 over the SHA-256 of the parsed file as canonical JSON without checks and description
+    (a scene without mesh files or derived colours)."""
+    with open(path, "rb") as f:
+        data = {k: v for k, v in tomllib.load(f).items() if k not in ("checks", "description")}
+    canonical = json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=True).encode("ascii")
+    return hashlib.sha256(hashlib.sha256(canonical).digest()).hexdigest()
 
 
 def png_size(path: Path) -> tuple[int, int]:
@@ -111,7 +115,9 @@ def test_compare_json_passes_with_the_documented_keys(tmp_path, refs_copy):
     n = cam["width"] * cam["height"] * 3
     assert image["camera"] == "camera" and image["reference"] == "cached" and image["passed"] is True
     assert image["total"] == n and image["allowed"] == math.floor(0.0025 * n)
-    assert image["alpha"] == pytest.approx(1.0 - 0.99 ** (1.0 / n), rel=1e-12)
+    # Sidak over the pixel-channels of a family of four image tests (per pixel, mean bias, lit mean
+    # bias, dispersion) at 0.01: 1 - 0.99^(1 / (4 n)), in the cancellation-free form
+    assert image["alpha"] == pytest.approx(-math.expm1(math.log1p(-0.01) / (4 * n)), rel=1e-12)
     assert image["rejected"] <= image["allowed"]
     _, meta = read_exr(refs_copy / "lambert_sphere" / "camera.mean.exr")
     assert image["spp"] == image["reference_spp"] == meta["spp"]
