@@ -128,7 +128,8 @@ def _scene_result(scene: Scene, out: Path, refresh: bool, variant: str | None, r
             extra = {"reference": ref.status, "reference_spp": ref.image.spp,
                      "mitsuba_s": ref.image.seconds + ref.image.first_pass_seconds, **cmp.to_dict()}
         paths = _write_artefacts(out, scene.name, cam.name, images)
-        entry["images"].append({"camera": cam.name, **paths, **extra})
+        entry["images"].append({"camera": cam.name, **paths, "lightlab_s": run.image_seconds.get(cam.name, 0.0),
+                                **extra})
     entry["checks"] = [r.to_dict() for r in records]
     entry["timings"] = {"lightlab_s": run.timings["lightlab_s"], "mitsuba_s": run.timings["mitsuba_s"],
                         "wall_s": time.perf_counter() - t0}

@@ -68,6 +68,8 @@ class SceneRun:
     timings: dict = dataclasses.field(default_factory=lambda: {"lightlab_s": 0.0, "mitsuba_s": 0.0})
     notes: list[str] = dataclasses.field(default_factory=list)
     _images: dict = dataclasses.field(default_factory=dict, repr=False)
+    image_seconds: dict = dataclasses.field(default_factory=dict, repr=False)
+    """Seconds of lightlab's render of each camera (by name)."""
     _centre: dict = dataclasses.field(default_factory=dict, repr=False)
     _references: dict = dataclasses.field(default_factory=dict, repr=False)
     _comparisons: dict = dataclasses.field(default_factory=dict, repr=False)
@@ -132,7 +134,9 @@ class SceneRun:
                 img = render_spectral(scene, camera).radiance
             else:
                 img = (self._comparable_renderer if key[1] else self.renderer).render(camera).radiance
-            self.timings["lightlab_s"] += time.perf_counter() - t0
+            seconds = time.perf_counter() - t0
+            self.timings["lightlab_s"] += seconds
+            self.image_seconds[camera.name] = seconds
             self._images[key] = img
         img = self._images[key]
         return self.image_fault(img) if self.image_fault else img

@@ -130,6 +130,9 @@ class Image(TypedDict):
     max_rel: NotRequired[float]
     relmse: NotRequired[float]
     spp: NotRequired[int]
+    tests: NotRequired[list[dict[str, Any]]]
+    """The comparison's tests (per pixel, mean bias, lit mean bias, dispersion): name, statistic,
+    threshold, passed, description, count, estimate, std_error."""
 
 
 class Probe(TypedDict):
