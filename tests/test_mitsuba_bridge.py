@@ -365,7 +365,11 @@ def test_planted_brighter_light_fails_images(name, refs):
     (r,) = v.images
     assert r.reference_status == "cached"  # compared with the original scene's reference
     assert not r.comparison.passed, r.comparison.summary()
-    assert r.comparison.rejected > 10 * r.comparison.allowed
+    # the per-pixel test rejects it (lambert_sphere ~2460/12288, area_light 99/18432 against 46 allowed:
+    # its sphere, walls and screen are lit dimly, where 1 % is within each pixel's noise), and the
+    # image-wide mean-bias test rejects it on its own
+    assert r.comparison.rejected > r.comparison.allowed
+    assert "mean_bias" in r.comparison.failed_tests
     # the signed z points the right way: lightlab is brighter than the reference
     assert float(np.median(r.comparison.z[r.comparison.z != 0])) > 0
 
