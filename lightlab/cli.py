@@ -38,7 +38,7 @@ __all__ = ["main", "build_parser"]
 
 def cmd_doctor(args: argparse.Namespace) -> int:
     """Print the environment; exit 0 when a Mitsuba variant is usable, 1 otherwise."""
-    from lightlab.environment import format_environment, inspect_environment
+    from lightlab.results.environment import format_environment, inspect_environment
 
     env = inspect_environment(use_cache=not args.no_cache)
     if args.json:
@@ -219,7 +219,7 @@ def cmd_probe(args: argparse.Namespace) -> int:
         rows = [r.to_dict() | {"position": list(positions[r.name].position)} for r in results]
         doc = probes_document(scene, "mitsuba", rows, variant=active_variant())
     elif scene.is_spectral:
-        from lightlab.compare import rgb_to_xyz
+        from lightlab.physics.colour import rgb_to_xyz
         from lightlab.render.spectral import probe_spectral, scene_nodes
 
         results = probe_spectral(scene)
@@ -262,7 +262,7 @@ def _probe_photometry(scene, results) -> tuple[list[tuple[float, float]], str]:
     integral of the spectrum against ybar), under the D65-white assumption for RGB ones."""
     import numpy as np
 
-    from lightlab import photometry
+    from lightlab.physics import photometry
 
     big = float(np.finfo(float).max)
 
@@ -271,8 +271,8 @@ def _probe_photometry(scene, results) -> tuple[list[tuple[float, float]], str]:
 
     with np.errstate(over="ignore", invalid="ignore"):
         if scene.is_spectral:
-            from lightlab.colour import Y_NORMALISATION
-            from lightlab.compare import rgb_to_xyz
+            from lightlab.physics.colour import Y_NORMALISATION
+            from lightlab.physics.colour import rgb_to_xyz
 
             k = photometry.K_m * Y_NORMALISATION
             return [(capped(k * float(rgb_to_xyz(r.E)[1])), capped(k * float(rgb_to_xyz(r.L)[1]))) for r in results], \
@@ -297,7 +297,7 @@ def cmd_reference(args: argparse.Namespace) -> int:
     """Regenerate Mitsuba references (images and probes) of the named scenes."""
     from lightlab.mitsuba_bridge.references import ensure_probe_reference, make_reference, refs_dir
     from lightlab.mitsuba_bridge.translate import Untranslatable
-    from lightlab.validation import comparable_scene
+    from lightlab.checks.validation import comparable_scene
 
     scenes = _scene_list(args)
     _mitsuba_setup(args)
@@ -323,7 +323,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     from lightlab.mitsuba_bridge.references import refs_dir
     from lightlab.scene import load_scene
-    from lightlab.validation import validate_scene
+    from lightlab.checks.validation import validate_scene
 
     scene = load_scene(args.scene)
     out = Path(args.out) if args.out else None
@@ -408,7 +408,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         raise LightlabError(f"--out {out}: cannot write in {parent}: {exc.strerror}") from None
     try:
         if doc is None:
-            from lightlab.suite import run_suite
+            from lightlab.results.measure import run_suite
 
             scenes = [s for s in args.scenes.split(",") if s] if args.scenes else None
             if args.threads:
@@ -479,14 +479,14 @@ def _parse_angles(text: str | None) -> list[float] | None:
 
 def cmd_energy(args: argparse.Namespace) -> int:
     """Energy conservation of a BRDF: albedo per angle, reciprocity, positivity, verdict."""
-    from lightlab.brdfs.user import load_brdf
-    from lightlab.energy import analyse_brdf
+    from lightlab.physics.brdfs.user import load_brdf
+    from lightlab.checks.energy.engine import analyse_brdf
 
     brdf = load_brdf(args.brdf, _parse_params(args.param))
     report = analyse_brdf(brdf, angles_deg=_parse_angles(args.angles), dtype=args.dtype)
     doc = report.to_dict()
     if args.furnace:
-        from lightlab.mitsuba_bridge.furnace import white_furnace
+        from lightlab.checks.furnace import white_furnace
 
         _mitsuba_setup(args)
         doc["white_furnace"] = [r.to_dict() for r in white_furnace(brdf, spp=args.furnace_spp, variant=args.variant)]
@@ -512,7 +512,7 @@ def cmd_energy(args: argparse.Namespace) -> int:
 
 def cmd_audit_mitsuba(args: argparse.Namespace) -> int:
     """Mitsuba's BSDFs: mean sample weight against lightlab's quadrature of their eval."""
-    from lightlab.mitsuba_bridge.audit import audit
+    from lightlab.checks.audit import audit
 
     _mitsuba_setup(args)
     rows = audit(samples=args.samples)
@@ -532,7 +532,7 @@ BENCH_SCENES = "lambert_sphere,radiance_invariance,spotlight,area_light,phong_vs
 
 def cmd_bench(args: argparse.Namespace) -> int:
     """Error against run time for both renderers and the energy table (a benchmark, prints figures)."""
-    from lightlab.bench import main_lines, run_bench
+    from lightlab.results.bench import main_lines, run_bench
     from lightlab.progress import progress_bar
     from lightlab.results import jsonable
 
@@ -555,7 +555,7 @@ def _spectrum_arg(text: str):
     blackbody) or ``flat``."""
     import re
 
-    from lightlab.colour import Spectrum
+    from lightlab.physics.colour import Spectrum
 
     t = text.strip()
     try:
@@ -572,7 +572,7 @@ def _spectrum_arg(text: str):
 
 def cmd_units(args: argparse.Namespace) -> int:
     """Photometric and radiometric values: a scene's lights, one conversion, or the table of quantities."""
-    from lightlab import photometry
+    from lightlab.physics import photometry
 
     if args.table and args.what:
         raise LightlabError(f"units: --table takes nothing else (got {' '.join(args.what)})")
@@ -630,7 +630,7 @@ def cmd_units(args: argparse.Namespace) -> int:
 
 def _units_scene(args: argparse.Namespace) -> int:
     from lightlab.scene import load_scene
-    from lightlab.scene_colours import colour_items, photometry_rows
+    from lightlab.checks.colour_values import colour_items, photometry_rows
 
     scene = load_scene(args.what[0])
     rows = photometry_rows(scene)
@@ -655,7 +655,7 @@ def _units_scene(args: argparse.Namespace) -> int:
 def cmd_stability(args: argparse.Namespace) -> int:
     """The extreme-case suite: lightlab (float64) and Mitsuba (float32) against high-precision truths."""
     from lightlab.results import jsonable
-    from lightlab.stability import run_stability, summary_lines
+    from lightlab.checks.stability import run_stability, summary_lines
 
     if not args.no_mitsuba:
         _mitsuba_setup(args)
@@ -673,7 +673,7 @@ def cmd_selftest(args: argparse.Namespace) -> int:
     """Plant every fault of the matrix and measure each check's smallest detected error; exit 0 when
     every planted fault is detected and every unperturbed case passes."""
     from lightlab.checks.selftest import selftest, selftest_lines
-    from lightlab.environment import inspect_environment
+    from lightlab.results.environment import inspect_environment
     from lightlab.results import jsonable
 
     with_mitsuba = not args.no_mitsuba and inspect_environment().ok

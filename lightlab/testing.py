@@ -3,8 +3,8 @@ Testing helpers
 ===============
 
 Assertions for a user's own pytest suite, on a built-in BRDF, a user BRDF class instance (wrapped
-and validated by :func:`lightlab.brdfs.user.wrap_brdf`) or a spec string
-(:func:`lightlab.brdfs.user.load_brdf`)::
+and validated by :func:`lightlab.physics.brdfs.user.wrap_brdf`) or a spec string
+(:func:`lightlab.physics.brdfs.user.load_brdf`)::
 
     from lightlab.testing import assert_energy_conserving, assert_positive, assert_reciprocal
 
@@ -16,7 +16,7 @@ and validated by :func:`lightlab.brdfs.user.wrap_brdf`) or a spec string
 
 A failure is an :class:`AssertionError` whose message names the BRDF, the worst direction (the
 incidence angle, or the direction pair) and by how much it fails. The quadrature behind them is
-:mod:`lightlab.energy`.
+:mod:`lightlab.checks.energy.engine`.
 
 Public names: :func:`assert_energy_conserving`, :func:`assert_reciprocal`, :func:`assert_positive`,
 :data:`RECIPROCITY_TOLERANCE`.
@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from lightlab import energy
+from lightlab.checks.energy import engine as energy
 
 __all__ = ["assert_energy_conserving", "assert_reciprocal", "assert_positive", "RECIPROCITY_TOLERANCE"]
 
@@ -59,10 +59,10 @@ def assert_energy_conserving(brdf: Any, angles_deg: Any = None, tolerance: float
     Parameters
     ----------
     brdf
-        A built-in BRDF, a user BRDF instance, a :class:`lightlab.brdfs.user.UserBRDF` or a spec.
+        A built-in BRDF, a user BRDF instance, a :class:`lightlab.physics.brdfs.user.UserBRDF` or a spec.
     angles_deg
         Incidences to check (degrees); default: the maximum over [0, 89.9] degrees (a dense sweep
-        refined by Brent's method, :func:`lightlab.energy.albedo_maximum`).
+        refined by Brent's method, :func:`lightlab.checks.energy.engine.albedo_maximum`).
     tolerance
         Allowed excess of the albedo over 1 (dimensionless), beyond the quadrature's own error
         estimate.
@@ -74,7 +74,7 @@ def assert_energy_conserving(brdf: Any, angles_deg: Any = None, tolerance: float
 
     Examples
     --------
-    >>> from lightlab.brdfs import make_brdf
+    >>> from lightlab.physics.brdfs import make_brdf
     >>> assert_energy_conserving(make_brdf("modified-phong", exponent=100))
     >>> assert_energy_conserving(make_brdf("normalized-blinn-phong", exponent=8))  # doctest: +ELLIPSIS
     Traceback (most recent call last):
@@ -103,7 +103,7 @@ def assert_reciprocal(brdf: Any, tolerance: float = RECIPROCITY_TOLERANCE) -> No
     """Fail unless f(wi, wo) = f(wo, wi) to ``tolerance`` (relative) over a dense pair set.
 
     The pairs: every ordered pair of 256 spherical-Fibonacci directions and pairs near the mirror
-    direction (:func:`lightlab.energy.reciprocity`).
+    direction (:func:`lightlab.checks.energy.engine.reciprocity`).
 
     Raises
     ------
@@ -112,7 +112,7 @@ def assert_reciprocal(brdf: Any, tolerance: float = RECIPROCITY_TOLERANCE) -> No
 
     Examples
     --------
-    >>> from lightlab.brdfs import make_brdf
+    >>> from lightlab.physics.brdfs import make_brdf
     >>> assert_reciprocal(make_brdf("beckmann", alpha=0.2))
     """
     b = energy._as_analysable(brdf)
@@ -135,7 +135,7 @@ def assert_positive(brdf: Any) -> None:
 
     Examples
     --------
-    >>> from lightlab.brdfs import make_brdf
+    >>> from lightlab.physics.brdfs import make_brdf
     >>> assert_positive(make_brdf("blinn-phong", exponent=1e6))
     """
     b = energy._as_analysable(brdf)

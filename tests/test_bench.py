@@ -1,18 +1,18 @@
-"""Tests of the error-against-time benchmark (:mod:`lightlab.bench`).
+"""Tests of the error-against-time benchmark (:mod:`lightlab.results.bench`).
 
 What is checked, and where the expected values come from:
 
-- :func:`~lightlab.bench.slope_fit` on synthetic curves ``e = 3 t^-0.5 (1 + sigma eps)``: the slope
+- :func:`~lightlab.results.bench.slope_fit` on synthetic curves ``e = 3 t^-0.5 (1 + sigma eps)``: the slope
   is -0.5 within a tolerance derived from the noise (the least-squares standard error
   ``sigma / sqrt(Sxx)`` in log space, times 5), and the reported standard error matches that
   prediction; exact power laws give their exponent to rounding.
-- :func:`~lightlab.bench.time_to_threshold`: log-log interpolation is exact on a pure power law, so
+- :func:`~lightlab.results.bench.time_to_threshold`: log-log interpolation is exact on a pure power law, so
   ``3 t^-0.5 = thr`` gives ``t = (3 / thr)^2`` in closed form; first-point and never-reached cases;
-  :func:`~lightlab.bench.extrapolate_time` on the same law.
-- :func:`~lightlab.bench.closed_form_image` (the radiance-invariance truth, the solid angle of each
+  :func:`~lightlab.results.bench.extrapolate_time` on the same law.
+- :func:`~lightlab.results.bench.closed_form_image` (the radiance-invariance truth, the solid angle of each
   pixel's patch) against lightlab's converged render, an independent quadrature, to 1e-12.
-- :func:`~lightlab.bench.run_bench` on a tiny budget: the output is well formed (keys, types,
-  monotone spp, finite positive times, JSON round trip) and :func:`~lightlab.bench.main_lines` gives
+- :func:`~lightlab.results.bench.run_bench` on a tiny budget: the output is well formed (keys, types,
+  monotone spp, finite positive times, JSON round trip) and :func:`~lightlab.results.bench.main_lines` gives
   one line per image. Timing values are never asserted (speed is measured by the benchmark itself).
 """
 
@@ -24,7 +24,7 @@ import math
 import numpy as np
 import pytest
 
-from lightlab.bench import (
+from lightlab.results.bench import (
     closed_form_image,
     extrapolate_time,
     main_lines,
@@ -98,7 +98,7 @@ def test_extrapolate_time_follows_the_fitted_line():
 def test_unbounded_figures_are_capped_or_null():
     """The results document's one rule for numbers: finite floats; an unbounded value capped at the
     largest float, a figure that cannot be formed null with a note."""
-    from lightlab.bench import _clean, _slope
+    from lightlab.results.bench import _clean, _slope
     from lightlab.results import FLOAT64_MAX, jsonable
 
     t = np.array([1.0, 4.0, 16.0])
@@ -158,7 +158,7 @@ def tiny_result():
     why = _usable()
     if why:
         pytest.skip(f"no usable Mitsuba JIT variant: {why}")
-    from lightlab.bench import run_bench
+    from lightlab.results.bench import run_bench
 
     calls = []
     result = run_bench(tiny=True, progress=lambda done, total: calls.append((done, total)))

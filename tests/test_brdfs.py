@@ -1,4 +1,4 @@
-"""Tests of :mod:`lightlab.brdfs`: formulas, reciprocity, horizon, albedo, numerics, validation, shapes.
+"""Tests of :mod:`lightlab.physics.brdfs`: formulas, reciprocity, horizon, albedo, numerics, validation, shapes.
 
 Every expected value is derived here, independently of the code under test:
 
@@ -23,11 +23,11 @@ import numpy as np
 import pytest
 from numpy.polynomial.legendre import leggauss
 
-from lightlab.brdfs import BRDFS, make_brdf, parameter_names
-from lightlab.brdfs.beckmann import Beckmann, beckmann_D, smith_g1_exact, smith_g1_walter
-from lightlab.brdfs.blinn_phong import BlinnPhong, BlinnPhongExact, NormalizedBlinnPhong
-from lightlab.brdfs.lambert import Lambert
-from lightlab.brdfs.phong import ModifiedPhong, Phong
+from lightlab.physics.brdfs import BRDFS, make_brdf, parameter_names
+from lightlab.physics.brdfs.beckmann import Beckmann, beckmann_D, smith_g1_exact, smith_g1_walter
+from lightlab.physics.brdfs.blinn_phong import BlinnPhong, BlinnPhongExact, NormalizedBlinnPhong
+from lightlab.physics.brdfs.lambert import Lambert
+from lightlab.physics.brdfs.phong import ModifiedPhong, Phong
 
 # ---------------------------------------------------------------------------------------------
 # Tolerances

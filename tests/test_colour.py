@@ -1,4 +1,4 @@
-"""Tests of lightlab.colour against published CIE / IEC values and integrals computed here.
+"""Tests of lightlab.physics.colour against published CIE / IEC values and integrals computed here.
 
 Expected values come from CIE 015:2018 and IEC 61966-2-1 (four or five published decimals),
 from colour-science's own functions (an independent path), or from brute-force integration
@@ -20,8 +20,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-import lightlab.colour as lc
-from lightlab.colour import (
+import lightlab.physics.colour as lc
+from lightlab.physics.colour import (
     CMF_RANGE,
     D65_XY,
     GAMUT_TOLERANCE,
@@ -45,7 +45,7 @@ from lightlab.colour import (
 )
 
 with warnings.catch_warnings():
-    warnings.simplefilter("ignore")  # colour-science's SciPy notice, if lightlab.colour did not already import it
+    warnings.simplefilter("ignore")  # colour-science's SciPy notice, if lightlab.physics.colour did not already import it
     import colour
 
 import cie_d65
@@ -556,7 +556,7 @@ def test_gamut_check_to_dict():
 def test_import_prints_nothing_and_leaves_numpy_alone():
     # colour-science warns about SciPy and sets numpy's legacy 1.13 printing on import
     code = (
-        "import numpy as np; before = np.get_printoptions(); import lightlab.colour; "
+        "import numpy as np; before = np.get_printoptions(); import lightlab.physics.colour; "
         "assert np.get_printoptions() == before, np.get_printoptions()"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
@@ -577,5 +577,5 @@ def test_only_lightlab_colour_imports_colour_science():
                 names = [node.module]
             if any(n == "colour" or n.startswith("colour.") for n in names):
                 offenders.append(str(path.relative_to(REPO)))
-    assert sorted(set(offenders)) == ["lightlab/colour.py"]
-    assert lc.__name__ == "lightlab.colour"
+    assert sorted(set(offenders)) == ["lightlab/physics/colour.py"]
+    assert lc.__name__ == "lightlab.physics.colour"

@@ -1,4 +1,4 @@
-"""Tests of :mod:`lightlab.compare` on synthetic data (no Mitsuba).
+"""Tests of :mod:`lightlab.checks.compare` on synthetic data (no Mitsuba).
 
 Every expected value is computed here: the sRGB -> XYZ matrix from the primaries' chromaticities
 and the D65 white, the z-scores and p-values from their definitions (``math.erfc``), the Sidak
@@ -20,15 +20,9 @@ from statistics import NormalDist
 import numpy as np
 import pytest
 
-from lightlab import compare
-from lightlab.compare import (
-    SRGB_TO_XYZ,
-    compare_image,
-    compare_probe,
-    rel_l2,
-    relmse,
-    rgb_to_xyz,
-)
+from lightlab.checks import compare
+from lightlab.checks.compare import compare_image, compare_probe, rel_l2, relmse
+from lightlab.physics.colour import SRGB_TO_XYZ, rgb_to_xyz
 
 # ---------------------------------------------------------------------------------------------
 # Colorimetry, derived here

@@ -12,12 +12,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lightlab.compare import compare_image
+from lightlab.checks.compare import compare_image
 from lightlab.mitsuba_bridge.references import load_reference
 from lightlab.render.renderer import Renderer
 from lightlab.scene import load_scene
 from lightlab.scene.loader import REFERENCE_SCENES_DIR
-from lightlab.validation import comparable_scene
+from lightlab.checks.validation import comparable_scene
 
 COMMITTED = REFERENCE_SCENES_DIR / "refs"
 """The committed references (not $LIGHTLAB_REFS_DIR: these tests are about the shipped ones)."""

@@ -10,8 +10,8 @@ import tomllib
 import numpy as np
 import pytest
 
-import lightlab.colour as colour
-import lightlab.photometry as photometry
+import lightlab.physics.colour as colour
+import lightlab.physics.photometry as photometry
 import lightlab.scene.loader as loader
 from lightlab.scene.loader import REFERENCE_SCENES_DIR, load_scene
 

@@ -1,4 +1,4 @@
-"""Tests of :mod:`lightlab.energy`: directional albedo against independent references, the
+"""Tests of :mod:`lightlab.checks.energy.engine`: directional albedo against independent references, the
 maximum over incidence, hemispherical albedo, reciprocity, positivity, the report and the verdict.
 
 The references are derived here, independently of the code under test (which integrates the
@@ -28,9 +28,9 @@ import numpy as np
 import pytest
 from numpy.polynomial.legendre import leggauss
 
-from lightlab.brdfs import make_brdf
-from lightlab.brdfs.user import load_brdf
-from lightlab.energy import (
+from lightlab.physics.brdfs import make_brdf
+from lightlab.physics.brdfs.user import load_brdf
+from lightlab.checks.energy.engine import (
     DEFAULT_ANGLES_DEG,
     ENERGY_TOLERANCE,
     EnergyReport,

@@ -120,7 +120,7 @@ flags\t\t: fpu vme de pse tsc msr sse sse2 ssse3 fma cx16 sse4_1 sse4_2 avx f16c
 
 
 def test_cpu_features_parsed_from_a_cpuinfo_text(tmp_path):
-    from lightlab.environment import CPU_FEATURES, cpu_features, parse_cpuinfo
+    from lightlab.mitsuba_bridge.cpu import CPU_FEATURES, cpu_features, parse_cpuinfo
 
     info = parse_cpuinfo(SAMPLE_CPUINFO)
     assert info["model"] == "AMD EPYC 7B13"
@@ -141,7 +141,7 @@ def test_cpu_features_parsed_from_a_cpuinfo_text(tmp_path):
 
 @pytest.mark.skipif(not os.path.exists("/proc/cpuinfo"), reason="no /proc/cpuinfo (not Linux)")
 def test_real_cpu_features_are_booleans():
-    from lightlab.environment import CPU_FEATURES, cpu_features, format_cpu_features
+    from lightlab.mitsuba_bridge.cpu import CPU_FEATURES, cpu_features, format_cpu_features
 
     info = cpu_features()
     assert isinstance(info["model"], str) and info["model"]

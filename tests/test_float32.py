@@ -31,13 +31,13 @@ import mpmath
 import numpy as np
 import pytest
 
-from lightlab.brdfs import BRDFS, make_brdf
+from lightlab.physics.brdfs import BRDFS, make_brdf
 from lightlab.cli import main
-from lightlab.energy import analyse_brdf, directional_albedo, hemispherical_albedo, reciprocity
-from lightlab.illumination import phong_illumination, shading_frame
+from lightlab.checks.energy.engine import analyse_brdf, directional_albedo, hemispherical_albedo, reciprocity
+from lightlab.physics.illumination import phong_illumination, shading_frame
 from lightlab.io.exr import read_exr
-from lightlab.lights import AmbientLight, CosineProfile, DirectionalLight, MitsubaProfile, PointLight, SpotLight
-from lightlab.radiometry import (irradiance_disk, irradiance_point, irradiance_polygon, irradiance_rectangle,
+from lightlab.physics.lights import AmbientLight, CosineProfile, DirectionalLight, MitsubaProfile, PointLight, SpotLight
+from lightlab.physics.radiometry import (irradiance_disk, irradiance_point, irradiance_polygon, irradiance_rectangle,
                                  irradiance_sphere)
 from lightlab.render import intersect as ix
 from lightlab.render.camera import pixel_directions, primary_rays, subpixel_rays
@@ -237,7 +237,7 @@ def test_analyse_brdf_float32_report():
 
 
 def test_user_brdf_float32():
-    from lightlab.brdfs.user import load_brdf
+    from lightlab.physics.brdfs.user import load_brdf
 
     path = Path(__file__).parent / "user_brdfs" / "brdf_lobes.py"
     b = load_brdf(f"{path}:ScaledModifiedPhong", {"exponent": 20.0, "scale": 1.05})
@@ -290,7 +290,7 @@ def _pairs_of_calls():
         "irradiance_rectangle": lambda dt: irradiance_rectangle(2.0, pts, dirs, [0, 0, 4.0], [1, 0, 0], [0, -1, 0], dtype=dt),
         "irradiance_disk": lambda dt: irradiance_disk(2.0, pts, dirs, [0, 0, 4.0], [0, 0, -1], 1.0, dtype=dt),
         "irradiance_sphere": lambda dt: irradiance_sphere(2.0, pts, dirs, [0, 0, 4.0], 1.0, dtype=dt),
-        "fog": lambda dt: __import__("lightlab.fog", fromlist=["ExponentialFog"]).ExponentialFog(0.3, colour=0.2).apply(
+        "fog": lambda dt: __import__("lightlab.physics.fog", fromlist=["ExponentialFog"]).ExponentialFog(0.3, colour=0.2).apply(
             np.ones((64, 3), dtype=dt), np.linspace(0.0, 5.0, 64).astype(dt)),
     }
     for name in BRDFS:

@@ -1,4 +1,4 @@
-"""Tests of lightlab.fog against the closed forms written here."""
+"""Tests of lightlab.physics.fog against the closed forms written here."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
-from lightlab.fog import ExponentialFog, LinearFog, apply_fog, exponential_fog_factor, linear_fog_factor
+from lightlab.physics.fog import ExponentialFog, LinearFog, apply_fog, exponential_fog_factor, linear_fog_factor
 
 RTOL_CLOSED_FORM = 1e-14
 """One subtraction and one division (linear) or one exp (exponential): an ulp or two."""

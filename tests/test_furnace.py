@@ -7,13 +7,13 @@ import math
 
 import pytest
 
-from lightlab.brdfs import make_brdf
+from lightlab.physics.brdfs import make_brdf
 from lightlab.mitsuba_bridge.variants import probe_llvm, probe_mitsuba, usable_variants
 
 if not usable_variants(probe_mitsuba(), probe_llvm()):
     pytest.skip("no usable Mitsuba variant on this machine (see 'lightlab doctor')", allow_module_level=True)
 
-from lightlab.mitsuba_bridge import furnace  # noqa: E402
+from lightlab.checks import furnace  # noqa: E402
 
 SPP = 16384
 ANGLES = (0.0, 60.0)
@@ -40,10 +40,8 @@ def test_seed_normalisation_gains_energy_in_mitsuba_too():
 def test_planted_wrong_normalisation_is_caught(monkeypatch):
     """Compare Mitsuba's furnace of the seed's normalisation with lightlab's albedo of the exact
     one: 7.5 % apart at normal incidence, which the z-test must reject."""
-    from lightlab import energy
-
     exact = make_brdf("blinn-phong-exact", exponent=8.0)
-    real = energy.directional_albedo
-    monkeypatch.setattr(energy, "directional_albedo", lambda brdf, t: real(exact, t))
+    real = furnace.directional_albedo
+    monkeypatch.setattr(furnace, "directional_albedo", lambda brdf, t: real(exact, t))
     (row,) = furnace.white_furnace(make_brdf("normalized-blinn-phong", exponent=8.0), (0.0,), spp=SPP)
     assert not row.passed and abs(row.z) > 5 and math.isclose(row.lightlab, 1.0, abs_tol=1e-9)

@@ -1,4 +1,4 @@
-"""Tests of lightlab.illumination against closed forms written here (world-frame formulas)."""
+"""Tests of lightlab.physics.illumination against closed forms written here (world-frame formulas)."""
 
 from __future__ import annotations
 
@@ -8,17 +8,17 @@ import warnings
 import numpy as np
 import pytest
 
-from lightlab.brdfs.blinn_phong import BlinnPhong
-from lightlab.brdfs.lambert import Lambert
-from lightlab.brdfs.phong import Phong
-from lightlab.illumination import (
+from lightlab.physics.brdfs.blinn_phong import BlinnPhong
+from lightlab.physics.brdfs.lambert import Lambert
+from lightlab.physics.brdfs.phong import Phong
+from lightlab.physics.illumination import (
     lecture_light_value,
     phong_illumination,
     physical_irradiance,
     shading_frame,
     to_local,
 )
-from lightlab.lights import AmbientLight, Attenuation, CosineProfile, DirectionalLight, PointLight, SpotLight
+from lightlab.physics.lights import AmbientLight, Attenuation, CosineProfile, DirectionalLight, PointLight, SpotLight
 
 RTOL_CLOSED_FORM = 1e-12
 """A few float64 products, sums and one frame change per term: a few ulp, far below 1e-12."""

@@ -1,4 +1,4 @@
-"""Tests of lightlab.lights against closed forms and quadrature written here."""
+"""Tests of lightlab.physics.lights against closed forms and quadrature written here."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
-from lightlab.lights import (
+from lightlab.physics.lights import (
     AmbientLight,
     Attenuation,
     CosineProfile,

@@ -1,4 +1,4 @@
-"""``lightlab.mesh``: the triangle-mesh value type, sphere generators, OBJ/PLY loaders and writers.
+"""``lightlab.scene.mesh``: the triangle-mesh value type, sphere generators, OBJ/PLY loaders and writers.
 
 Expected values are derived independently of the code under test: sphere area and volume from the
 closed forms 4 pi r^2 and 4/3 pi r^3 (the volume through the divergence theorem,
@@ -13,9 +13,9 @@ import struct
 import numpy as np
 import pytest
 
-import lightlab.mesh as mesh_module
+import lightlab.scene.mesh as mesh_module
 from lightlab.errors import LightlabError
-from lightlab.mesh import (
+from lightlab.scene.mesh import (
     MAX_FACES,
     TriangleMesh,
     icosphere,

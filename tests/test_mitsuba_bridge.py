@@ -2,7 +2,7 @@
 
 What is checked, and where the expected values come from:
 
-- Every shipped scene with a Mitsuba counterpart passes :func:`lightlab.validation.validate_scene`
+- Every shipped scene with a Mitsuba counterpart passes :func:`lightlab.checks.validation.validate_scene`
   against the committed references in ``reference_scenes/refs`` (copied to a temporary folder, so
   a stale one is never re-rendered into the repository: staleness fails with the command to run);
   scenes without a counterpart report "analytic only" with the reason.
@@ -56,17 +56,18 @@ needs_jit = pytest.mark.skipif(
 
 pytestmark = pytest.mark.mitsuba
 
-from lightlab.brdfs import make_brdf  # noqa: E402
-from lightlab.compare import SRGB_TO_XYZ, compare_image, compare_probe  # noqa: E402
+from lightlab.physics.brdfs import make_brdf  # noqa: E402
+from lightlab.checks.compare import compare_image, compare_probe  # noqa: E402
+from lightlab.physics.colour import SRGB_TO_XYZ  # noqa: E402
 from lightlab.errors import LightlabError  # noqa: E402
-from lightlab.lights import SpotLight  # noqa: E402
+from lightlab.physics.lights import SpotLight  # noqa: E402
 from lightlab.mitsuba_bridge import translate  # noqa: E402
 from lightlab.mitsuba_bridge.references import ensure_reference, load_probe_reference, load_reference  # noqa: E402
 from lightlab.mitsuba_bridge.render import render_image, spp_for_standard_error  # noqa: E402
 from lightlab.mitsuba_bridge.runtime import mitsuba  # noqa: E402
 from lightlab.render.renderer import Renderer  # noqa: E402
 from lightlab.scene import load_scene, reference_scene_paths  # noqa: E402
-from lightlab.validation import comparable_scene, validate_scene  # noqa: E402
+from lightlab.checks.validation import comparable_scene, validate_scene  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SCENES = REPO / "reference_scenes"

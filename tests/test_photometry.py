@@ -1,4 +1,4 @@
-"""Tests of lightlab.photometry against the candela's definition, colour-science and closed forms here."""
+"""Tests of lightlab.physics.photometry against the candela's definition, colour-science and closed forms here."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lightlab.colour import Spectrum
-from lightlab.lights import (
+from lightlab.physics.colour import Spectrum
+from lightlab.physics.lights import (
     AmbientLight,
     Attenuation,
     CosineProfile,
@@ -21,7 +21,7 @@ from lightlab.lights import (
     PointLight,
     SpotLight,
 )
-from lightlab.photometry import (
+from lightlab.physics.photometry import (
     K_D65,
     QUANTITIES,
     RGB_LUMINANCE,

@@ -1,4 +1,4 @@
-"""lightlab.radiometry: solid angles, irradiance closed forms and flux.
+"""lightlab.physics.radiometry: solid angles, irradiance closed forms and flux.
 
 Every expected value comes from an independent closed form or from a brute-force integration
 written here (dense Gauss-Legendre quadrature over the emitter's area, over its solid angle, or
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from numpy.polynomial.legendre import leggauss
 
-from lightlab.radiometry import (
+from lightlab.physics.radiometry import (
     flux_point,
     flux_spot_cosine,
     flux_spot_mitsuba,
@@ -60,7 +60,7 @@ RNG_SEED = 20240601
 
 
 # --------------------------------------------------------------------------------------------------
-# Brute-force integrators (independent of lightlab.radiometry)
+# Brute-force integrators (independent of lightlab.physics.radiometry)
 # --------------------------------------------------------------------------------------------------
 
 

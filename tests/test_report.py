@@ -95,7 +95,7 @@ def line_700_XYZ() -> list[float]:
 
 
 def colour_part() -> dict:
-    """``doc["colour"]`` as :mod:`lightlab.suite` writes it (schema: ``lightlab.report.sections.colour``)."""
+    """``doc["colour"]`` as :mod:`lightlab.results.measure` writes it (schema: ``lightlab.report.sections.colour``)."""
     K_D65 = 203.1  # stands for the D65 efficacy assumption; any number does for the page
     items = [
         _colour_item("inverse_square", "lights[0].intensity", "light", "RGB [1, 1, 1]", "rgb",
@@ -496,7 +496,7 @@ class TestSelfContained:
         assert build(tmp_path) == html
 
     def test_plots_do_not_depend_on_numpys_print_options(self):
-        """colour-science (under lightlab.colour) switches numpy to its 1.13 repr for the whole
+        """colour-science (under lightlab.physics.colour) switches numpy to its 1.13 repr for the whole
         process; matplotlib's clip-path ids hash a repr: the page must not change with it."""
         def draw():
             return plots.cosine_law([0.0, 30.0, 60.0], [1.0, 0.866, 0.5], None, "t")

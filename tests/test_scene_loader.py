@@ -20,9 +20,9 @@ from pathlib import Path
 
 import pytest
 
-from lightlab.brdfs import Beckmann, Lambert, Phong
+from lightlab.physics.brdfs import Beckmann, Lambert, Phong
 from lightlab.errors import EXIT_BAD_INPUT, LightlabError
-from lightlab.lights import AmbientLight, DirectionalLight, MitsubaProfile, PointLight, SpotLight
+from lightlab.physics.lights import AmbientLight, DirectionalLight, MitsubaProfile, PointLight, SpotLight
 from lightlab.scene import load_scene, reference_scene_paths
 from lightlab.scene.checks import CHECKS
 from lightlab.scene.loader import REFERENCE_SCENES_DIR

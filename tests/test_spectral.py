@@ -33,15 +33,15 @@ import pytest
 
 import cie_d65
 
-# lightlab.colour imports colour-science with its SciPy warning silenced; import it first so that the
+# lightlab.physics.colour imports colour-science with its SciPy warning silenced; import it first so that the
 # plain ``import colour`` below finds the module already loaded (and does not warn again)
-import lightlab.colour as lc  # noqa: I001
+import lightlab.physics.colour as lc  # noqa: I001
 import colour
 
 from lightlab.cli import main
-from lightlab.compare import rgb_to_xyz
+from lightlab.physics.colour import rgb_to_xyz
 from lightlab.errors import LightlabError
-from lightlab.lights import DirectionalLight, PointLight
+from lightlab.physics.lights import DirectionalLight, PointLight
 from lightlab.render.renderer import Renderer
 from lightlab.render.spectral import scene_terms, probe_spectral, render_spectral, scene_nodes
 from lightlab.scene import load_scene
@@ -1183,7 +1183,7 @@ view = [0.0, -0.6, 0.8]
 @needs_spectral_mitsuba
 @pytest.mark.mitsuba
 def test_tiny_spectral_scene_validates_and_a_brighter_light_fails(tmp_path):
-    from lightlab.validation import validate_scene
+    from lightlab.checks.validation import validate_scene
 
     refs = tmp_path / "refs"
     scene = load_scene(write(tmp_path, "tiny_spectral", VALIDATE))
@@ -1271,7 +1271,7 @@ def test_content_hash_covers_derived_colours(monkeypatch):
     bytes. tests/test_content_hash.py checks the recipe in detail."""
     import hashlib
 
-    import lightlab.photometry as photometry
+    import lightlab.physics.photometry as photometry
     import lightlab.scene.loader as loader
     from lightlab.scene.loader import REFERENCE_SCENES_DIR
 

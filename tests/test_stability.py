@@ -1,4 +1,4 @@
-"""Tests of lightlab.stability: every lightlab case against its mpmath truth, independent truths for
+"""Tests of lightlab.checks.stability: every lightlab case against its mpmath truth, independent truths for
 a few, and the shape of the Mitsuba findings (data, not pass/fail)."""
 
 import json
@@ -8,11 +8,11 @@ import mpmath
 import numpy as np
 import pytest
 
-from lightlab import stability
-from lightlab.brdfs import make_brdf
-from lightlab.brdfs.base import pow_cosine
-from lightlab.brdfs.blinn_phong import normalisation_exact
-from lightlab.lights import PointLight
+from lightlab.checks import stability
+from lightlab.physics.brdfs import make_brdf
+from lightlab.physics.brdfs.base import pow_cosine
+from lightlab.physics.brdfs.blinn_phong import normalisation_exact
+from lightlab.physics.lights import PointLight
 
 CASES = stability.lightlab_cases()
 KEYS = {"group", "name", "quantity", "lightlab", "truth", "mitsuba", "lightlab_rel_error", "mitsuba_rel_error",

@@ -1,4 +1,4 @@
-"""Tests of :mod:`lightlab.brdfs.user` (loading user BRDFs by spec, parameters, the wrapper, every
+"""Tests of :mod:`lightlab.physics.brdfs.user` (loading user BRDFs by spec, parameters, the wrapper, every
 user mistake as one line) and :mod:`lightlab.testing` (the assertions users import).
 
 Fixtures: tests/user_brdfs/brdf_lobes.py (BRDFs that work, some planted to fail a check) and
@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lightlab.brdfs import make_brdf
-from lightlab.brdfs.blinn_phong import BlinnPhong
-from lightlab.brdfs.user import UserBRDF, load_brdf, parse_params, parse_value, wrap_brdf
-from lightlab.energy import analyse_brdf, directional_albedo
+from lightlab.physics.brdfs import make_brdf
+from lightlab.physics.brdfs.blinn_phong import BlinnPhong
+from lightlab.physics.brdfs.user import UserBRDF, load_brdf, parse_params, parse_value, wrap_brdf
+from lightlab.checks.energy.engine import analyse_brdf, directional_albedo
 from lightlab.errors import LightlabError
 from lightlab.testing import assert_energy_conserving, assert_positive, assert_reciprocal
 

@@ -21,7 +21,7 @@ from lightlab.checks.context import SceneRun
 from lightlab.checks.fog import IMAGE_RTOL
 from lightlab.checks.geometry import nearest, pinhole_rays
 from lightlab.checks.record import CheckRecord
-from lightlab.lights import AmbientLight
+from lightlab.physics.lights import AmbientLight
 from lightlab.scene.schema import Sphere
 
 __all__ = ["check_ambient"]

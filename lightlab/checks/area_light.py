@@ -4,7 +4,7 @@ Area-light check
 
 The ``area_light`` check: irradiance E (W/m^2) at the scene's probes from its uniform Lambertian
 area emitters (disks, rectangles, spheres), judged against truths written here and never taken
-from :mod:`lightlab.radiometry` (whose closed forms lightlab's renderer uses):
+from :mod:`lightlab.physics.radiometry` (whose closed forms lightlab's renderer uses):
 
 - rectangles (any polygon): Lambert's (1760) contour formula, the polygon first clipped to the
   receiver's horizon by Sutherland & Hodgman (1974) (:func:`clip_polygon_to_horizon`,
@@ -31,7 +31,7 @@ false``; Mitsuba, which always traces shadow rays, would disagree if something d
 Records: lightlab's E against the truths (max relative error, :data:`LIGHTLAB_RTOL`), and
 Mitsuba's cached radiancemeter E against the truths, z-tested in CIE XYZ with the reference's
 per-sample variance (Sidak-corrected over probes and channels at family-wise
-:data:`lightlab.compare.SIGNIFICANCE`; value = worst |z| / z_critical, tolerance 1).
+:data:`lightlab.checks.compare.SIGNIFICANCE`; value = worst |z| / z_critical, tolerance 1).
 
 - :func:`clip_polygon_to_horizon`, :func:`irradiance_polygon_lambert`,
   :func:`irradiance_disk_on_axis`, :func:`irradiance_disk_quadrature`,
@@ -51,7 +51,8 @@ import numpy as np
 
 from lightlab.checks.context import SceneRun
 from lightlab.checks.record import CheckRecord
-from lightlab.compare import ABS_FLOOR, PROBE_FLOOR, SIGNIFICANCE, TAU, rgb_to_xyz, sidak_alpha, z_critical
+from lightlab.checks.compare import ABS_FLOOR, PROBE_FLOOR, SIGNIFICANCE, TAU, sidak_alpha, z_critical
+from lightlab.physics.colour import rgb_to_xyz
 from lightlab.scene.checks import mitsuba_counterpart_missing
 from lightlab.scene.schema import Disk, Rectangle, Scene, Sphere
 
@@ -62,7 +63,7 @@ __all__ = ["clip_polygon_to_horizon", "irradiance_polygon_lambert", "irradiance_
 
 TRUTH = ("written in the check: Lambert's polygon formula clipped to the receiver's horizon (Sutherland-Hodgman), "
          "the on-axis disk and the above-horizon sphere in closed form (Siegel & Howell), Gauss-Legendre quadrature "
-         "over the visible part of a disk or of a sphere's cone elsewhere; none of lightlab.radiometry is called")
+         "over the visible part of a disk or of a sphere's cone elsewhere; none of lightlab.physics.radiometry is called")
 
 LIGHTLAB_RTOL = 1e-12
 """lightlab's E against the truths: both are float64 evaluations of exact expressions (lightlab's
@@ -475,7 +476,7 @@ def _mitsuba_record(run: SceneRun, truths: list[dict], rows: list[dict]) -> Chec
         m = by_name[t["probe"].name]
         ref = np.asarray(m["E"], float)
         rx, tx = rgb_to_xyz(ref), rgb_to_xyz(t["E"])
-        # the variance floor of lightlab.compare.compare_probe (float32 accumulation)
+        # the variance floor of lightlab.checks.compare.compare_probe (float32 accumulation)
         scale = max(float(np.max(np.abs(ref))), 1e-300)
         floor = (TAU * np.abs(rx)) ** 2 + (ABS_FLOOR * scale) ** 2
         sd = np.sqrt(np.maximum(np.asarray(m["E_var_xyz"], float), floor) / int(m["spp"]))

@@ -25,10 +25,10 @@ from typing import Any
 
 import numpy as np
 
-from lightlab.compare import ImageComparison, compare_image
+from lightlab.checks.compare import ImageComparison, compare_image
 from lightlab.render.renderer import ProbeResult, Renderer
 from lightlab.scene.schema import Camera, Scene
-from lightlab.validation import comparable_scene
+from lightlab.checks.validation import comparable_scene
 
 __all__ = ["SceneRun"]
 

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from lightlab.lights import Attenuation, MitsubaProfile, PointLight, SpotLight
+from lightlab.physics.lights import Attenuation, MitsubaProfile, PointLight, SpotLight
 from lightlab.scene.schema import LIGHT_COLOUR_FIELDS, AreaLight, Scene
 
 __all__ = ["Fault", "FAULTS", "SCALE_FAULTS", "brighter"]
@@ -74,7 +74,7 @@ def _fog_density_times(factor: float) -> Callable[[Scene], Scene]:
 
 def _rtr_for_exact(scene: Scene) -> Scene:
     """Every blinn-phong-exact BRDF replaced by the seed's (m+8)/(8 pi) normalisation."""
-    from lightlab.brdfs.blinn_phong import NormalizedBlinnPhong
+    from lightlab.physics.brdfs.blinn_phong import NormalizedBlinnPhong
 
     shapes = []
     for s in scene.shapes:

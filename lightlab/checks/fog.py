@@ -18,12 +18,12 @@ import math
 
 import numpy as np
 
-from lightlab.brdfs.lambert import Lambert
+from lightlab.physics.brdfs.lambert import Lambert
 from lightlab.checks.context import SceneRun
 from lightlab.checks.geometry import distance_to, pinhole_rays
 from lightlab.checks.record import CheckRecord
-from lightlab.fog import LinearFog
-from lightlab.lights import DirectionalLight
+from lightlab.physics.fog import LinearFog
+from lightlab.physics.lights import DirectionalLight
 from lightlab.scene.schema import Rectangle
 
 __all__ = ["check_fog", "IMAGE_RTOL"]

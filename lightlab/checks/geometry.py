@@ -50,7 +50,7 @@ def distance_to(o: np.ndarray, d: np.ndarray, shape) -> np.ndarray:
 
     Examples
     --------
-    >>> from lightlab.brdfs.lambert import Lambert
+    >>> from lightlab.physics.brdfs.lambert import Lambert
     >>> s = Sphere("s", Lambert(), (0.0, 0.0, 5.0), 1.0)
     >>> float(distance_to(np.zeros(3), np.array([0.0, 0.0, 1.0]), s))
     4.0

@@ -72,8 +72,9 @@ import numpy as np
 
 from lightlab.checks.context import SceneRun
 from lightlab.checks.record import CheckRecord
-from lightlab.compare import rgb_to_xyz, sidak_alpha, z_critical
-from lightlab.lights import AmbientLight, DirectionalLight, PointLight
+from lightlab.checks.compare import sidak_alpha, z_critical
+from lightlab.physics.colour import rgb_to_xyz
+from lightlab.physics.lights import AmbientLight, DirectionalLight, PointLight
 from lightlab.scene.schema import Camera, Disk, Mesh, Rectangle, Scene, Shape, Sphere
 
 __all__ = [
@@ -166,7 +167,7 @@ def peak_lobe(brdf: Any, cos_theta: float) -> float:
 
     Examples
     --------
-    >>> from lightlab.brdfs import make_brdf
+    >>> from lightlab.physics.brdfs import make_brdf
     >>> round(peak_lobe(make_brdf("blinn-phong-exact", exponent=0.0), 1.0) * math.pi, 12)  # m = 0: 1/pi
     1.0
     >>> round(peak_lobe(make_brdf("normalized-blinn-phong", exponent=8.0), 0.5) * math.pi, 12)
@@ -196,7 +197,7 @@ def lobe(brdf: Any, n: np.ndarray, wi: np.ndarray, wo: np.ndarray) -> np.ndarray
 
     Examples
     --------
-    >>> from lightlab.brdfs import make_brdf
+    >>> from lightlab.physics.brdfs import make_brdf
     >>> n = np.array([0.0, 0.0, 1.0]); wi = np.array([0.6, 0.0, 0.8]); wo = np.array([-0.6, 0.0, 0.8])
     >>> float(lobe(make_brdf("phong", exponent=7.0), n, wi, wo)), float(lobe(make_brdf("blinn-phong"), n, wi, wo))
     (1.0, 1.0)
@@ -419,7 +420,7 @@ def nearest_hit(scene: Scene, o: Any, d: Any, t_min: float = 0.0) -> tuple[np.nd
 
     Examples
     --------
-    >>> from lightlab.brdfs import make_brdf
+    >>> from lightlab.physics.brdfs import make_brdf
     >>> s = Scene("s", shapes=(Sphere("a", make_brdf("lambert"), centre=(0.0, 0.0, 0.0), radius=1.0),))
     >>> t, k = nearest_hit(s, np.array([[0.0, 0.0, 5.0]]), np.array([[0.0, 0.0, -1.0]]))
     >>> t.tolist(), k.tolist()

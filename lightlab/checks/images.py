@@ -3,7 +3,7 @@ The images check
 ================
 
 Each camera's lightlab image against Mitsuba's reference of the same scene
-(:func:`lightlab.compare.compare_image`): the per-pixel z-test of Mitsuba's own render tests and
+(:func:`lightlab.checks.compare.compare_image`): the per-pixel z-test of Mitsuba's own render tests and
 the aggregate tests over the image, with the reference's per-sample variance.
 
 - :func:`check_images`.

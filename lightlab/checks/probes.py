@@ -10,9 +10,9 @@ The laws of delta lights at the scene's probes, and the probes against Mitsuba:
   E_perp cos(theta) for directional lights; E_amb for ambient), and for ``inverse_square`` the
   fitted slope of log E against log d along the probes facing a point light (-2).
 - ``probes``: lightlab's E and L against Mitsuba's radiancemeters
-  (:func:`lightlab.validation.compare_probes`).
+  (:func:`lightlab.checks.validation.compare_probes`).
 
-The spot profiles are those of :mod:`lightlab.lights`' definitions, written again here from their
+The spot profiles are those of :mod:`lightlab.physics.lights`' definitions, written again here from their
 formulas (cos^m of the angle to the axis; Mitsuba's ramp: 1 up to beam_width, linear in angle to 0
 at cutoff_angle), not called.
 
@@ -32,8 +32,8 @@ import numpy as np
 from lightlab.checks.context import SceneRun
 from lightlab.checks.record import CheckRecord
 from lightlab.checks.statistics import fit_slope
-from lightlab.compare import DETERMINISTIC_RTOL
-from lightlab.lights import AmbientLight, CosineProfile, DirectionalLight, MitsubaProfile, PointLight, SpotLight
+from lightlab.checks.compare import DETERMINISTIC_RTOL
+from lightlab.physics.lights import AmbientLight, CosineProfile, DirectionalLight, MitsubaProfile, PointLight, SpotLight
 from lightlab.scene.checks import mitsuba_counterpart_missing
 from lightlab.scene.schema import Scene
 
@@ -138,7 +138,7 @@ def _probe_law(run: SceneRun, name: str) -> list[CheckRecord]:
             e_mi = float(np.max(np.abs(mE - expected)) / scale)
             worst_mi = max(worst_mi, e_mi)
             # each probe to its own relative tolerance, plus the translation's own error (a baked spot
-            # profile) as slack on the scene's light level (as lightlab.compare.compare_probe)
+            # profile) as slack on the scene's light level (as lightlab.checks.compare.compare_probe)
             bound = DETERMINISTIC_RTOL * scale + 2 * extra * scene_scale
             worst_ratio = max(worst_ratio, float(np.max(np.abs(mE - expected))) / bound)
             row |= {"E_mitsuba": float(mE[1]), "rel_error_mitsuba": e_mi}
@@ -231,7 +231,7 @@ def check_probes_against_mitsuba(run: SceneRun) -> list[CheckRecord]:
     unavailable = _mitsuba_unavailable(run, "probes")
     if unavailable is not None:
         return [unavailable]
-    from lightlab.validation import compare_probes
+    from lightlab.checks.validation import compare_probes
 
     mitsuba, meta, status = run.mitsuba_probes
     comparable = run.comparable[0]

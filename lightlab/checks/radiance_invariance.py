@@ -20,12 +20,12 @@ import math
 
 import numpy as np
 
-from lightlab.brdfs.lambert import Lambert
+from lightlab.physics.brdfs.lambert import Lambert
 from lightlab.checks.context import SceneRun
 from lightlab.checks.fog import IMAGE_RTOL
 from lightlab.checks.geometry import nearest, pinhole_rays
 from lightlab.checks.record import CheckRecord
-from lightlab.lights import DirectionalLight, PointLight
+from lightlab.physics.lights import DirectionalLight, PointLight
 from lightlab.scene.schema import Rectangle
 
 __all__ = ["check_radiance_invariance"]

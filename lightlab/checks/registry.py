@@ -19,7 +19,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from lightlab.checks import ambient, area_light, energy, fog, highlights, images, probes, radiance_invariance, shading
+from lightlab.checks import ambient, area_light, fog, highlights, images, probes, radiance_invariance, shading
+from lightlab.checks.energy import check as energy
 from lightlab.checks.context import SceneRun
 from lightlab.checks.record import CheckRecord
 from lightlab.errors import LightlabError

@@ -12,7 +12,7 @@ The self-test
    smallest relative brightness error e of lightlab's output (images or probes times 1 + e) that
    the check's verdict detects, found by bisection on log10(e) between 1e-15 and 0.5 (to a factor
    of 1.05). For images, the analytic detection power of each of the comparison's tests on that
-   reference (:func:`lightlab.compare.detectable_bias`) stands beside it.
+   reference (:func:`lightlab.checks.compare.detectable_bias`) stands beside it.
 
 - :func:`run_matrix`, :func:`sensitivity`, :func:`selftest`, :func:`selftest_lines`.
 """
@@ -124,7 +124,7 @@ def sensitivity(scenes: list[Scene], with_mitsuba: bool = True,
         if e is None:
             row["reason"] = f"a brightness error of {E_HIGH:g} is not detected"
         if check == "images":
-            from lightlab.compare import detectable_bias
+            from lightlab.checks.compare import detectable_bias
 
             row["analytic"] = {}
             for cam in scene.cameras:

@@ -30,7 +30,7 @@ import numpy as np
 from lightlab.checks.context import SceneRun
 from lightlab.checks.geometry import pinhole_rays
 from lightlab.checks.record import CheckRecord
-from lightlab.lights import DirectionalLight, PointLight
+from lightlab.physics.lights import DirectionalLight, PointLight
 from lightlab.scene.schema import Mesh
 
 __all__ = ["check_shading", "uv_sphere_params"]

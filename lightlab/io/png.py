@@ -108,7 +108,7 @@ def srgb_encode(linear):
     """The sRGB transfer function (IEC 61966-2-1): linear values in [0, 1] to encoded values.
 
     ``V = 12.92 L`` for ``L <= 0.0031308``, else ``V = 1.055 L^(1/2.4) - 0.055``
-    (:func:`lightlab.colour.sRGB_encode`, colour-science's). Inputs are clipped to [0, 1] first (the
+    (:func:`lightlab.physics.colour.sRGB_encode`, colour-science's). Inputs are clipped to [0, 1] first (the
     standard's domain); NaN stays NaN.
 
     Parameters
@@ -126,7 +126,7 @@ def srgb_encode(linear):
     >>> [round(float(v), 6) for v in srgb_encode([0.0, 0.0031308, 0.18, 0.5, 1.0, 2.0])]
     [0.0, 0.04045, 0.461356, 0.735357, 1.0, 1.0]
     """
-    from lightlab.colour import sRGB_encode  # colour-science's curve (imported on first use)
+    from lightlab.physics.colour import sRGB_encode  # colour-science's curve (imported on first use)
 
     x = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
     finite = np.isfinite(x)

@@ -3,8 +3,8 @@ lightlab BRDFs as Mitsuba BSDFs
 ===============================
 
 A Python ``mi.BSDF`` that evaluates a lightlab BRDF's own formula, so a BRDF is written once and
-runs in both renderers. The formula (:meth:`lightlab.brdfs.base.BRDF.lobe`) is written against the
-array namespace of :mod:`lightlab.arrays`; :data:`DRJIT` here implements that namespace with Dr.Jit,
+runs in both renderers. The formula (:meth:`lightlab.physics.brdfs.base.BRDF.lobe`) is written against the
+array namespace of :mod:`lightlab.physics.arrays`; :data:`DRJIT` here implements that namespace with Dr.Jit,
 so the same code is traced into Mitsuba's JIT kernels (float32).
 
 - ``eval`` returns f cos(theta_o) (Mitsuba's convention), zero unless both directions are above the
@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from lightlab.arrays import Vec3
+from lightlab.physics.arrays import Vec3
 
 __all__ = ["register", "bsdf_object", "DrJitNamespace", "DRJIT", "PLUGIN_NAME"]
 
@@ -34,7 +34,7 @@ PLUGIN_NAME = "lightlab_brdf"
 
 
 class DrJitNamespace:
-    """Dr.Jit as an array namespace for lightlab's formulas (same names as :data:`lightlab.arrays.NUMPY`)."""
+    """Dr.Jit as an array namespace for lightlab's formulas (same names as :data:`lightlab.physics.arrays.NUMPY`)."""
 
     name = "drjit"
     pi = math.pi

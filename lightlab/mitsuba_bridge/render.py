@@ -9,7 +9,7 @@ most :data:`PASS_SPP` samples with independent seeds, accumulated in float64.
 Each pass runs Mitsuba's ``moment`` integrator around the direct-lighting integrator. It records
 per-pixel first and second moments of the samples, in CIE XYZ (Mitsuba converts AOVs to XYZ), so
 the per-sample variance is known in X, Y, Z; the mean is also kept in linear RGB. Comparisons are
-done in XYZ, a linear invertible map of RGB (:data:`lightlab.compare.SRGB_TO_XYZ`).
+done in XYZ, a linear invertible map of RGB (:data:`lightlab.physics.colour.SRGB_TO_XYZ`).
 
 - :class:`MitsubaImage`, :func:`render_image`; :class:`MitsubaProbe`, :func:`render_probes`;
   :func:`spp_for_standard_error`.
@@ -210,7 +210,7 @@ def render_probes(scene: Scene, spp: int | None = None, seed: int = 0, pass_spp:
     every light of a spectral scene (the spectral variants sample wavelengths: nothing is
     deterministic there).
     """
-    from lightlab.lights import AmbientLight
+    from lightlab.physics.lights import AmbientLight
     from lightlab.scene.schema import AreaLight
 
     mi = mitsuba(variant, spectral=scene.is_spectral)

@@ -47,11 +47,11 @@ from typing import Any
 
 import numpy as np
 
-from lightlab.brdfs import BRDF
-from lightlab.brdfs.beckmann import Beckmann
-from lightlab.brdfs.lambert import Lambert
-from lightlab.fog import ExponentialFog, LinearFog
-from lightlab.lights import AmbientLight, CosineProfile, DirectionalLight, MitsubaProfile, PointLight, SpotLight
+from lightlab.physics.brdfs import BRDF
+from lightlab.physics.brdfs.beckmann import Beckmann
+from lightlab.physics.brdfs.lambert import Lambert
+from lightlab.physics.fog import ExponentialFog, LinearFog
+from lightlab.physics.lights import AmbientLight, CosineProfile, DirectionalLight, MitsubaProfile, PointLight, SpotLight
 from lightlab.scene.checks import mitsuba_counterpart_missing
 from lightlab.scene.schema import AreaLight, Camera, Disk, Mesh, Probe, Rectangle, Scene, Sphere, orthonormal_basis
 
@@ -78,7 +78,7 @@ def _rgb(c: Any) -> dict:
 
 
 def spectrum_dict(spectrum: Any, scale: float = 1.0) -> dict:
-    """A :class:`lightlab.colour.Spectrum` as Mitsuba's ``irregular`` spectrum (linear interpolation
+    """A :class:`lightlab.physics.colour.Spectrum` as Mitsuba's ``irregular`` spectrum (linear interpolation
     between samples, 0 outside them: the same rule as lightlab's). Values go as 7 significant digits
     (float32 holds about 7; Mitsuba's parser rejects some 17-digit strings)."""
     wl = [float(w) for w in spectrum.wavelengths]

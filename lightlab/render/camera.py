@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from lightlab.arrays import float_dtype
+from lightlab.physics.arrays import float_dtype
 from lightlab.scene.schema import Camera
 
 __all__ = ["footprint_rule", "primary_rays", "pixel_directions", "subpixel_rays"]

@@ -63,7 +63,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from lightlab.arrays import float_dtype
+from lightlab.physics.arrays import float_dtype
 
 __all__ = [
     "EDGE_TOLERANCE",

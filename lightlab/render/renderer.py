@@ -16,7 +16,7 @@ Conventions shared with the Mitsuba bridge (Mitsuba 3's own):
 - Missed rays see black (with fog: the fog colour, f(inf) = 0).
 
 Area lights: for a Lambertian receiver with no possible occluder the irradiance comes from the
-closed forms of :mod:`lightlab.radiometry` (exact); otherwise the outgoing radiance
+closed forms of :mod:`lightlab.physics.radiometry` (exact); otherwise the outgoing radiance
 ``integral f Le cos_r cos_e / r^2 dA`` is integrated with a tensor Gauss-Legendre rule of
 ``samples x samples`` nodes over the emitter (rectangle: its two sides; disk: radius with r dr and
 angle; sphere: cos(theta) and angle), with shadow rays to every node when the scene has occluders.
@@ -52,10 +52,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lightlab.arrays import as_float_array, float_dtype, float_max
-from lightlab.brdfs.lambert import Lambert
-from lightlab.illumination import phong_illumination
-from lightlab.radiometry import irradiance_disk, irradiance_polygon, irradiance_sphere
+from lightlab.physics.arrays import as_float_array, float_dtype, float_max
+from lightlab.physics.brdfs.lambert import Lambert
+from lightlab.physics.illumination import phong_illumination
+from lightlab.physics.radiometry import irradiance_disk, irradiance_polygon, irradiance_sphere
 from lightlab.render import intersect as ix
 from lightlab.render.camera import pixel_directions, primary_rays, subpixel_rays
 from lightlab.scene.schema import AreaLight, Camera, Disk, Mesh, Rectangle, Scene, Sphere
@@ -476,7 +476,7 @@ class Renderer:
             return np.where(facing[:, None], as_float_array(shape.bsdf.kd, dt) / math.pi * E, 0.0)
         y, ny, wt = self._area_nodes(light)
         emitter = next(i for i, s in enumerate(self.shapes) if s.name == light.shape)
-        from lightlab.illumination import shading_frame
+        from lightlab.physics.illumination import shading_frame
 
         frame = shading_frame(n_shade, dt)
         wo_local = frame.to_local(wo)

@@ -25,10 +25,10 @@ recommended interval, and the spacing of Mitsuba 3's own CMF table), three nodes
 
     XYZ = sum_k L(lambda_k) W_k
 
-with the weights of :func:`lightlab.colour.node_weights`: the exact integral of the piecewise-linear
+with the weights of :func:`lightlab.physics.colour.node_weights`: the exact integral of the piecewise-linear
 interpolant of L through the nodes times the CMFs, normalised so that a flat spectrum of radiance 1
 has Y = 1 (Mitsuba's convention, ``MI_CIE_Y_NORMALIZATION``). The linear-RGB image of a spectral
-render is that XYZ through the matrix Mitsuba 3 uses (:func:`lightlab.compare.xyz_to_rgb`), so the
+render is that XYZ through the matrix Mitsuba 3 uses (:func:`lightlab.physics.colour.xyz_to_rgb`), so the
 two renderers' RGB images are comparable channel by channel.
 
 The nodes are the regular grid plus every sample wavelength of the scene's sampled spectra
@@ -56,13 +56,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lightlab.colour import CMF_RANGE, node_weights, spectral_nodes
-from lightlab.compare import xyz_to_rgb
+from lightlab.physics.colour import CMF_RANGE, node_weights, spectral_nodes
+from lightlab.physics.colour import xyz_to_rgb
 from lightlab.render.renderer import Image, ProbeResult, Progress, Renderer
 from lightlab.scene.schema import Camera, Scene
 
 if TYPE_CHECKING:
-    from lightlab.colour import Spectrum
+    from lightlab.physics.colour import Spectrum
 
 __all__ = ["SpectralImage", "render_spectral", "probe_spectral", "wavelength_passes", "scene_nodes", "Term",
            "scene_terms", "METHODS"]
@@ -165,7 +165,7 @@ class Term:
     light, shape
         Indices into ``Scene.lights`` / ``Scene.shapes`` (-1 where none).
     spectrum
-        The term's spectral product (light times component), :class:`lightlab.colour.Spectrum`.
+        The term's spectral product (light times component), :class:`lightlab.physics.colour.Spectrum`.
     """
 
     kind: str
@@ -177,7 +177,7 @@ class Term:
 def _colour_spectrum(scene: Scene, owner: str, index: int, attr: str, value) -> "Spectrum | None":
     """A colour of a spectral scene as a spectrum (its own, or the flat spectrum of a grey value);
     None for black."""
-    from lightlab.colour import Spectrum
+    from lightlab.physics.colour import Spectrum
 
     s = scene.spectrum_of(owner, index, attr)
     if s is not None:
@@ -190,7 +190,7 @@ def _product(a: "Spectrum", b: "Spectrum") -> "Spectrum":
     """a(lambda) b(lambda) sampled on both spectra's breakpoints and a 1 nm grid, within their common
     range (each is 0 outside its own). The product of two piecewise-linear functions is quadratic
     between breakpoints: sampled at 1 nm or finer its interpolant errs by h^2 |a' b'| / 4 at most."""
-    from lightlab.colour import Spectrum
+    from lightlab.physics.colour import Spectrum
 
     lo = max(a.wavelengths[0], b.wavelengths[0], CMF_RANGE[0])
     hi = min(a.wavelengths[-1], b.wavelengths[-1], CMF_RANGE[1])
@@ -210,8 +210,8 @@ def scene_terms(scene: Scene) -> list[Term]:
     >>> [(t.kind, t.light, t.shape) for t in scene_terms(load_scene("spectral_blackbody"))]
     [('kd', 0, 0), ('kd', 0, 1), ('ks', 0, 1)]
     """
-    from lightlab.colour import Spectrum
-    from lightlab.lights import AmbientLight
+    from lightlab.physics.colour import Spectrum
+    from lightlab.physics.lights import AmbientLight
     from lightlab.scene.schema import LIGHT_COLOUR_FIELDS, AreaLight
 
     terms: list[Term] = []
@@ -270,7 +270,7 @@ def _passes_of(terms: list[Term]) -> list[list[Term]]:
 
     Examples
     --------
-    >>> from lightlab.colour import Spectrum
+    >>> from lightlab.physics.colour import Spectrum
     >>> flat = Spectrum.constant(1.0)
     >>> ts = [Term("emission", 0, -1, flat), Term("kd", 0, 1, flat), Term("kd", 0, 2, flat), Term("ks", 0, 2, flat)]
     >>> [[(t.kind, t.shape) for t in p] for p in _passes_of(ts)]
@@ -296,7 +296,7 @@ def _passes_of(terms: list[Term]) -> list[list[Term]]:
 
 def _render_terms(scene: Scene, camera: Camera, spp: int | None, progress: Progress | None) -> tuple[np.ndarray, int, int]:
     """XYZ image by the term decomposition; (xyz, footprint nodes used, passes)."""
-    from lightlab.colour import spectrum_to_XYZ
+    from lightlab.physics.colour import spectrum_to_XYZ
 
     terms = scene_terms(scene)
     # a channel lighting through an area light also sees that emitter's front directly: its emission

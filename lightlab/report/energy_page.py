@@ -22,7 +22,7 @@ __all__ = ["build_energy_page"]
 
 
 def build_energy_page(doc: dict, path: Path) -> Path:
-    """Write the page of one :meth:`lightlab.energy.EnergyReport.to_dict` document to ``path``."""
+    """Write the page of one :meth:`lightlab.checks.energy.engine.EnergyReport.to_dict` document to ``path``."""
     path = Path(path)
     if not path.parent.is_dir():
         raise LightlabError(f"--html {path}: folder {path.parent} does not exist")

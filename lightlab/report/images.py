@@ -196,7 +196,7 @@ def z_threshold(alpha: float) -> float | None:
         return None
     if not 0.0 < a < 1.0:
         return None
-    from lightlab.compare import z_critical
+    from lightlab.checks.compare import z_critical
 
     return z_critical(a)
 

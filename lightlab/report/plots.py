@@ -87,7 +87,7 @@ def to_svg(fig: Figure) -> str:
     """
     buf = io.StringIO()
     # numpy's print options too: matplotlib names clip paths by a hash of their bounds' repr, and
-    # colour-science (imported by lightlab.colour) switches numpy to its 1.13 repr process-wide
+    # colour-science (imported by lightlab.physics.colour) switches numpy to its 1.13 repr process-wide
     with matplotlib.rc_context(_RC), np.printoptions(legacy=False):
         fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None, "Format": None, "Type": None})
     text = buf.getvalue()

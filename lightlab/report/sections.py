@@ -448,7 +448,7 @@ def _gains(entry: dict) -> bool:
 
 def _seed_closed_form(m: float) -> float:
     """Normal-incidence albedo of the seed's (m+8)/(8 pi) Blinn-Phong, ks = 1 (see
-    :mod:`lightlab.brdfs.blinn_phong`)."""
+    :mod:`lightlab.physics.brdfs.blinn_phong`)."""
     return (m + 8) * (2 ** (-m / 2) + m) / ((m + 2) * (m + 4))
 
 
@@ -728,7 +728,7 @@ def environment(doc: dict) -> dict:
 # --- numerical stability ---------------------------------------------------------------------------
 
 def stability(doc: dict) -> dict | None:
-    """The extreme-case suite (``doc["stability"]``, :func:`lightlab.stability.run_stability`):
+    """The extreme-case suite (``doc["stability"]``, :func:`lightlab.checks.stability.run_stability`):
     failures first, then Mitsuba's findings (data), then the passing cases, grouped.
 
     Examples
@@ -786,10 +786,10 @@ def _display_colour(rgb: list[float] | None, encode) -> str | None:
 
 
 def colour(doc: dict) -> dict | None:
-    """The colour and photometry of a run (``doc["colour"]``, written by :mod:`lightlab.suite`):
+    """The colour and photometry of a run (``doc["colour"]``, written by :mod:`lightlab.results.measure`):
     every light and surface colour of the run's scenes with its CIE XYZ, xy and sRGB gamut check
     (colours outside sRGB flagged, their linear sRGB shown unclipped), the chromaticity diagram
-    (spectral locus, sRGB triangle and D65 from :mod:`lightlab.colour`), the photometric table of
+    (spectral locus, sRGB triangle and D65 from :mod:`lightlab.physics.colour`), the photometric table of
     each light (an RGB light's basis is the stated assumption), the seed's table of radiometric and
     photometric quantities, the published values lightlab reproduces, and the run's spectral scenes.
     None when the document has no ``colour`` (older files).
@@ -802,7 +802,7 @@ def colour(doc: dict) -> dict | None:
     part = doc.get("colour")
     if not isinstance(part, dict):
         return None
-    from lightlab import colour as cie  # the CIE tables; only lightlab.colour imports colour-science
+    from lightlab.physics import colour as cie  # the CIE tables; only lightlab.physics.colour imports colour-science
 
     items, drawn = [], []
     for k, it in enumerate(i for i in part.get("items") or [] if isinstance(i, dict)):

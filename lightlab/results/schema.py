@@ -26,17 +26,15 @@ import re
 from pathlib import Path
 from typing import Any, Literal, NotRequired, TypedDict
 
+from lightlab.physics.arrays import FLOAT32_MAX, FLOAT64_MAX
+
 __all__ = ["SCHEMA_FILE", "DEFINITIONS", "CLOSED", "FLOAT64_MAX", "FLOAT32_MAX", "ResultsSchemaError",
            "load_schema", "validate_document", "parse_json", "json_path", "Document", "CheckRecord", "Summary"]
 
 SCHEMA_FILE = Path(__file__).with_name("results.schema.json")
 """The JSON Schema of version 2 (package data)."""
 
-FLOAT64_MAX = 1.7976931348623157e308
-"""The largest float64: where lightlab caps a value beyond the float64 range."""
 
-FLOAT32_MAX = 3.4028234663852886e38
-"""The largest float32: where lightlab's float32 renders cap."""
 
 
 # -- the parts ------------------------------------------------------------------------------------

@@ -66,8 +66,8 @@ def mitsuba_counterpart_missing(scene: "Scene") -> str | None:
     The Mitsuba bridge refuses exactly these (one home for the rule), and the loader refuses the
     checks that need Mitsuba (``images``, ``probes``) on such a scene.
     """
-    from lightlab.fog import ExponentialFog, LinearFog
-    from lightlab.lights import PointLight, SpotLight
+    from lightlab.physics.fog import ExponentialFog, LinearFog
+    from lightlab.physics.lights import PointLight, SpotLight
     from lightlab.scene.schema import AreaLight, Mesh
 
     if isinstance(scene.fog, LinearFog):

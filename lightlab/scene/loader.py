@@ -24,10 +24,10 @@ from typing import Any
 
 import numpy as np
 
-from lightlab.brdfs import BRDFS, make_brdf, parameter_names
+from lightlab.physics.brdfs import BRDFS, make_brdf, parameter_names
 from lightlab.errors import LightlabError
-from lightlab.fog import ExponentialFog, LinearFog
-from lightlab.lights import (
+from lightlab.physics.fog import ExponentialFog, LinearFog
+from lightlab.physics.lights import (
     AmbientLight,
     Attenuation,
     CosineProfile,
@@ -78,8 +78,8 @@ SPECTRAL_STEPS = (1.0, 2.0, 5.0, 10.0)
 
 DERIVATION_VERSION = 1
 """Version of how lightlab derives colours it does not read literally from a scene file: spectra
-from ``type = "illuminant" | "blackbody" | "samples" | "constant"`` tables (lightlab.colour and the
-colour-science tables it uses), and radiometric values from photometric ones (lightlab.photometry:
+from ``type = "illuminant" | "blackbody" | "samples" | "constant"`` tables (lightlab.physics.colour and the
+colour-science tables it uses), and radiometric values from photometric ones (lightlab.physics.photometry:
 K_D65, the CMFs, the D65 assumption of photometric white lights).
 
 It enters the content hash of every scene with a derived colour (see :func:`content_hash`), in place
@@ -200,7 +200,7 @@ class _Reader:
 
     def colour_or_spectrum(self, key: str, role: str, default: Any = ...) -> Any:
         """An RGB colour, or a spectrum table (``{ type = "blackbody", ... }``) as a
-        :class:`lightlab.colour.Spectrum`; ``role`` is ``"emission"`` or ``"reflectance"``."""
+        :class:`lightlab.physics.colour.Spectrum`; ``role`` is ``"emission"`` or ``"reflectance"``."""
         value = self.raw(key, default)
         if isinstance(value, dict):
             spectrum = _spectrum(_Reader(self.file, self.where(key), value), role)
@@ -281,8 +281,8 @@ def _record(key: str, value: Any) -> None:
 
 
 def _spectrum(r: _Reader, role: str) -> Any:
-    """A spectrum table -> :class:`lightlab.colour.Spectrum` (imports colour-science: only spectral scenes pay)."""
-    from lightlab.colour import Spectrum
+    """A spectrum table -> :class:`lightlab.physics.colour.Spectrum` (imports colour-science: only spectral scenes pay)."""
+    from lightlab.physics.colour import Spectrum
 
     kind = r.string("type", allowed=SPECTRUM_TYPES)
     try:
@@ -315,7 +315,7 @@ def _spectrum(r: _Reader, role: str) -> Any:
 def _emission(r: _Reader, radiometric: str, photometric: str) -> Any:
     """A light's colour: ``radiometric`` (RGB or spectrum) or ``photometric`` (cd, lx or cd/m^2), the
     latter shaped by an optional ``spectrum`` table (else RGB white under the D65 assumption of
-    :func:`lightlab.photometry.luminous_from_rgb`)."""
+    :func:`lightlab.physics.photometry.luminous_from_rgb`)."""
     if not r.has(photometric):
         if r.has("spectrum"):
             r.fail(f"'spectrum' gives the spectral shape of '{photometric}'; for a spectral {radiometric} write "
@@ -329,7 +329,7 @@ def _emission(r: _Reader, radiometric: str, photometric: str) -> Any:
         return r.colour_or_spectrum(radiometric, "emission")
     if r.has(radiometric):
         r.fail(f"give one of '{radiometric}' (radiometric) and '{photometric}' (photometric), not both", photometric)
-    from lightlab import photometry
+    from lightlab.physics import photometry
 
     value = r.number(photometric, lo=0.0)
     if r.has("spectrum"):
@@ -357,7 +357,7 @@ def _placeholder(value: Any) -> tuple[float, float, float]:
     spectral scenes, and it replaces the field per wavelength (:meth:`Scene.at_wavelengths`)."""
     if isinstance(value, tuple):
         return value
-    from lightlab.colour import spectrum_to_XYZ
+    from lightlab.physics.colour import spectrum_to_XYZ
 
     y = float(spectrum_to_XYZ(value)[1])
     return (y, y, y)
@@ -445,7 +445,7 @@ def _shape(r: _Reader, index: int, base: Path, hashes: list[bytes]) -> Any:
         r.finish()
         return Sphere(name, bsdf, centre, radius)
     # mesh
-    from lightlab import mesh as meshes
+    from lightlab.scene import mesh as meshes
 
     shading = r.string("shading", "phong", allowed=("flat", "gouraud", "phong"))
     if r.has("file") == r.has("generator"):

@@ -10,8 +10,8 @@ range, unit vectors normalised); renderers take it as it is.
 - Shapes: :class:`Rectangle`, :class:`Disk`, :class:`Sphere`, :class:`Mesh`, each with its BRDF.
 - :func:`orthonormal_basis` the tangent frame used for rectangles (shared with the Mitsuba bridge).
 
-Lights, fog and BRDFs are the physics core's own types (:mod:`lightlab.lights`,
-:mod:`lightlab.fog`, :mod:`lightlab.brdfs`).
+Lights, fog and BRDFs are the physics core's own types (:mod:`lightlab.physics.lights`,
+:mod:`lightlab.physics.fog`, :mod:`lightlab.physics.brdfs`).
 """
 
 from __future__ import annotations
@@ -24,13 +24,13 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from lightlab.brdfs import BRDF
-from lightlab.fog import ExponentialFog, LinearFog
-from lightlab.lights import AmbientLight, DirectionalLight, PointLight, SpotLight
-from lightlab.mesh import TriangleMesh
+from lightlab.physics.brdfs import BRDF
+from lightlab.physics.fog import ExponentialFog, LinearFog
+from lightlab.physics.lights import AmbientLight, DirectionalLight, PointLight, SpotLight
+from lightlab.scene.mesh import TriangleMesh
 
 if TYPE_CHECKING:  # the colour module (colour-science) is imported only by scenes that use spectra
-    from lightlab.colour import Spectrum
+    from lightlab.physics.colour import Spectrum
 
 __all__ = [
     "Camera",
@@ -300,7 +300,7 @@ class SpectralColour:
     attr
         The field: a light's ``intensity`` / ``irradiance`` / ``radiance``, a shape's BRDF ``kd`` / ``ks``.
     spectrum
-        The spectrum (:class:`lightlab.colour.Spectrum`): spectral intensity W/(sr nm), irradiance
+        The spectrum (:class:`lightlab.physics.colour.Spectrum`): spectral intensity W/(sr nm), irradiance
         W/(m^2 nm) or radiance W/(m^2 sr nm) for lights; a reflectance in [0, 1] per wavelength for
         ``kd``, a specular scale for ``ks``.
     key
@@ -334,7 +334,7 @@ class Scene:
     lights, shapes, probes
         As in the file, validated.
     fog
-        ``None`` or a :class:`~lightlab.fog.LinearFog` / :class:`~lightlab.fog.ExponentialFog`.
+        ``None`` or a :class:`~lightlab.physics.fog.LinearFog` / :class:`~lightlab.physics.fog.ExponentialFog`.
     shadows
         Whether shapes cast shadows (default true).
     clamp

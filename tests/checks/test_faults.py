@@ -9,7 +9,7 @@ from lightlab.checks.faults import FAULTS, SCALE_FAULTS
 from lightlab.checks.registry import REGISTRY
 from lightlab.checks.selftest import E_FACTOR, run_matrix, sensitivity
 from lightlab.checks.probes import PROBE_RTOL
-from lightlab.environment import inspect_environment
+from lightlab.results.environment import inspect_environment
 from lightlab.scene import load_scene
 
 WITH_MITSUBA = inspect_environment().ok

@@ -11,12 +11,12 @@ import os
 import numpy as np
 import pytest
 
-from lightlab.brdfs import make_brdf
+from lightlab.physics.brdfs import make_brdf
 from lightlab.checks.context import SceneRun
 from lightlab.checks.highlights import (LOCATION_TOL_PX, RADIANCE_RTOL, check_highlights, film_directions,
                                         mirror_point_plane, mirror_point_sphere, peak_lobe, project)
-from lightlab.fog import LinearFog
-from lightlab.lights import DirectionalLight, PointLight
+from lightlab.physics.fog import LinearFog
+from lightlab.physics.lights import DirectionalLight, PointLight
 from lightlab.scene import load_scene
 from lightlab.scene.schema import Camera, Rectangle, Scene, Sphere
 

@@ -115,7 +115,7 @@ class BuiltinDelegate:
     then integrates it, and its closed forms check that quadrature."""
 
     def __init__(self, name="modified-phong", **params):
-        from lightlab.brdfs import make_brdf
+        from lightlab.physics.brdfs import make_brdf
 
         self.brdf = make_brdf(name, **params)
 

@@ -90,7 +90,7 @@ from typing import Any
 import numpy as np
 from numpy.polynomial.legendre import leggauss
 
-from lightlab.arrays import as_float_array, float_dtype
+from lightlab.physics.arrays import as_float_array, float_dtype
 
 __all__ = [
     "solid_angle_cap",
@@ -546,7 +546,7 @@ def irradiance_point(I: Any, light_position: Any, x: Any, n: Any, dtype: Any = n
     numpy.ndarray
         Irradiance, in W m^-2. A receiver facing away (or edge-on) gets 0. At ``d = 0`` (receiver
         at the source) the point source is singular: the result is capped at the largest float for
-        ``I > 0`` (as :class:`lightlab.lights.PointLight` does), never ``inf`` or NaN; so is a result
+        ``I > 0`` (as :class:`lightlab.physics.lights.PointLight` does), never ``inf`` or NaN; so is a result
         beyond the float range (d^2 below the smallest normal float, or I cos / d^2 overflowing).
 
     Examples

@@ -3,7 +3,7 @@ Validation against Mitsuba
 ==========================
 
 One scene file, rendered by lightlab and by Mitsuba 3, compared with statistics that know Mitsuba
-is Monte Carlo (:mod:`lightlab.compare`). Images: lightlab's deterministic image against the
+is Monte Carlo (:mod:`lightlab.checks.compare`). Images: lightlab's deterministic image against the
 reference's per-pixel mean and variance. Probes: Mitsuba's radiancemeters; deterministic under
 delta lights (relative tolerance), z-tested under area lights and ambient.
 
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lightlab.compare import ImageComparison, ProbeComparison, compare_image, compare_probe
+from lightlab.checks.compare import ImageComparison, ProbeComparison, compare_image, compare_probe
 from lightlab.errors import LightlabError
 from lightlab.render.renderer import Renderer
 from lightlab.scene.schema import Camera, Mesh, Scene

@@ -29,8 +29,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from lightlab.arrays import NUMPY, Vec3, float_dtype_of
-from lightlab.brdfs.base import BRDF, as_parameter
+from lightlab.physics.arrays import NUMPY, Vec3, float_dtype_of
+from lightlab.physics.brdfs.base import BRDF, as_parameter
 
 __all__ = ["Beckmann", "beckmann_D", "smith_g1_walter", "smith_g1_exact", "alpha_from_exponent"]
 

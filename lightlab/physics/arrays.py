@@ -34,6 +34,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 __all__ = [
+    "FLOAT64_MAX",
+    "FLOAT32_MAX",
     "NumpyNamespace",
     "NUMPY",
     "Vec3",
@@ -47,6 +49,11 @@ __all__ = [
     "float_max",
     "float_tiny",
 ]
+
+FLOAT64_MAX = 1.7976931348623157e308
+"""The largest float64: where lightlab caps a value beyond range (it never writes inf)."""
+FLOAT32_MAX = 3.4028234663852886e38
+"""The largest float32: the cap of float32 renders and of values written to float32 EXR files."""
 
 FLOAT_DTYPES = (np.dtype(np.float64), np.dtype(np.float32))
 """The working precisions lightlab supports: float64 (the default) and float32."""

@@ -30,8 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from lightlab import photometry
-from lightlab.colour import (
+from lightlab.physics import photometry
+from lightlab.physics.colour import (
     Spectrum,
     XYZ_to_xy,
     gamut_check,
@@ -63,7 +63,7 @@ def shape_area(shape: Any) -> float | None:
 
     Examples
     --------
-    >>> from lightlab.brdfs import make_brdf
+    >>> from lightlab.physics.brdfs import make_brdf
     >>> shape_area(Disk("d", make_brdf("lambert"), radius=2.0)) == 4.0 * math.pi
     True
     """
@@ -184,7 +184,7 @@ def published_checks() -> list[dict]:
 
 def colour_document(scenes: list[Scene]) -> dict:
     """``results.json``'s ``"colour"`` part for the scenes of a run."""
-    from lightlab.colour import D65_XY
+    from lightlab.physics.colour import D65_XY
 
     items: list[dict] = []
     rows: list[dict] = []

@@ -40,17 +40,17 @@ Images
   truth's standard error (about 1 when lightlab equals the converged Mitsuba mean).
 
 Errors are computed in CIE XYZ (Mitsuba records its variances there): relative L2 (primary,
-``rel_l2``) and relMSE with epsilon :data:`lightlab.compare.RELMSE_EPSILON`.
+``rel_l2``) and relMSE with epsilon :data:`lightlab.checks.compare.RELMSE_EPSILON`.
 
 Energy
 ------
-lightlab's directional albedo (:func:`lightlab.energy.directional_albedo`: the production call, and
+lightlab's directional albedo (:func:`lightlab.checks.energy.engine.directional_albedo`: the production call, and
 the same call with its Gauss orders per panel swept, :data:`ENERGY_ORDERS`) and Mitsuba's
 estimate of the same quantity: the mean sample weight ``f cos / pdf`` of lightlab's own BRDF
 running as a Mitsuba BSDF (:func:`lightlab.mitsuba_bridge.plugin.bsdf_object`; its sampler draws
 cosine-weighted directions), at 1e3 .. 1e7 samples and several seeds (uniforms from Dr.Jit's PCG32;
 timed: sampling, the weights and their float64 mean). Error: |estimate - closed form|
-(:func:`lightlab.energy.closed_form_albedo`).
+(:func:`lightlab.checks.energy.engine.closed_form_albedo`).
 
 Derived figures
 ---------------
@@ -82,8 +82,9 @@ from typing import Any
 
 import numpy as np
 
-from lightlab.compare import RELMSE_EPSILON, rel_l2, relmse, rgb_to_xyz
-from lightlab.results.schema import FLOAT64_MAX
+from lightlab.checks.compare import RELMSE_EPSILON, rel_l2, relmse
+from lightlab.physics.colour import rgb_to_xyz
+from lightlab.physics.arrays import FLOAT64_MAX
 from lightlab.scene.schema import Camera, Scene
 
 __all__ = [
@@ -124,7 +125,7 @@ ENERGY_CASES: tuple[tuple[str, dict, float], ...] = (
 )
 """(BRDF, parameters, incidence in degrees) with a closed-form directional albedo."""
 ENERGY_ORDERS = (1, 2, 3, 4, 6, 8, 12, 16)
-"""Gauss-Legendre nodes per panel (every axis of :data:`lightlab.energy.RULE_HIGH`) of the sweep of
+"""Gauss-Legendre nodes per panel (every axis of :data:`lightlab.checks.energy.engine.RULE_HIGH`) of the sweep of
 lightlab's albedo quadrature (its error estimate uses 3/4 of that order; production: RULE_HIGH)."""
 ENERGY_SAMPLES = (10**3, 10**4, 10**5, 10**6, 10**7)
 """Sample counts of Mitsuba's sample-weight estimate."""
@@ -361,8 +362,8 @@ def closed_form_image(scene: Scene, camera: Camera) -> tuple[np.ndarray, str] | 
     >>> closed_form_image(load_scene("lambert_sphere"), load_scene("lambert_sphere").cameras[0]) is None
     True
     """
-    from lightlab.brdfs.lambert import Lambert
-    from lightlab.lights import PointLight
+    from lightlab.physics.brdfs.lambert import Lambert
+    from lightlab.physics.lights import PointLight
     from lightlab.render.camera import pixel_directions
     from lightlab.scene.schema import Rectangle
 
@@ -784,16 +785,16 @@ def _median_time(fn: Callable[[], Any], budget_s: float = 0.3, max_repeats: int 
 
 @contextmanager
 def _energy_rules(order: int) -> Iterator[None]:
-    """Run :func:`lightlab.energy.directional_albedo` with Gauss order ``order`` per panel (every
-    axis of :data:`lightlab.energy.RULE_HIGH`) and ``3 order / 4`` for its error estimate (the
+    """Run :func:`lightlab.checks.energy.engine.directional_albedo` with Gauss order ``order`` per panel (every
+    axis of :data:`lightlab.checks.energy.engine.RULE_HIGH`) and ``3 order / 4`` for its error estimate (the
     production pair is about that ratio); restored afterwards.
 
     Raises
     ------
     AttributeError
-        lightlab.energy has no such rules any more (the sweep is then skipped).
+        lightlab.checks.energy.engine has no such rules any more (the sweep is then skipped).
     """
-    from lightlab import energy
+    from lightlab.checks.energy import engine as energy
 
     saved = (energy.RULE_HIGH, energy.RULE_LOW)
     axes = len(tuple(saved[0]))
@@ -810,42 +811,13 @@ def _albedo_g(value: Any) -> float:
     return float(v[min(1, v.size - 1)])
 
 
-def _mitsuba_sampler(mi: Any, bsdf: Any, theta: float) -> Callable[[int, int], tuple[float, float]]:
-    import drjit as dr
-
-    def estimate(n: int, seed: int) -> tuple[float, float]:
-        s1 = s2 = 0.0
-        done = 0
-        chunk = 0
-        while done < n:
-            m = min(ENERGY_CHUNK, n - done)
-            # an opaque seed: a literal one would be baked into the kernel and recompile it every call
-            state = dr.opaque(mi.UInt64, ((seed * 4096 + chunk) << 32) & ((1 << 64) - 1))
-            rng = mi.PCG32(size=m, initstate=state)
-            u1 = rng.next_float32()
-            u2 = mi.Point2f(rng.next_float32(), rng.next_float32())
-            si = dr.zeros(mi.SurfaceInteraction3f, m)
-            si.n = mi.Normal3f(0.0, 0.0, 1.0)
-            si.sh_frame = mi.Frame3f(mi.Normal3f(0.0, 0.0, 1.0))
-            si.wi = mi.Vector3f(math.sin(theta), 0.0, math.cos(theta))
-            _, w = bsdf.sample(mi.BSDFContext(), si, u1, u2)
-            g = np.array(w.y, dtype=np.float64)  # channel G; converting synchronises
-            s1 += float(g.sum())
-            s2 += float(np.dot(g, g))
-            done += m
-            chunk += 1
-        mean = s1 / n
-        return mean, math.sqrt(max(s2 / n - mean * mean, 0.0))
-
-    return estimate
-
-
 def bench_energy(cases: Sequence[tuple[str, dict, float]] = ENERGY_CASES, samples: Sequence[int] = ENERGY_SAMPLES,
                  seeds: int = 3, orders: Sequence[int] = ENERGY_ORDERS, variant: str | None = None,
                  progress: Callable[[], None] | None = None) -> dict:
     """Albedo error against time: lightlab's quadrature and Mitsuba's sample weights (module docstring)."""
-    from lightlab.brdfs import make_brdf
-    from lightlab.energy import closed_form_albedo, directional_albedo, lobe_layout
+    from lightlab.physics.brdfs import make_brdf
+    from lightlab.checks.energy.engine import closed_form_albedo, directional_albedo, lobe_layout
+    from lightlab.mitsuba_bridge.bsdfs import albedo_sampler
     from lightlab.mitsuba_bridge.plugin import bsdf_object
     from lightlab.mitsuba_bridge.runtime import active_variant, mitsuba, threads
 
@@ -882,7 +854,7 @@ def bench_energy(cases: Sequence[tuple[str, dict, float]] = ENERGY_CASES, sample
             curve = [{"order": None, "seconds": t_prod, "repeats": k_prod, "albedo": rho, "error": abs(rho - truth)}]
         # Mitsuba: lightlab's BRDF as a Mitsuba BSDF, mean sample weight
         bsdf = bsdf_object(mi, brdf)
-        estimate = _mitsuba_sampler(mi, bsdf, theta)
+        estimate = albedo_sampler(mi, bsdf, theta, ENERGY_CHUNK)
         mrows = []
         compile_s = None
         for p, n in enumerate(samples):
@@ -1048,7 +1020,7 @@ def run_bench(scenes: Sequence[str] | None = None, budget_spp: int = 4096, seeds
     from lightlab.mitsuba_bridge.runtime import threads as thread_count
     from lightlab.mitsuba_bridge.translate import Untranslatable
     from lightlab.scene import load_scene, reference_scene_paths
-    from lightlab.validation import comparable_scene
+    from lightlab.checks.validation import comparable_scene
 
     start = time.perf_counter()
     mitsuba(variant)

@@ -11,12 +11,12 @@ in physical units:
         + \\sum_k V_k(x) \\, f(\\omega_{i,k}, \\omega_o) \\odot E_{\\perp,k}(x) \\max(n \\cdot \\omega_{i,k}, 0),
 
 with L_o in W/m^2/sr (RGB), f the BRDF in 1/sr, E_perp the irradiance (W/m^2) each light delivers
-on a surface perpendicular to its direction (:mod:`lightlab.lights`) and V_k in [0, 1] an optional
+on a surface perpendicular to its direction (:mod:`lightlab.physics.lights`) and V_k in [0, 1] an optional
 visibility (shadow) factor. The seed's "clamping of the result" to [0, clamp] per channel is
 optional and off by default: physical radiance is unbounded.
 
 Which specular model (Phong, Blinn-Phong, their normalised variants, Beckmann) is chosen by the
-BRDF object passed in (:mod:`lightlab.brdfs`); this module only gathers the light.
+BRDF object passed in (:mod:`lightlab.physics.brdfs`); this module only gathers the light.
 
 - :func:`phong_illumination` the model, vectorised over (..., 3) points.
 - :class:`Frame`, :func:`shading_frame` a robust orthonormal frame around a normal (Duff et al.
@@ -47,9 +47,9 @@ from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 
-from lightlab.arrays import float_dtype, float_dtype_of, float_max
-from lightlab.brdfs.base import BRDF, as_colour
-from lightlab.lights import AmbientLight
+from lightlab.physics.arrays import float_dtype, float_dtype_of, float_max
+from lightlab.physics.brdfs.base import BRDF, as_colour
+from lightlab.physics.lights import AmbientLight
 
 __all__ = [
     "N_MIN",
@@ -200,12 +200,12 @@ def phong_illumination(
         (..., 3) unit directions from x towards the viewer (wo). Seen from behind (n.wo <= 0) the
         BRDF, and so the direct term, is 0; the ambient term is view-independent, as in the seed.
     brdf
-        A :class:`lightlab.brdfs.base.BRDF`; evaluated in the local frame of :func:`shading_frame`.
+        A :class:`lightlab.physics.brdfs.base.BRDF`; evaluated in the local frame of :func:`shading_frame`.
     lights
-        Light objects with ``illuminate(x)`` (:mod:`lightlab.lights`). An
-        :class:`~lightlab.lights.AmbientLight` in the list adds to the ambient term.
+        Light objects with ``illuminate(x)`` (:mod:`lightlab.physics.lights`). An
+        :class:`~lightlab.physics.lights.AmbientLight` in the list adds to the ambient term.
     ambient
-        Optional :class:`~lightlab.lights.AmbientLight` (E_amb in W/m^2).
+        Optional :class:`~lightlab.physics.lights.AmbientLight` (E_amb in W/m^2).
     c_amb
         Ambient reflectance, dimensionless, scalar or RGB; default ``brdf.kd`` (then the ambient
         term is what a constant environment of radiance E_amb / pi gives a Lambertian surface).
@@ -231,8 +231,8 @@ def phong_illumination(
 
     Examples
     --------
-    >>> from lightlab.brdfs.lambert import Lambert
-    >>> from lightlab.lights import PointLight
+    >>> from lightlab.physics.brdfs.lambert import Lambert
+    >>> from lightlab.physics.lights import PointLight
     >>> L = phong_illumination([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0], Lambert(kd=0.5),
     ...                        [PointLight((0.0, 0.0, 2.0), intensity=4.0 * math.pi)])
     >>> round(float(L[0]), 12)  # kd / pi * I / d^2 = 0.5 / pi * 4 pi / 4

@@ -25,8 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from lightlab.arrays import NUMPY, Vec3
-from lightlab.brdfs.base import BRDF, as_parameter, scaled_pow_cosine
+from lightlab.physics.arrays import NUMPY, Vec3
+from lightlab.physics.brdfs.base import BRDF, as_parameter, scaled_pow_cosine
 
 __all__ = ["Phong", "ModifiedPhong", "one_minus_cos_mirror"]
 

@@ -5,7 +5,7 @@ The energy check
 For each distinct BRDF of the scene, two records:
 
 1. **The albedo at normal incidence** computed by lightlab's energy engine
-   (:func:`lightlab.energy.analyse_brdf`, a 2-D adaptive quadrature over the hemisphere) against a
+   (:func:`lightlab.checks.energy.engine.analyse_brdf`, a 2-D adaptive quadrature over the hemisphere) against a
    truth written here: closed forms for the Phong family with ``f = kd / pi + ks lobe``
    (rho(0) = kd + ks a(m)):
 
@@ -19,7 +19,7 @@ For each distinct BRDF of the scene, two records:
      cos(theta_h) sin(theta_h) d theta_h, a 1-D integral evaluated here by Gauss-Legendre (256
      nodes on each of 16 panels, split at G1's branch point a = 1.6; converged to ~1e-15), independent of the engine's 2-D quadrature.
 
-   Tolerance :data:`lightlab.energy.ENERGY_TOLERANCE` (1e-7), the engine's own promise.
+   Tolerance :data:`lightlab.checks.energy.engine.ENERGY_TOLERANCE` (1e-7), the engine's own promise.
 2. **The energy verdict**: lightlab's maximum albedo over incidence, and whether it conserves
    (max <= 1 + tolerance). Where the truth of record 1 exists, the record judges lightlab's verdict
    against the truth's: a BRDF whose closed-form albedo at normal incidence exceeds 1 must be found
@@ -42,7 +42,7 @@ import numpy as np
 
 from lightlab.checks.context import SceneRun
 from lightlab.checks.record import CheckRecord
-from lightlab.energy import ENERGY_TOLERANCE, analyse_brdf
+from lightlab.checks.energy.engine import ENERGY_TOLERANCE, analyse_brdf
 
 __all__ = ["check_energy", "albedo_normal_incidence"]
 
@@ -71,7 +71,7 @@ def albedo_normal_incidence(brdf) -> np.ndarray | None:
 
     Examples
     --------
-    >>> from lightlab.brdfs import make_brdf
+    >>> from lightlab.physics.brdfs import make_brdf
     >>> float(albedo_normal_incidence(make_brdf("normalized-blinn-phong", exponent=8.0))[1])  # 16 * 8.0625 / 120
     1.075
     >>> round(float(albedo_normal_incidence(make_brdf("phong", exponent=2.0, ks=0.5))[1]), 12)  # 0.5 * 2 pi / 4

@@ -4,7 +4,7 @@ User BRDFs
 
 A user BRDF is a Python class, loaded by a spec ``path/to/file.py:ClassName`` or
 ``package.module:ClassName`` and constructed with keyword parameters, that lightlab's energy checks
-(:mod:`lightlab.energy`) and testing helpers (:mod:`lightlab.testing`) treat like a built-in BRDF.
+(:mod:`lightlab.checks.energy.engine`) and testing helpers (:mod:`lightlab.testing`) treat like a built-in BRDF.
 
 The protocol (only ``eval`` is required)::
 
@@ -57,7 +57,7 @@ from typing import Any
 
 import numpy as np
 
-from lightlab.arrays import as_float_array, float_dtype
+from lightlab.physics.arrays import as_float_array, float_dtype
 
 from lightlab.errors import LightlabError
 
@@ -519,7 +519,7 @@ def _import_module(spec: str, target: str) -> Any:
 
 
 def load_brdf(spec: str, params: Mapping[str, Any] | None = None, *, time_limit_s: float | None = DEFAULT_TIME_LIMIT_S) -> Any:
-    """A BRDF by name: a built-in (:data:`lightlab.brdfs.BRDFS`) or a user class.
+    """A BRDF by name: a built-in (:data:`lightlab.physics.brdfs.BRDFS`) or a user class.
 
     Parameters
     ----------
@@ -555,7 +555,7 @@ def load_brdf(spec: str, params: Mapping[str, Any] | None = None, *, time_limit_
     ...
     lightlab.errors.LightlabError: no/such/file.py:Foo: no such file no/such/file.py
     """
-    from lightlab.brdfs import BRDFS, make_brdf
+    from lightlab.physics.brdfs import BRDFS, make_brdf
 
     parsed = {str(k): parse_value(v) for k, v in dict(params or {}).items()}
     if spec in BRDFS:

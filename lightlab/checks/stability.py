@@ -51,7 +51,7 @@ its largest float; below its smallest subnormal: 0; ``extra["range"]``).
 
 Mitsuba cases beside the thresholds above (each Mitsuba value is data, with the threshold where
 its effect starts): vertex normals of length 1 .. 0 on a one-triangle ``mi.Mesh``, a ``spot`` at
-and just inside (and outside) its cutoff against :class:`~lightlab.lights.MitsubaProfile`, ``disk``
+and just inside (and outside) its cutoff against :class:`~lightlab.physics.lights.MitsubaProfile`, ``disk``
 area lights of radius 1e-20 .. 1e20 against the closed form, and a Lambert plane under a
 ``directional`` light at grazing cosines down to 1e-8 (axis-aligned and tilted).
 
@@ -80,14 +80,14 @@ from typing import Any, Callable
 import mpmath
 import numpy as np
 
-from lightlab.brdfs import make_brdf
-from lightlab.brdfs.base import pow_cosine
-from lightlab.brdfs.beckmann import beckmann_D, smith_g1_walter
-from lightlab.brdfs.blinn_phong import normalisation_exact, normalisation_rtr
-from lightlab.illumination import phong_illumination
-from lightlab.lights import DirectionalLight, MitsubaProfile, PointLight, SpotLight
-from lightlab.radiometry import irradiance_disk, irradiance_point
-from lightlab.results.schema import FLOAT64_MAX
+from lightlab.physics.brdfs import make_brdf
+from lightlab.physics.brdfs.base import pow_cosine
+from lightlab.physics.brdfs.beckmann import beckmann_D, smith_g1_walter
+from lightlab.physics.brdfs.blinn_phong import normalisation_exact, normalisation_rtr
+from lightlab.physics.illumination import phong_illumination
+from lightlab.physics.lights import DirectionalLight, MitsubaProfile, PointLight, SpotLight
+from lightlab.physics.radiometry import irradiance_disk, irradiance_point
+from lightlab.physics.arrays import FLOAT64_MAX
 
 __all__ = [
     "MP_DIGITS",
@@ -591,7 +591,7 @@ D a dozen more; 64 ulps (7.6e-6) bound them with margin (Higham 2002, ch. 3)."""
 
 TOL32_ALBEDO = 64 * EPS32
 """Directional albedo in float32 (7.6e-6): the engine's own float32 rounding floor
-(:data:`lightlab.energy.ROUNDING_FLOAT32`). The sums run over ~5e3 positive terms, each with a few
+(:data:`lightlab.checks.energy.engine.ROUNDING_FLOAT32`). The sums run over ~5e3 positive terms, each with a few
 ulps of error; their mean error adds up as sqrt(N) ulps (~70), their quadrature error is 1e-14."""
 
 TOL32_IMAGE = 1e-4
@@ -834,7 +834,7 @@ def _f32_image_cases(scenes: tuple[str, ...] = _F32_SCENES) -> list[dict]:
 
 
 def _f32_albedo_cases() -> list[dict]:
-    from lightlab.energy import directional_albedo  # lazy: the energy engine is only needed here
+    from lightlab.checks.energy.engine import directional_albedo  # lazy: the energy engine is only needed here
 
     out = []
     with mpmath.workdps(MP_DIGITS):
@@ -1311,7 +1311,7 @@ def mitsuba_cases(spp_list: tuple[int, ...] = ACCUMULATION_SPP,
     """Cases that need Mitsuba: magnitudes, accumulation, huge planes, normals, the spot cutoff,
     disk lights and grazing directional light (and their thresholds, bisected in ``steps`` halvings
     of the log range). Each record's ``extra["cpu"]`` is the CPU they were measured on
-    (:func:`lightlab.environment.cpu_features`): the thresholds depend on it (Dr.Jit compiles for
+    (:func:`lightlab.mitsuba_bridge.cpu.cpu_features`): the thresholds depend on it (Dr.Jit compiles for
     the host CPU: e.g. the vertex-normal length below which Mitsuba reads 0 was measured below 1e-21
     on an AVX-512 machine and at 1.08e-19 -- where float32's squared length leaves the normal range --
     on an AVX2 one).
@@ -1320,7 +1320,7 @@ def mitsuba_cases(spp_list: tuple[int, ...] = ACCUMULATION_SPP,
     """
     from lightlab.mitsuba_bridge.runtime import mitsuba
 
-    from lightlab.environment import cpu_features
+    from lightlab.mitsuba_bridge.cpu import cpu_features
 
     mi = mitsuba()
     cases = (_mitsuba_magnitudes(mi) + _accumulation_cases(spp_list) + _grazing_plane_cases(grazing)
@@ -1328,7 +1328,7 @@ def mitsuba_cases(spp_list: tuple[int, ...] = ACCUMULATION_SPP,
              + _mitsuba_grazing_cases(mi, steps))
     # Dr.Jit compiles Mitsuba's kernels for the host CPU (AVX2 or AVX-512, FMA or not, denormals kept
     # or flushed), so Mitsuba's values and thresholds are data of the machine they were measured on:
-    # every Mitsuba record says which (model and features, lightlab.environment.cpu_features)
+    # every Mitsuba record says which (model and features, lightlab.mitsuba_bridge.cpu.cpu_features)
     cpu = cpu_features()
     for c in cases:
         c["extra"] = dict(c["extra"]) | {"cpu": cpu}

@@ -10,7 +10,7 @@ is :mod:`lightlab.report`'s job.
 Phases (each with a progress bar on stderr): ``scenes`` (lightlab renders, the Mitsuba comparisons
 against the cached references, rendering those missing or stale, and the analytic checks),
 ``energy`` (the energy table and Mitsuba's white furnace), and in full runs ``error vs time``
-(:mod:`lightlab.bench` on :data:`BENCH_SCENES`).
+(:mod:`lightlab.results.bench` on :data:`BENCH_SCENES`).
 
 - :func:`run_suite`, :func:`energy_table`, :data:`ENERGY_CASES`, :data:`QUICK_ENERGY_CASES`.
 """
@@ -69,9 +69,9 @@ silhouette and face edges, each integrated exactly)."""
 
 
 def energy_table(cases: list[tuple[str, dict]], angles: list[float] | None = None) -> list[dict]:
-    """Energy analysis of each case (see :mod:`lightlab.energy`)."""
-    from lightlab.brdfs import make_brdf
-    from lightlab.energy import analyse_brdf
+    """Energy analysis of each case (see :mod:`lightlab.checks.energy.engine`)."""
+    from lightlab.physics.brdfs import make_brdf
+    from lightlab.checks.energy.engine import analyse_brdf
 
     out = []
     for name, params in cases:
@@ -105,7 +105,7 @@ def _scene_result(scene: Scene, out: Path, refresh: bool, variant: str | None, r
                              "images": [], "probes": [], "notes": list(run.comparable[2]), "analytic_only": missing}
     if scene.is_spectral:
         from lightlab.render.spectral import scene_nodes
-        from lightlab.validation import spectral_note
+        from lightlab.checks.validation import spectral_note
 
         entry["spectral"] = True
         entry["notes"].append(spectral_note(scene))
@@ -192,10 +192,10 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
         Leave out :data:`SLOW_SCENES` (unless named), the small energy table, two white-furnace
         cases at 4096 spp, no error-against-time; references are used from the cache when fresh.
     bench
-        Measure error against run time (:mod:`lightlab.bench`) for the scenes of
+        Measure error against run time (:mod:`lightlab.results.bench`) for the scenes of
         :data:`BENCH_SCENES` in the run; default: in full runs, not with ``quick``.
     """
-    from lightlab.environment import inspect_environment
+    from lightlab.results.environment import inspect_environment
     from lightlab.progress import progress_bar
 
     t_start = time.perf_counter()
@@ -227,8 +227,8 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
             update(i + 1, len(cases))
     furnace = []
     if with_mitsuba:
-        from lightlab.brdfs import make_brdf
-        from lightlab.mitsuba_bridge.furnace import white_furnace
+        from lightlab.physics.brdfs import make_brdf
+        from lightlab.checks.furnace import white_furnace
 
         cases_wf = FURNACE_CASES[:2] if quick else FURNACE_CASES
         with progress_bar("white furnace", len(cases_wf), progress) as update:
@@ -238,7 +238,7 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
                 update(i + 1, len(cases_wf))
     t_energy = time.perf_counter() - t0
     t0 = time.perf_counter()
-    from lightlab.stability import run_stability
+    from lightlab.checks.stability import run_stability
 
     with progress_bar("stability", 1, progress) as update:
         # quick runs keep Mitsuba's accumulation cases to one pass size (65536 spp)
@@ -246,7 +246,7 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
         update(1, 1)
     t_stability = time.perf_counter() - t0
     t0 = time.perf_counter()
-    from lightlab.scene_colours import colour_document
+    from lightlab.checks.colour_values import colour_document
 
     with progress_bar("colour", 1, progress) as update:
         colour_doc = colour_document(loaded)
@@ -265,7 +265,7 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     energy_curve = None
     bench_scenes = [s.name for s in loaded if s.name in BENCH_SCENES]
     if (not quick if bench is None else bench) and bench_scenes and with_mitsuba:
-        from lightlab.bench import run_bench
+        from lightlab.results.bench import run_bench
 
         with progress_bar("error vs time", 1, progress) as update:
             measured = run_bench(scenes=bench_scenes, budget_spp=1024, seeds=2, progress=update, variant=variant)

@@ -11,14 +11,14 @@ evaluated in the local shading frame (z = surface normal, both directions pointi
 surface) and zero unless both directions lie strictly above the horizon. ``f`` is in 1/sr; it never
 contains the cosine of either direction (renderers multiply by cos theta_i themselves).
 
-``lobe`` is written against an array namespace (:mod:`lightlab.arrays`) so the same formula runs in
+``lobe`` is written against an array namespace (:mod:`lightlab.physics.arrays`) so the same formula runs in
 numpy and inside Mitsuba's JIT.
 
 - :class:`BRDF` base value type; :func:`as_colour` parameter normalisation.
 - :func:`pow_cosine` cos^m from an accurately computed ``1 - cos`` (no loss near cos = 1);
   :func:`scaled_pow_cosine` a normalisation times it.
 
-Precision: ``eval`` takes ``dtype=np.float32`` (:mod:`lightlab.arrays`); every operation then runs
+Precision: ``eval`` takes ``dtype=np.float32`` (:mod:`lightlab.physics.arrays`); every operation then runs
 in float32 and f is capped at the largest float32 (a huge normalisation or a tiny roughness can
 make the true f exceed it).
 """
@@ -31,7 +31,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from lightlab.arrays import NUMPY, Vec3, as_float_array, float_dtype, float_dtype_of, float_max, vec3
+from lightlab.physics.arrays import NUMPY, Vec3, as_float_array, float_dtype, float_dtype_of, float_max, vec3
 
 __all__ = ["BRDF", "Colour", "as_colour", "as_parameter", "pow_cosine", "scaled_pow_cosine"]
 
@@ -233,7 +233,7 @@ class BRDF:
 
         Examples
         --------
-        >>> from lightlab.brdfs import make_brdf
+        >>> from lightlab.physics.brdfs import make_brdf
         >>> f = make_brdf("blinn-phong", exponent=10.0).eval([0, 0, 1.0], [0, 0, 1.0], dtype=np.float32)
         >>> f.dtype, f.tolist()
         (dtype('float32'), [1.0, 1.0, 1.0])

@@ -35,7 +35,7 @@ references: errors below 1e-14 for the Phong and Blinn-Phong families (exponents
 below 1.2e-10 for Beckmann (alpha 1e-3 .. 1), at every incidence 0 .. 89.99 degrees, always below
 the error estimate (itself below 2e-8: the verdict's tolerance is ENERGY_TOLERANCE for all of them).
 
-Other BRDFs (user classes, :mod:`lightlab.brdfs.user`): the lobe is found first. Candidate peaks
+Other BRDFs (user classes, :mod:`lightlab.physics.brdfs.user`): the lobe is found first. Candidate peaks
 of f cos(theta_o) (the mirror direction, the normal, retro-reflection, the user's ``lobe_axis`` and
 ``sample`` hints and a 24 x 48 grid) are ranked; the mirror direction is kept when f or the
 integrand there is at least half the peak's, else a compass search refines the best candidate.
@@ -57,7 +57,7 @@ as in float64 (panel breaks, Gauss nodes and weights, a user BRDF's lobe search:
 geometry), rounded to float32, and everything the integrand does -- directions, the BRDF, cosines,
 Jacobians, weights and the sums -- runs in float32; the rounding floor of the error estimate is
 then 64 float32 ulps (7.6e-6). That shows what single precision costs an albedo (measured in
-:mod:`lightlab.stability`, group ``float32``). A user BRDF gets float32 directions; what its own
+:mod:`lightlab.checks.stability`, group ``float32``). A user BRDF gets float32 directions; what its own
 code does with them is its business (its result is taken in float32).
 
 Public names: :func:`directional_albedo`, :func:`hemispherical_albedo`, :func:`albedo_maximum`,
@@ -83,7 +83,7 @@ import numpy as np
 from numpy.polynomial import polynomial as npoly
 from numpy.polynomial.legendre import leggauss
 
-from lightlab.arrays import NUMPY, Vec3, as_float_array, float_dtype
+from lightlab.physics.arrays import NUMPY, Vec3, as_float_array, float_dtype
 from lightlab.errors import LightlabError
 
 __all__ = [
@@ -360,7 +360,7 @@ class LobeLayout:
 
     Examples
     --------
-    >>> from lightlab.brdfs import make_brdf
+    >>> from lightlab.physics.brdfs import make_brdf
     >>> lay = lobe_layout(make_brdf("blinn-phong", exponent=1e6))
     >>> lay.space, round(lay.sigma, 6)
     ('half', 0.002)
@@ -378,15 +378,15 @@ def lobe_layout(brdf: Any) -> LobeLayout | None:
 
     Examples
     --------
-    >>> from lightlab.brdfs import make_brdf
+    >>> from lightlab.physics.brdfs import make_brdf
     >>> lobe_layout(make_brdf("modified-phong", exponent=100)).sigma
     0.1
     >>> lobe_layout(make_brdf("lambert")) is None
     True
     """
-    from lightlab.brdfs.beckmann import Beckmann
-    from lightlab.brdfs.blinn_phong import BlinnPhong, BlinnPhongExact, NormalizedBlinnPhong
-    from lightlab.brdfs.phong import ModifiedPhong, Phong
+    from lightlab.physics.brdfs.beckmann import Beckmann
+    from lightlab.physics.brdfs.blinn_phong import BlinnPhong, BlinnPhongExact, NormalizedBlinnPhong
+    from lightlab.physics.brdfs.phong import ModifiedPhong, Phong
 
     kind = type(brdf)
     if kind in (Phong, ModifiedPhong):
@@ -510,8 +510,8 @@ def _builtin_albedo(brdf: Any, ti: np.ndarray, dt: np.dtype = _F64) -> tuple[np.
 # ---------------------------------------------------------------------------------------------
 def _evaluator(brdf: Any, dt: np.dtype = _F64) -> tuple[Any, int]:
     """(f(wi (N,3), wo (N,3)) -> (N, C), C) for any BRDF-like object, evaluated in precision dt."""
-    from lightlab.brdfs.base import BRDF
-    from lightlab.brdfs.user import UserBRDF, wrap_brdf
+    from lightlab.physics.brdfs.base import BRDF
+    from lightlab.physics.brdfs.user import UserBRDF, wrap_brdf
 
     if isinstance(brdf, UserBRDF):
         if dt == _F64:
@@ -526,8 +526,8 @@ def _evaluator(brdf: Any, dt: np.dtype = _F64) -> tuple[Any, int]:
 
 def _as_analysable(brdf: Any) -> Any:
     """Built-in BRDFs and UserBRDFs as they are; a spec string loaded; other objects wrapped."""
-    from lightlab.brdfs.base import BRDF
-    from lightlab.brdfs.user import UserBRDF, load_brdf, wrap_brdf
+    from lightlab.physics.brdfs.base import BRDF
+    from lightlab.physics.brdfs.user import UserBRDF, load_brdf, wrap_brdf
 
     if isinstance(brdf, str):
         return load_brdf(brdf, {})
@@ -788,8 +788,8 @@ def _check_angles(theta: np.ndarray, unit: str = "rad") -> None:
 
 def _albedo_channels(brdf: Any, ti: np.ndarray, dt: np.dtype = _F64) -> tuple[np.ndarray, np.ndarray]:
     """(T, C) albedo and error at incidences ti (rad, flat); rho = 0 at ti = pi/2 (f = 0 there)."""
-    from lightlab.brdfs import BRDFS
-    from lightlab.brdfs.base import BRDF
+    from lightlab.physics.brdfs import BRDFS
+    from lightlab.physics.brdfs.base import BRDF
 
     brdf = _as_analysable(brdf)
     builtin = isinstance(brdf, BRDF) and type(brdf) in BRDFS.values()
@@ -812,7 +812,7 @@ def directional_albedo(brdf: Any, theta_i: Any, dtype: Any = np.float64) -> tupl
     Parameters
     ----------
     brdf
-        A built-in BRDF, a :class:`lightlab.brdfs.user.UserBRDF`, or any object with
+        A built-in BRDF, a :class:`lightlab.physics.brdfs.user.UserBRDF`, or any object with
         ``eval(wi, wo)`` (wrapped and validated first).
     theta_i
         Incidence angle(s) in radians, in [0, pi/2], any shape. wi = (sin theta_i, 0, cos theta_i)
@@ -832,7 +832,7 @@ def directional_albedo(brdf: Any, theta_i: Any, dtype: Any = np.float64) -> tupl
 
     Examples
     --------
-    >>> from lightlab.brdfs import make_brdf
+    >>> from lightlab.physics.brdfs import make_brdf
     >>> rho, err = directional_albedo(make_brdf("modified-phong", exponent=1e6), 0.0)
     >>> round(rho, 12), err < 1e-12
     (1.0, True)
@@ -889,7 +889,7 @@ def hemispherical_albedo(brdf: Any, dtype: Any = np.float64) -> tuple[np.ndarray
 
     Examples
     --------
-    >>> from lightlab.brdfs import make_brdf
+    >>> from lightlab.physics.brdfs import make_brdf
     >>> h, err = hemispherical_albedo(make_brdf("lambert", kd=0.5))
     >>> h.round(12).tolist()
     [0.5, 0.5, 0.5]
@@ -996,7 +996,7 @@ def albedo_maximum(brdf: Any, angles_deg: Any = None, dtype: Any = np.float64) -
 
     Examples
     --------
-    >>> from lightlab.brdfs import make_brdf
+    >>> from lightlab.physics.brdfs import make_brdf
     >>> mx = albedo_maximum(make_brdf("normalized-blinn-phong", exponent=8.0))
     >>> round(mx.value, 6), mx.theta_deg
     (1.075, 0.0)
@@ -1129,7 +1129,7 @@ def reciprocity(brdf: Any, _values: Any = None, dtype: Any = np.float64) -> Reci
 
     Examples
     --------
-    >>> from lightlab.brdfs import make_brdf
+    >>> from lightlab.physics.brdfs import make_brdf
     >>> reciprocity(make_brdf("beckmann", alpha=0.01)).relative < 1e-12
     True
     """
@@ -1150,7 +1150,7 @@ def positivity(brdf: Any, _values: Any = None, dtype: Any = np.float64) -> Posit
 
     Examples
     --------
-    >>> from lightlab.brdfs import make_brdf
+    >>> from lightlab.physics.brdfs import make_brdf
     >>> positivity(make_brdf("lambert", kd=0.5)).min_value * math.pi
     0.5
     """
@@ -1188,13 +1188,13 @@ def closed_form_albedo(brdf: Any, theta_i: float) -> tuple[np.ndarray, str] | No
 
     Examples
     --------
-    >>> from lightlab.brdfs import make_brdf
+    >>> from lightlab.physics.brdfs import make_brdf
     >>> rgb, formula = closed_form_albedo(make_brdf("normalized-blinn-phong", exponent=8.0), 0.0)
     >>> round(float(rgb[0]), 12), formula
     (1.075, '(m+8)(2^(-m/2)+m)/((m+2)(m+4))')
     """
-    from lightlab.brdfs.base import BRDF
-    from lightlab.brdfs.blinn_phong import normalisation_exact
+    from lightlab.physics.brdfs.base import BRDF
+    from lightlab.physics.brdfs.blinn_phong import normalisation_exact
 
     if not isinstance(brdf, BRDF):
         return None
@@ -1308,7 +1308,7 @@ class EnergyReport:
 
         Examples
         --------
-        >>> from lightlab.brdfs import make_brdf
+        >>> from lightlab.physics.brdfs import make_brdf
         >>> d = analyse_brdf(make_brdf("lambert", kd=0.5), [0, 60]).to_dict()
         >>> d["albedo"], d["verdict"], d["excess"]
         ([0.5, 0.5], 'conserving', -0.5)
@@ -1341,7 +1341,7 @@ class EnergyReport:
 
         Examples
         --------
-        >>> from lightlab.brdfs import make_brdf
+        >>> from lightlab.physics.brdfs import make_brdf
         >>> print(analyse_brdf(make_brdf("lambert", kd=0.5), [0]).summary().splitlines()[0])
         lambert (kd=0.5, ks=0.0): conserving (max albedo 0.5 at 0 deg, 1 - max = 0.5)
         """
@@ -1413,8 +1413,8 @@ def analyse_brdf(brdf: Any, angles_deg: Any = None, dtype: Any = np.float64) -> 
     Parameters
     ----------
     brdf
-        A built-in BRDF, a :class:`lightlab.brdfs.user.UserBRDF`, a spec string for
-        :func:`lightlab.brdfs.user.load_brdf`, or any object with ``eval(wi, wo)``.
+        A built-in BRDF, a :class:`lightlab.physics.brdfs.user.UserBRDF`, a spec string for
+        :func:`lightlab.physics.brdfs.user.load_brdf`, or any object with ``eval(wi, wo)``.
     angles_deg
         Incidences to report (degrees, in [0, 90]); default :data:`DEFAULT_ANGLES_DEG`. The
         maximum is always searched over the dense default sweep as well.
@@ -1425,11 +1425,11 @@ def analyse_brdf(brdf: Any, angles_deg: Any = None, dtype: Any = np.float64) -> 
     Raises
     ------
     LightlabError
-        An angle outside [0, 90] degrees; a user BRDF that fails (see :mod:`lightlab.brdfs.user`).
+        An angle outside [0, 90] degrees; a user BRDF that fails (see :mod:`lightlab.physics.brdfs.user`).
 
     Examples
     --------
-    >>> from lightlab.brdfs import make_brdf
+    >>> from lightlab.physics.brdfs import make_brdf
     >>> r = analyse_brdf(make_brdf("normalized-blinn-phong", exponent=8.0), [0, 30])
     >>> r.verdict, round(r.excess, 6), r.argmax_deg
     ('gains energy', 0.075, 0.0)

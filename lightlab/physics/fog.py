@@ -38,8 +38,8 @@ from typing import Any
 
 import numpy as np
 
-from lightlab.arrays import float_dtype_of
-from lightlab.brdfs.base import as_colour
+from lightlab.physics.arrays import float_dtype_of
+from lightlab.physics.brdfs.base import as_colour
 
 __all__ = [
     "linear_fog_factor",

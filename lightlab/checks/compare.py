@@ -105,8 +105,8 @@ confidence regions for the means of multivariate normal distributions", JASA 62 
 E. B. Wilson and M. M. Hilferty, "The distribution of chi-square", PNAS 17 (1931).
 
 - :class:`ImageComparison`, :class:`ImageTest`, :func:`compare_image`, :func:`detectable_bias`;
-  :class:`ProbeComparison`, :func:`compare_probe`; :data:`SRGB_TO_XYZ`, :func:`rgb_to_xyz`,
-  :func:`xyz_to_rgb`.
+  :class:`ProbeComparison`, :func:`compare_probe` (colours go to CIE XYZ by
+  :func:`lightlab.physics.colour.rgb_to_xyz`, Mitsuba's matrix).
 """
 
 from __future__ import annotations
@@ -117,12 +117,10 @@ from statistics import NormalDist
 
 import numpy as np
 
-from lightlab.results.schema import FLOAT64_MAX
+from lightlab.physics.colour import rgb_to_xyz
+from lightlab.physics.arrays import FLOAT64_MAX
 
 __all__ = [
-    "SRGB_TO_XYZ",
-    "rgb_to_xyz",
-    "xyz_to_rgb",
     "ImageComparison",
     "ImageTest",
     "compare_image",
@@ -143,13 +141,6 @@ __all__ = [
     "RELMSE_EPSILON",
     "DETERMINISTIC_RTOL",
 ]
-
-SRGB_TO_XYZ = np.array([
-    [0.412453, 0.357580, 0.180423],
-    [0.212671, 0.715160, 0.072169],
-    [0.019334, 0.119193, 0.950227],
-])
-"""Linear sRGB (Rec. 709 primaries, D65) to CIE XYZ, the matrix Mitsuba 3 uses (``mi.srgb_to_xyz``)."""
 
 SIGNIFICANCE = 0.01
 """Family-wise significance level of an image comparison (all of :data:`TESTS` together)."""
@@ -180,30 +171,6 @@ that a probe in the dark does not divide by zero)."""
 DETERMINISTIC_RTOL = 1e-5
 """Relative tolerance for deterministic quantities (probes under delta lights): Mitsuba computes in
 float32; measured agreement on the shipped scenes is below 3e-7."""
-
-
-def rgb_to_xyz(rgb: np.ndarray) -> np.ndarray:
-    """Linear sRGB (..., 3) to CIE XYZ (..., 3).
-
-    Examples
-    --------
-    >>> rgb_to_xyz(np.array([1.0, 1.0, 1.0])).round(4).tolist()
-    [0.9505, 1.0, 1.0888]
-    """
-    return np.asarray(rgb, dtype=float) @ SRGB_TO_XYZ.T
-
-
-def xyz_to_rgb(xyz: np.ndarray) -> np.ndarray:
-    """CIE XYZ (..., 3) to linear sRGB (..., 3): the inverse of :data:`SRGB_TO_XYZ` (Mitsuba's
-    ``xyz_to_srgb`` to its 7 printed digits), so ``rgb_to_xyz(xyz_to_rgb(x))`` returns x.
-
-    Examples
-    --------
-    >>> x = np.array([0.3, 0.2, 0.7])
-    >>> bool(np.allclose(rgb_to_xyz(xyz_to_rgb(x)), x, rtol=1e-14, atol=0.0))
-    True
-    """
-    return np.asarray(xyz, dtype=float) @ np.linalg.inv(SRGB_TO_XYZ).T
 
 
 def _capped(v: float) -> float:

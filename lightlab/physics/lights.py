@@ -55,7 +55,7 @@ precision of the arrays they are given.
 
 Units relative to the lecture: the lecture's ``L = kd (n.l) E_L`` folds the Lambertian 1/pi into
 its light value, ``E_L = E_perp / pi``; here ``L = kd / pi * E_perp * cos(theta_i)`` (see
-:mod:`lightlab.illumination`).
+:mod:`lightlab.physics.illumination`).
 
 References
 ----------
@@ -78,8 +78,8 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
-from lightlab.arrays import as_float_array, float_dtype, float_dtype_of, float_max
-from lightlab.brdfs.base import as_colour, pow_cosine
+from lightlab.physics.arrays import as_float_array, float_dtype, float_dtype_of, float_max
+from lightlab.physics.brdfs.base import as_colour, pow_cosine
 
 __all__ = [
     "D2_MIN",

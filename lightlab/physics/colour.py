@@ -39,7 +39,7 @@ Conventions
   ``absolute=True``).
 - Relative XYZ (the default) follow Mitsuba 3's ``spectrum_to_xyz``: ``XYZ = int s cmf dl /
   Y_NORMALISATION``, so a constant spectrum of 1 has Y = 1. Absolute XYZ are the bare integrals
-  (no K_m: :mod:`lightlab.photometry` multiplies by K_m = 683 lm/W).
+  (no K_m: :mod:`lightlab.physics.photometry` multiplies by K_m = 683 lm/W).
 - Integrals are exact for the product of two piecewise-linear functions, the spectrum's linear
   interpolant and the CMF table's, on the union of their breakpoints (clipped to 360..830 nm).
 - Invalid input (NaN, Inf, negative spectral values, wrong shapes) raises :class:`ValueError`
@@ -93,6 +93,9 @@ __all__ = [
     "Y_NORMALISATION",
     "MATRIX_LINEAR_sRGB_TO_XYZ",
     "MATRIX_XYZ_TO_LINEAR_sRGB",
+    "SRGB_TO_XYZ",
+    "rgb_to_xyz",
+    "xyz_to_rgb",
     "PLANCK_CONSTANT",
     "SPEED_OF_LIGHT",
     "BOLTZMANN_CONSTANT",
@@ -644,7 +647,7 @@ def spectrum_to_XYZ(s: Spectrum, absolute: bool = False) -> np.ndarray:
     Relative (default, Mitsuba 3's ``spectrum_to_xyz``): ``XYZ = int s(l) cmf(l) dl /
     Y_NORMALISATION``, in the spectrum's own unit (W/m^2/sr/nm gives W/m^2/sr-like "Y = radiance
     weighted by ybar"); a constant spectrum of 1 has Y = 1. Absolute: ``int s cmf dl`` (unit x nm,
-    no K_m; :func:`lightlab.photometry.luminous` multiplies Y by K_m).
+    no K_m; :func:`lightlab.physics.photometry.luminous` multiplies Y by K_m).
 
     The integral is exact for the product of the spectrum's linear interpolant and the CMF
     table's, over the union of their breakpoints clipped to 360..830 nm; a line adds
@@ -809,12 +812,48 @@ def xy_to_XYZ(xy: Any, Y: Any = 1.0) -> np.ndarray:
 
 
 # -- sRGB -----------------------------------------------------------------------------------------
+
+SRGB_TO_XYZ = np.array([
+    [0.412453, 0.357580, 0.180423],
+    [0.212671, 0.715160, 0.072169],
+    [0.019334, 0.119193, 0.950227],
+])
+"""Linear sRGB (Rec. 709 primaries, D65) to CIE XYZ, the matrix Mitsuba 3 uses (``mi.srgb_to_xyz``):
+lightlab compares with Mitsuba in XYZ through it (:func:`rgb_to_xyz`), while colorimetry uses
+:data:`MATRIX_LINEAR_sRGB_TO_XYZ`, derived from the primaries."""
+
+
+def rgb_to_xyz(rgb: np.ndarray) -> np.ndarray:
+    """Linear sRGB (..., 3) to CIE XYZ (..., 3).
+
+    Examples
+    --------
+    >>> rgb_to_xyz(np.array([1.0, 1.0, 1.0])).round(4).tolist()
+    [0.9505, 1.0, 1.0888]
+    """
+    return np.asarray(rgb, dtype=float) @ SRGB_TO_XYZ.T
+
+
+def xyz_to_rgb(xyz: np.ndarray) -> np.ndarray:
+    """CIE XYZ (..., 3) to linear sRGB (..., 3): the inverse of :data:`SRGB_TO_XYZ` (Mitsuba's
+    ``xyz_to_srgb`` to its 7 printed digits), so ``rgb_to_xyz(xyz_to_rgb(x))`` returns x.
+
+    Examples
+    --------
+    >>> x = np.array([0.3, 0.2, 0.7])
+    >>> bool(np.allclose(rgb_to_xyz(xyz_to_rgb(x)), x, rtol=1e-14, atol=0.0))
+    True
+    """
+    return np.asarray(xyz, dtype=float) @ np.linalg.inv(SRGB_TO_XYZ).T
+
+
+
 def XYZ_to_linear_sRGB(XYZ: Any) -> np.ndarray:
     """Linear sRGB (IEC 61966-2-1: its primaries, D65 white, no chromatic adaptation) of XYZ.
 
     Uses :data:`MATRIX_XYZ_TO_LINEAR_sRGB`, colour-science's normalised primary matrix of the sRGB
     primaries and D65 (Y of RGB white = 1), inverted. Not clipped: out-of-gamut colours have
-    negative components. Mitsuba's own matrix (``lightlab.compare.SRGB_TO_XYZ``: 0.412453,
+    negative components. Mitsuba's own matrix (:data:`SRGB_TO_XYZ`: 0.412453,
     0.357580, 0.180423, ...) differs in the 4th decimal; the comparison with Mitsuba keeps
     Mitsuba's.
 

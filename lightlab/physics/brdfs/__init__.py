@@ -2,7 +2,7 @@
 BRDFs
 =====
 
-lightlab's BRDF family, each a small frozen value type (:class:`lightlab.brdfs.base.BRDF`) with
+lightlab's BRDF family, each a small frozen value type (:class:`lightlab.physics.brdfs.base.BRDF`) with
 ``eval(wi, wo)`` in the local shading frame, returning f in 1/sr (RGB), zero below the horizon:
 
 ========================  ============================================================  ========
@@ -21,7 +21,7 @@ beckmann                  kd / pi + ks D G1 G1 / (4 cos_i cos_o)                
 
 Units: lightlab works in physical units. The lecture's ``L = kd (n.l) E_L`` folds a factor 1/pi
 into the light's "E_L": its E_L is the physical irradiance of a perpendicular surface divided by
-pi (E_perp = pi E_L, :func:`lightlab.illumination.physical_irradiance`); here
+pi (E_perp = pi E_L, :func:`lightlab.physics.illumination.physical_irradiance`); here
 ``L = f E_perp cos(theta_i)`` with f = kd / pi and E_perp in W/m^2.
 """
 
@@ -29,11 +29,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from lightlab.brdfs.base import BRDF
-from lightlab.brdfs.beckmann import Beckmann
-from lightlab.brdfs.blinn_phong import BlinnPhong, BlinnPhongExact, NormalizedBlinnPhong
-from lightlab.brdfs.lambert import Lambert
-from lightlab.brdfs.phong import ModifiedPhong, Phong
+from lightlab.physics.brdfs.base import BRDF
+from lightlab.physics.brdfs.beckmann import Beckmann
+from lightlab.physics.brdfs.blinn_phong import BlinnPhong, BlinnPhongExact, NormalizedBlinnPhong
+from lightlab.physics.brdfs.lambert import Lambert
+from lightlab.physics.brdfs.phong import ModifiedPhong, Phong
 
 __all__ = ["BRDF", "BRDFS", "make_brdf", "parameter_names"]
 

@@ -28,7 +28,7 @@ Conventions
 -----------
 A spectrum's values are a spectral quantity per nm; its photometric counterpart is
 ``K_m int s(l) V(l) dl``: W/nm -> lm, W/sr/nm -> cd, W/m^2/nm -> lx, W/m^2/sr/nm -> cd/m^2. Its
-radiometric total is ``int s dl`` over its own range (:meth:`lightlab.colour.Spectrum.total`).
+radiometric total is ``int s dl`` over its own range (:meth:`lightlab.physics.colour.Spectrum.total`).
 Invalid input raises :class:`ValueError` with a short message naming the problem.
 
 RGB has no spectrum. For an RGB value lightlab reports ``Y = RGB_LUMINANCE . rgb`` as the
@@ -57,8 +57,8 @@ from typing import Any
 
 import numpy as np
 
-from lightlab.colour import Spectrum, cmf, spectrum_to_XYZ
-from lightlab.lights import AmbientLight, DirectionalLight, PointLight, SpotLight
+from lightlab.physics.colour import Spectrum, cmf, spectrum_to_XYZ
+from lightlab.physics.lights import AmbientLight, DirectionalLight, PointLight, SpotLight
 
 __all__ = [
     "K_m",
@@ -87,7 +87,7 @@ standard air); V(555 nm) = 1 in the CIE table, so 1 W at 555 nm is 683 lm.
 RGB_LUMINANCE: tuple[float, float, float] = (0.2126, 0.7152, 0.0722)
 """The Y row of linear sRGB to XYZ, IEC 61966-2-1's four decimals (sums to 1: RGB white has Y = 1).
 
-:data:`lightlab.colour.MATRIX_LINEAR_sRGB_TO_XYZ` (derived from the primaries and D65) agrees to 4e-5.
+:data:`lightlab.physics.colour.MATRIX_LINEAR_sRGB_TO_XYZ` (derived from the primaries and D65) agrees to 4e-5.
 """
 
 
@@ -137,7 +137,7 @@ def luminous(s: Spectrum) -> float:
 
     W/nm -> lm, W/sr/nm -> cd, W/m^2/nm -> lx, W/m^2/sr/nm -> cd/m^2 (a line's power in W, W/sr,
     ... gives ``K_m V(lambda0) power``). Exact for the piecewise-linear spectrum
-    (:func:`lightlab.colour.spectrum_to_XYZ` with ``absolute=True``, times K_m).
+    (:func:`lightlab.physics.colour.spectrum_to_XYZ` with ``absolute=True``, times K_m).
 
     Parameters
     ----------
@@ -188,7 +188,7 @@ def luminous_efficacy(s: Spectrum) -> float:
 K_D65: float = luminous_efficacy(Spectrum.illuminant("D65"))
 """Luminous efficacy of CIE D65 over 360..830 nm, lm/W (about 184.4): the assumption for RGB lights.
 
-D65 as :meth:`lightlab.colour.Spectrum.illuminant` gives it (colour-science's table to 780 nm,
+D65 as :meth:`lightlab.physics.colour.Spectrum.illuminant` gives it (colour-science's table to 780 nm,
 continued to 830 nm by the CIE daylight formula, as the CIE's own table is).
 """
 
@@ -470,19 +470,18 @@ _RGB_BASIS = "RGB, assumed D65 white"
 
 
 def _is_area_light(light: Any) -> bool:
-    # imported here, not at the top: the scene package may come to import this module
-    from lightlab.scene.schema import AreaLight
-
-    return isinstance(light, AreaLight)
+    """An area light (:class:`lightlab.scene.schema.AreaLight`) by its ``kind``: physics knows no
+    Scene."""
+    return getattr(light, "kind", None) == "area"
 
 
 def light_table(light: Any, spectrum: Spectrum | None = None, area_m2: float | None = None) -> list[LightRow]:
     """The radiometric and photometric values of a lightlab light.
 
-    - :class:`~lightlab.lights.PointLight`: intensity I (W/sr -> cd) and flux 4 pi I (W -> lm).
-    - :class:`~lightlab.lights.SpotLight`: peak (on-axis) intensity (W/sr -> cd) and
+    - :class:`~lightlab.physics.lights.PointLight`: intensity I (W/sr -> cd) and flux 4 pi I (W -> lm).
+    - :class:`~lightlab.physics.lights.SpotLight`: peak (on-axis) intensity (W/sr -> cd) and
       ``light.flux()`` = I x profile solid angle (W -> lm).
-    - :class:`~lightlab.lights.DirectionalLight`, :class:`~lightlab.lights.AmbientLight`:
+    - :class:`~lightlab.physics.lights.DirectionalLight`, :class:`~lightlab.physics.lights.AmbientLight`:
       irradiance (W/m^2 -> lx).
     - :class:`lightlab.scene.schema.AreaLight`: radiance (W/(m^2 sr) -> cd/m^2) and, with
       ``area_m2``, the flux ``pi L A`` of a one-sided Lambertian emitter (W -> lm).

@@ -19,7 +19,7 @@ The half vector is defined whenever both directions are strictly above the horiz
 cancellation near the normal.
 
 Related: the Beckmann roughness with the same lobe width is alpha^2 = 2 / (m + 2)
-(Walter et al. 2007), :func:`lightlab.brdfs.beckmann.alpha_from_exponent`.
+(Walter et al. 2007), :func:`lightlab.physics.brdfs.beckmann.alpha_from_exponent`.
 """
 
 from __future__ import annotations
@@ -28,9 +28,9 @@ import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from lightlab.arrays import NUMPY, Vec3
-from lightlab.brdfs.base import BRDF, scaled_pow_cosine
-from lightlab.brdfs.phong import _check_exponent
+from lightlab.physics.arrays import NUMPY, Vec3
+from lightlab.physics.brdfs.base import BRDF, scaled_pow_cosine
+from lightlab.physics.brdfs.phong import _check_exponent
 
 __all__ = [
     "BlinnPhong",

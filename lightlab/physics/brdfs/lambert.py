@@ -13,8 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from lightlab.arrays import NUMPY, Vec3
-from lightlab.brdfs.base import BRDF
+from lightlab.physics.arrays import NUMPY, Vec3
+from lightlab.physics.brdfs.base import BRDF
 
 __all__ = ["Lambert"]
 
