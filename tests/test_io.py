@@ -1,7 +1,7 @@
 """``lightlab.io``: OpenEXR round trips and corruption, the PNG writer, sRGB and the preview tone map.
 
 The PNG checks decode the written bytes with a minimal independent decoder (chunk walk, CRC-32,
-zlib, filter type 0); the sRGB checks use the IEC 61966-2-1 closed form written out here.
+zlib and the five row filters); the sRGB checks use the IEC 61966-2-1 closed form written out here.
 """
 
 from __future__ import annotations
@@ -229,7 +229,7 @@ class TestExr:
 
 
 def decode_png(data: bytes) -> tuple[dict, np.ndarray]:
-    """Minimal PNG decoder: 8-bit RGB, non-interlaced, filter type 0 on every row; checks CRCs."""
+    """Minimal PNG decoder, written here: 8-bit RGB, non-interlaced, the five row filters; checks CRCs."""
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     pos, chunks = 8, []
     while pos < len(data):
@@ -245,9 +245,29 @@ def decode_png(data: bytes) -> tuple[dict, np.ndarray]:
     raw = zlib.decompress(b"".join(body for kind, body in chunks if kind == b"IDAT"))
     stride = 1 + 3 * width
     assert len(raw) == height * stride
-    rows = [raw[r * stride : (r + 1) * stride] for r in range(height)]
-    assert all(row[0] == 0 for row in rows)  # filter type 0 (None)
-    pixels = np.frombuffer(b"".join(row[1:] for row in rows), dtype=np.uint8).reshape(height, width, 3)
+    # undo each row's filter (PNG spec section 7.3: None, Sub, Up, Average, Paeth; 3 bytes per pixel)
+    out = np.zeros((height, 3 * width), dtype=np.int64)
+    for r in range(height):
+        kind, line = raw[r * stride], np.frombuffer(raw[r * stride + 1 : (r + 1) * stride], np.uint8).astype(np.int64)
+        up = out[r - 1] if r else np.zeros(3 * width, np.int64)
+        assert kind in (0, 1, 2, 3, 4), kind
+        for i in range(3 * width):
+            a = out[r, i - 3] if i >= 3 else 0
+            b, c = up[i], (up[i - 3] if i >= 3 else 0)
+            if kind == 0:
+                pred = 0
+            elif kind == 1:
+                pred = a
+            elif kind == 2:
+                pred = b
+            elif kind == 3:
+                pred = (a + b) // 2
+            else:
+                p_ = a + b - c
+                pa, pb, pc = abs(p_ - a), abs(p_ - b), abs(p_ - c)
+                pred = a if pa <= pb and pa <= pc else (b if pb <= pc else c)
+            out[r, i] = (line[i] + pred) % 256
+    pixels = out.astype(np.uint8).reshape(height, width, 3)
     return ihdr, pixels
 
 

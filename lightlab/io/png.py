@@ -2,7 +2,7 @@
 PNG previews
 ============
 
-A dependency-free PNG writer (``zlib`` + ``struct``) for 8-bit RGB images, the sRGB transfer curve,
+A PNG writer for 8-bit RGB images (Pillow's encoder, marked sRGB), the sRGB transfer curve,
 and the one tone mapping lightlab uses for human previews of linear renders. Previews are for
 eyes only: every comparison is done on the linear float images (:mod:`lightlab.io.exr`).
 
@@ -22,9 +22,8 @@ References
 
 from __future__ import annotations
 
+import io
 import os
-import struct
-import zlib
 from pathlib import Path
 
 import numpy as np
@@ -37,23 +36,23 @@ __all__ = ["write_png", "srgb_encode", "auto_exposure", "preview_png", "LUMINANC
 LUMINANCE_WEIGHTS = (0.2126, 0.7152, 0.0722)
 """Rec. 709 / sRGB relative-luminance weights of linear R, G, B."""
 
-_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-
-
-def _chunk(kind: bytes, data: bytes) -> bytes:
-    """One PNG chunk: length, type, data, CRC-32 over type and data."""
-    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
-
-
 def _encode_png(rgb8: np.ndarray) -> bytes:
-    """The bytes of an 8-bit truecolour, non-interlaced PNG (filter type 0 on every row)."""
-    height, width, _ = rgb8.shape
-    ihdr = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)  # depth 8, colour type 2 (RGB)
-    rows = np.zeros((height, 1 + 3 * width), dtype=np.uint8)  # first byte of each row: filter 0
-    rows[:, 1:] = rgb8.reshape(height, 3 * width)
-    srgb = _chunk(b"sRGB", b"\x00")  # rendering intent: perceptual
-    idat = _chunk(b"IDAT", zlib.compress(rows.tobytes(), 6))
-    return _SIGNATURE + _chunk(b"IHDR", ihdr) + srgb + idat + _chunk(b"IEND", b"")
+    """The bytes of an 8-bit truecolour PNG marked as sRGB (Pillow's encoder: the only importer of
+    Pillow in lightlab)."""
+    from PIL import Image  # Pillow comes with matplotlib; imported when a preview is written
+
+    buffer = io.BytesIO()
+    # the sRGB chunk's rendering intent 0 (perceptual): the values are sRGB-encoded (srgb_encode)
+    Image.fromarray(rgb8, "RGB").save(buffer, format="PNG", compress_level=6, pnginfo=_srgb_info())
+    return buffer.getvalue()
+
+
+def _srgb_info():
+    from PIL import PngImagePlugin
+
+    info = PngImagePlugin.PngInfo()
+    info.add(b"sRGB", b"\x00")
+    return info
 
 
 def write_png(path: str | os.PathLike, rgb8) -> Path:
