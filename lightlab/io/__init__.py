@@ -6,13 +6,15 @@ Reading and writing the images lightlab produces, one file format per module:
 
 - :mod:`lightlab.io.exr`  linear float32 RGB OpenEXR images with string/number metadata (the only
   importer of OpenEXR, imported lazily)
-- :mod:`lightlab.io.png`  a dependency-free 8-bit sRGB PNG writer for human previews
+- :mod:`lightlab.io.png`  8-bit sRGB PNG previews for eyes (the only importer of Pillow)
 
 Both write atomically through :func:`replace_atomically`: the data goes to a temporary file in the
 destination folder, which then replaces the destination in one ``os.replace``, so a failed write
 never leaves a half-written file or destroys the previous one.
 
 - :func:`replace_atomically`
+
+May import: :mod:`lightlab.physics` (the sRGB transfer curve of previews), :mod:`lightlab.errors`.
 
 References
 ----------

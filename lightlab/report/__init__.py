@@ -15,6 +15,9 @@ shading models, error against run time, numerical stability, environment.
 - :func:`build_page` (:mod:`lightlab.report.page`); :func:`build_energy_page` (``lightlab energy --html``); the parts: :mod:`lightlab.report.sections`
   (what each section shows), :mod:`lightlab.report.plots` (inline SVG), :mod:`lightlab.report.images`
   (PNG previews), ``templates/`` (the page, its CSS and JavaScript).
+
+May import every layer below it (it reads the results document; lightlab.report.images reads the
+EXR artefacts); nothing imports it but the CLI.
 """
 
 from lightlab.report.energy_page import build_energy_page

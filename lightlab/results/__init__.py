@@ -6,7 +6,10 @@ The versioned results document of a validation run (``results.json``): measured 
 second. The HTML report is built from it alone (:mod:`lightlab.report`), so a run can be re-published
 with ``lightlab report --from DIR/results.json``. Every document lightlab writes is checked against
 the schema before it is written (:func:`write_results`: nothing is written when it fails) and every
-document it reads is checked after reading (:func:`read_results`).
+document it reads is checked after reading (:func:`read_results`). The package also holds the run
+that measures it (:mod:`lightlab.results.measure`), the benchmark (:mod:`lightlab.results.bench`)
+and the environment record (:mod:`lightlab.results.environment`). May import every layer up to and
+including :mod:`lightlab.checks`; only the report and the CLI import it.
 
 Schema version 2
 ----------------
