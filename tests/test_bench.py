@@ -2,7 +2,7 @@
 
 What is checked, and where the expected values come from:
 
-- :func:`~lightlab.results.bench.slope_fit` on synthetic curves ``e = 3 t^-0.5 (1 + sigma eps)``: the slope
+- :func:`~lightlab.checks.statistics.fit_slope` (the bench's slope fit) on synthetic curves ``e = 3 t^-0.5 (1 + sigma eps)``: the slope
   is -0.5 within a tolerance derived from the noise (the least-squares standard error
   ``sigma / sqrt(Sxx)`` in log space, times 5), and the reported standard error matches that
   prediction; exact power laws give their exponent to rounding.
@@ -28,9 +28,9 @@ from lightlab.results.bench import (
     closed_form_image,
     extrapolate_time,
     main_lines,
-    slope_fit,
     time_to_threshold,
 )
+from lightlab.checks.statistics import fit_slope as slope_fit
 
 
 # ---------------------------------------------------------------------------------------------
@@ -104,7 +104,7 @@ def test_unbounded_figures_are_capped_or_null():
     t = np.array([1.0, 4.0, 16.0])
     # a nearly flat fit: the time to reach a low error overflows exp: capped, not an OverflowError
     assert extrapolate_time(t, 3.0 * t**-1e-6, 1e-300) == FLOAT64_MAX
-    # two points: no standard error of the slope (slope_fit's NaN): null, and why
+    # two points: no standard error of the slope (fit_slope's NaN): null, and why
     two = _slope([1.0, 4.0], [1.0, 0.5])
     assert two["standard_error"] is None and "two points" in two["standard_error_note"]
     assert _number(two["slope"])
@@ -248,3 +248,41 @@ def test_main_lines(tiny_result):
     for label in result["scenes"]:
         assert sum(line.startswith(f"{label}: lightlab") for line in lines) == 1
     assert any(line.startswith("energy table:") for line in lines)
+
+
+def test_run_bench_measures_the_scene_objects_it_is_given(monkeypatch):
+    """A Scene passed to run_bench is measured as it is, never reloaded by its name (a user scene
+    named like a shipped one keeps its own content); names are loaded once, at the top."""
+    import dataclasses
+
+    import lightlab.scene as scene_pkg
+    from lightlab.results import bench
+    from lightlab.scene import load_scene
+
+    shipped = load_scene("radiance_invariance")
+    mine = dataclasses.replace(shipped, description="a user's scene with a shipped name")
+    assert bench._scenes([mine], tiny=False) == [mine]
+    assert bench._scenes([mine], tiny=False)[0] is mine
+    calls = []
+    real = scene_pkg.load_scene
+    monkeypatch.setattr(scene_pkg, "load_scene", lambda p: calls.append(p) or real(p))
+    got = bench._scenes(["radiance_invariance", mine], tiny=False)
+    assert calls == ["radiance_invariance"] and got[0] == shipped and got[1] is mine
+
+
+def test_energy_sweep_passes_its_rules_and_patches_nothing():
+    from lightlab.checks.energy import engine
+    from lightlab.physics.brdfs import make_brdf
+    from lightlab.results.bench import _energy_rules
+
+    before = (engine.RULE_HIGH, engine.RULE_LOW)
+    rules = _energy_rules(4)
+    assert rules == ((4, 4, 4), (3, 3, 3))
+    brdf = make_brdf("modified-phong", kd=0.0, ks=1.0, exponent=100.0)
+    low, _ = engine.directional_albedo(brdf, 0.3, rules=rules)
+    prod, _ = engine.directional_albedo(brdf, 0.3)
+    assert (engine.RULE_HIGH, engine.RULE_LOW) == before
+    assert prod == engine.directional_albedo(brdf, 0.3, rules=before)[0]
+    assert low != prod  # a coarser rule gives another value
+    with pytest.raises(ValueError):
+        engine.directional_albedo(brdf, 0.3, rules=((4, 4), (3, 3)))

@@ -2,31 +2,69 @@
 Statistics of the checks
 ========================
 
-The fits the checks judge by: :func:`fit_slope` (a log-log slope and its standard error).
+The fits the checks judge by: :func:`fit_slope` (a log-log slope and its standard error; the
+probes' inverse-square fit and the benchmark's error-against-time curves use it alike).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
-__all__ = ["fit_slope"]
+__all__ = ["fit_slope", "positive_pairs"]
 
 
-def fit_slope(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+def positive_pairs(x: Sequence[Any], y: Sequence[Any]) -> tuple[np.ndarray, np.ndarray]:
+    """The points of (x, y) a log-log fit can use: both finite and positive (a None y is missing).
+
+    Examples
+    --------
+    >>> positive_pairs([1.0, 2.0, 0.0, 4.0], [1.0, None, 3.0, 0.5])
+    (array([1., 4.]), array([1. , 0.5]))
+    """
+    t = np.asarray(x, dtype=float)
+    e = np.asarray([np.nan if v is None else v for v in y], dtype=float)
+    ok = np.isfinite(t) & np.isfinite(e) & (t > 0) & (e > 0)
+    return t[ok], e[ok]
+
+
+def fit_slope(x: Sequence[Any], y: Sequence[Any]) -> tuple[float, float]:
     """Least-squares slope of log y against log x, and its standard error.
+
+    Points with a non-positive, non-finite or missing (None) x or y are left out
+    (:func:`positive_pairs`). With ``X = log x``, ``Y = log y`` over the n points left, the slope is
+    ``Sxy / Sxx`` and its standard error ``sqrt(RSS / (n - 2) / Sxx)`` (NaN with only two points:
+    they leave no residual to estimate it from).
+
+    Raises
+    ------
+    ValueError
+        Fewer than two usable points, or all at one x.
 
     Examples
     --------
     >>> d = np.array([0.1, 1.0, 10.0]); s, se = fit_slope(d, 3.0 / d**2)
     >>> round(s, 12), se < 1e-12
     (-2.0, True)
+    >>> s, se = fit_slope([1.0, 4.0, 16.0], [3.0, 1.5, 0.75])
+    >>> round(s, 12), round(se, 12)
+    (-0.5, 0.0)
+    >>> fit_slope([1.0, 4.0], [1.0, 0.5])[1]
+    nan
     """
-    lx, ly = np.log(np.asarray(x, float)), np.log(np.asarray(y, float))
-    A = np.stack([lx, np.ones_like(lx)], axis=1)
-    coef, *_ = np.linalg.lstsq(A, ly, rcond=None)
-    resid = ly - A @ coef
-    s2 = float(resid @ resid) / max(len(lx) - 2, 1)
-    var = s2 * np.linalg.inv(A.T @ A)[0, 0]
-    return float(coef[0]), float(math.sqrt(max(var, 0.0)))
+    t, e = positive_pairs(x, y)
+    if t.size < 2:
+        raise ValueError(f"fit_slope needs two points with positive x and y, got {t.size}")
+    lx, ly = np.log(t), np.log(e)
+    xm = lx.mean()
+    sxx = float(np.sum((lx - xm) ** 2))
+    if sxx <= 0:
+        raise ValueError("fit_slope: all points at one x")
+    slope = float(np.sum((lx - xm) * (ly - ly.mean())) / sxx)
+    if t.size == 2:
+        return slope, math.nan
+    resid = ly - (ly.mean() + slope * (lx - xm))
+    return slope, math.sqrt(float(np.sum(resid * resid)) / (t.size - 2) / sxx)

@@ -56,7 +56,8 @@ Derived figures
 ---------------
 Time to reach a threshold: the first crossing, interpolated log-log between measured points
 (:func:`time_to_threshold`); where Mitsuba never reaches it within the budget, its time is
-extrapolated with the fitted line of log error against log time (:func:`slope_fit`; expect about
+extrapolated with the fitted line of log error against log time
+(:func:`lightlab.checks.statistics.fit_slope`; expect about
 -0.5 for Monte Carlo) and marked ``extrapolated``. lightlab's curve is never extrapolated (it is
 not a power law). Targets: lightlab reaches 1e-4 rel L2 at least 100x sooner than Mitsuba (per
 image), and the energy table to 1e-6 at least 1000x sooner than Mitsuba's sample weights.
@@ -65,7 +66,7 @@ Timing hygiene: both sides run in one process, one after the other on the same m
 Mitsuba's Dr.Jit thread count is recorded (``threads``); lightlab is numpy in one thread. Tests
 check shapes, never timing values.
 
-- :func:`run_bench`, :func:`main_lines`, :func:`slope_fit`, :func:`time_to_threshold`,
+- :func:`run_bench`, :func:`main_lines`, :func:`time_to_threshold`,
   :func:`extrapolate_time`, :func:`closed_form_image`, :func:`bench_image`, :func:`bench_energy`.
 """
 
@@ -73,22 +74,22 @@ from __future__ import annotations
 
 import math
 import os
-import platform
 import statistics
 import time
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
 from lightlab.checks.compare import RELMSE_EPSILON, rel_l2, relmse
+from lightlab.checks.statistics import fit_slope, positive_pairs
 from lightlab.physics.colour import rgb_to_xyz
 from lightlab.physics.arrays import FLOAT64_MAX
+from lightlab.physics.radiometry import solid_angle_polygon
 from lightlab.scene.schema import Camera, Scene
 
 __all__ = [
-    "run_bench", "main_lines", "slope_fit", "time_to_threshold", "extrapolate_time", "closed_form_image",
+    "run_bench", "main_lines", "time_to_threshold", "extrapolate_time", "closed_form_image",
     "bench_image", "bench_energy", "THRESHOLDS", "IMAGE_TARGET", "ENERGY_TARGET", "LIGHTLAB_SETTINGS",
     "LIGHTLAB_CONVERGED", "ENERGY_CASES", "ENERGY_ORDERS", "ENERGY_SAMPLES", "SWEEP_SEED_BASE",
     "TRUTH_SEED_BASE",
@@ -143,50 +144,11 @@ Progress = Callable[[int, int], None]
 # ---------------------------------------------------------------------------------------------
 # Curve analysis
 # ---------------------------------------------------------------------------------------------
-def _positive_pairs(seconds: Sequence[float], errors: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
-    t = np.asarray(seconds, dtype=float)
-    e = np.asarray([np.nan if v is None else v for v in errors], dtype=float)
-    ok = np.isfinite(t) & np.isfinite(e) & (t > 0) & (e > 0)
-    return t[ok], e[ok]
-
-
-def slope_fit(seconds: Sequence[float], errors: Sequence[float]) -> tuple[float, float]:
-    """Least-squares slope of log(error) against log(seconds), and its standard error.
-
-    Points with a non-positive or missing time or error are left out. The standard error is
-    ``sqrt(RSS / (n - 2) / Sxx)`` (NaN with only two points).
-
-    Raises
-    ------
-    ValueError
-        Fewer than two usable points, or all at one time.
-
-    Examples
-    --------
-    >>> s, se = slope_fit([1.0, 4.0, 16.0], [3.0, 1.5, 0.75])
-    >>> round(s, 12), round(se, 12)
-    (-0.5, 0.0)
-    """
-    t, e = _positive_pairs(seconds, errors)
-    if t.size < 2:
-        raise ValueError(f"slope_fit needs two points with positive time and error, got {t.size}")
-    x, y = np.log(t), np.log(e)
-    xm = x.mean()
-    sxx = float(np.sum((x - xm) ** 2))
-    if sxx <= 0:
-        raise ValueError("slope_fit: all points at one time")
-    slope = float(np.sum((x - xm) * (y - y.mean())) / sxx)
-    if t.size == 2:
-        return slope, math.nan
-    resid = y - (y.mean() + slope * (x - xm))
-    return slope, math.sqrt(float(np.sum(resid * resid)) / (t.size - 2) / sxx)
-
-
 def _fit_line(seconds: Sequence[float], errors: Sequence[float]) -> tuple[float, float] | None:
     """(slope, intercept) of log e = intercept + slope log t, or None."""
-    t, e = _positive_pairs(seconds, errors)
+    t, e = positive_pairs(seconds, errors)
     try:
-        slope, _ = slope_fit(t, e)
+        slope, _ = fit_slope(t, e)
     except ValueError:
         return None
     return slope, float(np.mean(np.log(e)) - slope * np.mean(np.log(t)))
@@ -321,12 +283,12 @@ def _times(seconds: Sequence[float], errors: Sequence[float], thresholds: Sequen
 
 def _slope(seconds: Sequence[float], errors: Sequence[float]) -> dict:
     try:
-        s, se = slope_fit(seconds, errors)
+        s, se = fit_slope(seconds, errors)
     except ValueError as exc:
         return {"slope": None, "standard_error": None, "points": 0, "note": str(exc)}
     out = {"slope": s, "standard_error": se if math.isfinite(se) else None,
-           "points": int(_positive_pairs(seconds, errors)[0].size)}
-    if out["standard_error"] is None:  # slope_fit's NaN: two points leave no residual
+           "points": int(positive_pairs(seconds, errors)[0].size)}
+    if out["standard_error"] is None:  # fit_slope's NaN: two points leave no residual
         out["standard_error_note"] = "null: two points leave no residual to estimate it from"
     return out
 
@@ -334,14 +296,6 @@ def _slope(seconds: Sequence[float], errors: Sequence[float]) -> dict:
 # ---------------------------------------------------------------------------------------------
 # The closed-form truth
 # ---------------------------------------------------------------------------------------------
-def _solid_angle_triangle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Solid angle of triangles (..., 3) seen from the origin (Van Oosterom & Strackee 1983)."""
-    la, lb, lc = (np.linalg.norm(v, axis=-1) for v in (a, b, c))
-    num = np.abs(np.sum(a * np.cross(b, c), axis=-1))
-    den = la * lb * lc + np.sum(a * b, -1) * lc + np.sum(a * c, -1) * lb + np.sum(b * c, -1) * la
-    return 2.0 * np.arctan2(num, den)
-
-
 def closed_form_image(scene: Scene, camera: Camera) -> tuple[np.ndarray, str] | None:
     """The exact pixel-footprint image where the scene has one, with its formula; else None.
 
@@ -350,7 +304,8 @@ def closed_form_image(scene: Scene, camera: Camera) -> tuple[np.ndarray, str] | 
     footprint on it: the film then maps linearly onto the plane, so the box-filtered pixel is the
     area average over its patch of ``L = kd I cos(theta) / (pi r^2)``, and since
     ``cos(theta) dA / r^2 = d omega``, that average is ``kd I Omega / (pi A)`` with Omega the solid
-    angle of the patch from the light (two triangles) and A its area.
+    angle of the patch (a planar quadrilateral) from the light
+    (:func:`lightlab.physics.radiometry.solid_angle_polygon`) and A its area.
 
     Examples
     --------
@@ -405,8 +360,7 @@ def closed_form_image(scene: Scene, camera: Camera) -> tuple[np.ndarray, str] | 
         q = np.asarray(light.position, dtype=float)
         if float(np.dot(q - centre, n)) <= 0:
             continue  # behind the one-sided surface: no light
-        omega = (_solid_angle_triangle(p00 - q, p01 - q, p11 - q)
-                 + _solid_angle_triangle(p00 - q, p11 - q, p10 - q))
+        omega = solid_angle_polygon(q, np.stack([p00, p01, p11, p10], axis=-2))
         img += (omega / area)[..., None] * np.asarray(light.intensity, dtype=float)
     return img * kd / math.pi, "kd I Omega / (pi A)"
 
@@ -783,27 +737,20 @@ def _median_time(fn: Callable[[], Any], budget_s: float = 0.3, max_repeats: int 
     return out, statistics.median(times), len(times)
 
 
-@contextmanager
-def _energy_rules(order: int) -> Iterator[None]:
-    """Run :func:`lightlab.checks.energy.engine.directional_albedo` with Gauss order ``order`` per panel (every
-    axis of :data:`lightlab.checks.energy.engine.RULE_HIGH`) and ``3 order / 4`` for its error estimate (the
-    production pair is about that ratio); restored afterwards.
+def _energy_rules(order: int) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """The ``rules`` argument of :func:`lightlab.checks.energy.engine.directional_albedo` for Gauss
+    order ``order`` per panel (every axis of :data:`lightlab.checks.energy.engine.RULE_HIGH`) and
+    ``3 order / 4`` for its error estimate (the production pair is about that ratio).
 
-    Raises
-    ------
-    AttributeError
-        lightlab.checks.energy.engine has no such rules any more (the sweep is then skipped).
+    Examples
+    --------
+    >>> _energy_rules(8)
+    ((8, 8, 8), (6, 6, 6))
     """
     from lightlab.checks.energy import engine as energy
 
-    saved = (energy.RULE_HIGH, energy.RULE_LOW)
-    axes = len(tuple(saved[0]))
-    energy.RULE_HIGH = (int(order),) * axes
-    energy.RULE_LOW = (max(1, (3 * int(order)) // 4),) * axes
-    try:
-        yield
-    finally:
-        energy.RULE_HIGH, energy.RULE_LOW = saved
+    axes = len(tuple(energy.RULE_HIGH))
+    return (int(order),) * axes, (max(1, (3 * int(order)) // 4),) * axes
 
 
 def _albedo_g(value: Any) -> float:
@@ -842,8 +789,8 @@ def bench_energy(cases: Sequence[tuple[str, dict, float]] = ENERGY_CASES, sample
         if lobe_layout(brdf) is not None:
             try:
                 for order in orders:
-                    with _energy_rules(order):
-                        (val, _), t, k = _median_time(lambda: directional_albedo(brdf, theta))
+                    rules = _energy_rules(order)
+                    (val, _), t, k = _median_time(lambda: directional_albedo(brdf, theta, rules=rules))
                     val = _albedo_g(val)
                     curve.append({"order": int(order), "seconds": t, "repeats": k, "albedo": val,
                                   "error": abs(val - truth)})
@@ -977,17 +924,28 @@ def _clean(v: Any) -> Any:
     return v
 
 
-def run_bench(scenes: Sequence[str] | None = None, budget_spp: int = 4096, seeds: int = 3, tiny: bool = False,
-              progress: Progress | None = None, *, truth_spp: int | None = None, energy: bool = True,
-              energy_samples: Sequence[int] | None = None, repeats: int = 3, variant: str | None = None,
-              threads: int | None = None) -> dict:
+def _scenes(scenes: Sequence[Scene | str | os.PathLike] | None, tiny: bool) -> list[Scene]:
+    """The benchmark's scenes as Scene objects: a Scene as it is, a name or path loaded once here
+    (default: lambert_sphere and radiance_invariance with ``tiny``, else every shipped scene)."""
+    from lightlab.scene import load_scene, reference_scene_paths
+
+    items = list(scenes) if scenes is not None else (
+        ["lambert_sphere", "radiance_invariance"] if tiny else list(reference_scene_paths()))
+    return [s if isinstance(s, Scene) else load_scene(s) for s in items]
+
+
+def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_spp: int = 4096, seeds: int = 3,
+              tiny: bool = False, progress: Progress | None = None, *, truth_spp: int | None = None,
+              energy: bool = True, energy_samples: Sequence[int] | None = None, repeats: int = 3,
+              variant: str | None = None, threads: int | None = None, environment: dict | None = None) -> dict:
     """Run the error-against-time benchmark.
 
     Parameters
     ----------
     scenes
-        Scene names or paths (default: every shipped scene with a camera; those without a Mitsuba
-        counterpart are listed under ``skipped`` with the reason).
+        Scene objects (measured as they are, e.g. the ones a suite run already loaded), or names or
+        paths of scene files (loaded once, here); default: every shipped scene with a camera. Those
+        without a Mitsuba counterpart are listed under ``skipped`` with the reason.
     budget_spp
         Largest Mitsuba spp of the sweep (1, 4, 16, ... up to it).
     seeds
@@ -1009,20 +967,25 @@ def run_bench(scenes: Sequence[str] | None = None, budget_spp: int = 4096, seeds
         Timed lightlab renders per setting (median; fewer for slow ones).
     variant, threads
         Mitsuba variant, and a Dr.Jit thread count to set (default: leave as is).
+    environment
+        The run's environment (:meth:`lightlab.results.environment.Environment.to_dict`; default:
+        :func:`~lightlab.results.environment.inspect_environment`'s), recorded as ``machine``.
 
     Returns
     -------
     dict
         JSON-ready: ``scenes`` (per image: ``error_vs_time``, ``derived``, ``target``), ``skipped``,
-        ``energy``, ``targets``, ``machine``, ``parameters``, ``seconds``.
+        ``energy``, ``targets``, ``machine`` (the environment, as a results document records it),
+        ``parameters``, ``seconds``.
     """
     from lightlab.mitsuba_bridge.runtime import active_variant, mitsuba, set_threads, versions
     from lightlab.mitsuba_bridge.runtime import threads as thread_count
     from lightlab.mitsuba_bridge.translate import Untranslatable
-    from lightlab.scene import load_scene, reference_scene_paths
     from lightlab.checks.validation import comparable_scene
 
     start = time.perf_counter()
+    given = scenes is not None
+    scenes = _scenes(scenes, tiny)  # names and paths loaded once, before anything runs
     mitsuba(variant)
     if threads:
         set_threads(threads)
@@ -1039,14 +1002,11 @@ def run_bench(scenes: Sequence[str] | None = None, budget_spp: int = 4096, seeds
         cases = ENERGY_CASES
         esamples = tuple(energy_samples or ENERGY_SAMPLES)
         orders = ENERGY_ORDERS
-    names = list(scenes) if scenes is not None else (
-        ["lambert_sphere", "radiance_invariance"] if tiny else [p.stem for p in reference_scene_paths()])
     loaded = []
     skipped: dict[str, str] = {}
-    for name in names:
-        s = load_scene(name)
+    for s in scenes:
         if not s.cameras:
-            if scenes is not None:
+            if given:
                 skipped[s.name] = "no camera (probes only)"
             continue
         s, notes = comparable_scene(s)
@@ -1084,12 +1044,13 @@ def run_bench(scenes: Sequence[str] | None = None, budget_spp: int = 4096, seeds
     targets["images_summary"] = {
         "met": sum(1 for m in met if m is True), "missed": sum(1 for m in met if m is False),
         "not_measurable": sum(1 for m in met if m is None), "total": len(met)}
-    import sys
+    if environment is None:
+        from lightlab.results.environment import inspect_environment
 
+        environment = inspect_environment().to_dict()
     result = {
         "version": 1,
-        "machine": {"platform": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count(),
-                    "python": sys.version.split()[0], "numpy": np.__version__},
+        "machine": dict(environment),
         "mitsuba": {"variant": active_variant(), "threads": thread_count(), **versions()},
         "parameters": {"budget_spp": budget_spp, "seeds": seeds, "tiny": tiny,
                        "truth_spp": truth_spp or max(16 * budget_spp, 65536),

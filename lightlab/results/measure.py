@@ -263,12 +263,13 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     t_selftest = time.perf_counter() - t0
     t0 = time.perf_counter()
     energy_curve = None
-    bench_scenes = [s.name for s in loaded if s.name in BENCH_SCENES]
+    bench_scenes = [s for s in loaded if s.name in BENCH_SCENES]  # the Scene objects measured above
     if (not quick if bench is None else bench) and bench_scenes and with_mitsuba:
         from lightlab.results.bench import run_bench
 
         with progress_bar("error vs time", 1, progress) as update:
-            measured = run_bench(scenes=bench_scenes, budget_spp=1024, seeds=2, progress=update, variant=variant)
+            measured = run_bench(scenes=bench_scenes, budget_spp=1024, seeds=2, progress=update, variant=variant,
+                                 environment=env.to_dict())
         energy_curve = _attach_bench(results, measured)
     t_bench = time.perf_counter() - t0
     doc = {

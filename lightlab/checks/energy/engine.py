@@ -486,8 +486,36 @@ def _lobe_albedo_fixed(brdf: Any, layout: LobeLayout, ti: np.ndarray, panels: tu
     return out
 
 
-def _builtin_albedo(brdf: Any, ti: np.ndarray, dt: np.dtype = _F64) -> tuple[np.ndarray, np.ndarray]:
-    """(T, 3) albedo and error estimate of a built-in BRDF: kd + ks rho_lobe (in precision dt)."""
+def _quadrature_rules(rules: Any) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """(result rule, error-estimate rule): :data:`RULE_HIGH` and :data:`RULE_LOW` unless given.
+
+    Raises
+    ------
+    ValueError
+        A rule that is not as many positive node counts as :data:`RULE_HIGH` has axes.
+
+    Examples
+    --------
+    >>> _quadrature_rules(None) == (RULE_HIGH, RULE_LOW)
+    True
+    >>> _quadrature_rules(((8, 8, 8), (6, 6, 6)))
+    ((8, 8, 8), (6, 6, 6))
+    """
+    if rules is None:
+        return tuple(RULE_HIGH), tuple(RULE_LOW)
+    high, low = rules
+    out = (tuple(int(n) for n in high), tuple(int(n) for n in low))
+    for rule in out:
+        if len(rule) != len(RULE_HIGH) or min(rule) < 1:
+            raise ValueError(f"quadrature rule {rule}: expected {len(RULE_HIGH)} positive node counts "
+                             f"(radial, azimuthal, azimuthal where G1 varies), like RULE_HIGH {RULE_HIGH}")
+    return out
+
+
+def _builtin_albedo(brdf: Any, ti: np.ndarray, dt: np.dtype = _F64, rules: Any = None) -> tuple[np.ndarray, np.ndarray]:
+    """(T, 3) albedo and error estimate of a built-in BRDF: kd + ks rho_lobe (in precision dt), with
+    the (result, estimate) rules of :func:`_quadrature_rules`."""
+    rule_high, rule_low = _quadrature_rules(rules)
     kd = as_float_array(brdf.kd, dt)
     ks = as_float_array(brdf.ks, dt)
     rho = np.broadcast_to(kd, (ti.size, 3)).copy()
@@ -496,8 +524,8 @@ def _builtin_albedo(brdf: Any, ti: np.ndarray, dt: np.dtype = _F64) -> tuple[np.
     rounding = _rounding(dt)
     if layout is not None and brdf.has_lobe and np.any(ks > 0):
         panels = _layout_panels(layout, ti)
-        high = _lobe_albedo_fixed(brdf, layout, ti, panels, RULE_HIGH, dt)
-        low = _lobe_albedo_fixed(brdf, layout, ti, panels, RULE_LOW, dt)
+        high = _lobe_albedo_fixed(brdf, layout, ti, panels, rule_high, dt)
+        low = _lobe_albedo_fixed(brdf, layout, ti, panels, rule_low, dt)
         e = np.abs(high - low) + rounding * np.abs(high)
         rho += ks * high[:, None]
         err += ks * e[:, None]
@@ -786,8 +814,9 @@ def _check_angles(theta: np.ndarray, unit: str = "rad") -> None:
         raise LightlabError(f"incidence angles must lie in [0, 90] degrees, got {shown:g}")
 
 
-def _albedo_channels(brdf: Any, ti: np.ndarray, dt: np.dtype = _F64) -> tuple[np.ndarray, np.ndarray]:
-    """(T, C) albedo and error at incidences ti (rad, flat); rho = 0 at ti = pi/2 (f = 0 there)."""
+def _albedo_channels(brdf: Any, ti: np.ndarray, dt: np.dtype = _F64, rules: Any = None) -> tuple[np.ndarray, np.ndarray]:
+    """(T, C) albedo and error at incidences ti (rad, flat); rho = 0 at ti = pi/2 (f = 0 there).
+    ``rules``: the built-in lobes' quadrature rules (:func:`directional_albedo`)."""
     from lightlab.physics.brdfs import BRDFS
     from lightlab.physics.brdfs.base import BRDF
 
@@ -799,14 +828,14 @@ def _albedo_channels(brdf: Any, ti: np.ndarray, dt: np.dtype = _F64) -> tuple[np
     inside = ti < math.pi / 2
     if np.any(inside):
         if builtin:
-            r, e = _builtin_albedo(brdf, ti[inside], dt)
+            r, e = _builtin_albedo(brdf, ti[inside], dt, rules)
         else:
             r, e = _adaptive_albedo(brdf, ti[inside], dt=dt)
         rho[inside], err[inside] = r, e
     return rho, err
 
 
-def directional_albedo(brdf: Any, theta_i: Any, dtype: Any = np.float64) -> tuple[Any, Any]:
+def directional_albedo(brdf: Any, theta_i: Any, dtype: Any = np.float64, rules: Any = None) -> tuple[Any, Any]:
     """Directional albedo rho(theta_i) = integral of f cos(theta_o) d omega_o, and its error estimate.
 
     Parameters
@@ -821,6 +850,12 @@ def directional_albedo(brdf: Any, theta_i: Any, dtype: Any = np.float64) -> tupl
     dtype
         ``np.float64`` (default) or ``np.float32``: the precision of the integrand and the sums
         (module docstring, "Precision"); the arrays returned have it.
+    rules
+        The fixed tensor rules of a built-in BRDF's lobe, ``(result, estimate)``: Gauss-Legendre
+        nodes per panel on each axis of :data:`RULE_HIGH` (radial; azimuthal; azimuthal where
+        Beckmann's G1 varies) for the result, and those of the lower order it is compared with for
+        the error estimate. Default (None): :data:`RULE_HIGH` and :data:`RULE_LOW`. User BRDFs
+        (integrated by the adaptive cubature, :data:`ADAPTIVE_RULES`) do not use it.
 
     Returns
     -------
@@ -847,7 +882,7 @@ def directional_albedo(brdf: Any, theta_i: Any, dtype: Any = np.float64) -> tupl
     theta = np.asarray(theta_i, dtype=float)
     _check_angles(theta)
     b = _as_analysable(brdf)
-    rho, err = _albedo_channels(b, theta.ravel(), dt)
+    rho, err = _albedo_channels(b, theta.ravel(), dt, rules)
     if _is_achromatic(b):
         c = 0 if rho.shape[1] == 1 else 1
         rho, err = rho[:, c].reshape(theta.shape), err[:, c].reshape(theta.shape)
