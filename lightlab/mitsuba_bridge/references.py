@@ -5,7 +5,7 @@ Reference renders
 Mitsuba references of the reference scenes, cached on disk with their provenance so that a stale
 one is never compared silently.
 
-Layout (``reference_scenes/refs/`` by default; ``LIGHTLAB_REFS_DIR`` or ``--refs`` moves it)::
+Layout (where: :func:`refs_dir`; ``LIGHTLAB_REFS_DIR`` or ``--refs`` moves it)::
 
     refs/<scene>/<camera>.mean.exr    mean radiance, linear RGB (float32)
     refs/<scene>/<camera>.xyz.exr     mean in CIE XYZ
@@ -43,10 +43,11 @@ from lightlab.io.exr import read_exr, write_exr
 from lightlab.mitsuba_bridge import translate
 from lightlab.mitsuba_bridge.render import MitsubaImage, MitsubaProbe, render_image, render_probes, spp_for_standard_error
 from lightlab.mitsuba_bridge.runtime import versions
+from lightlab.mitsuba_bridge.variants import cache_dir
 from lightlab.scene.loader import REFERENCE_SCENES_DIR
 from lightlab.scene.schema import Camera, Scene
 
-__all__ = ["refs_dir", "provenance", "Reference", "load_reference", "make_reference", "ensure_reference",
+__all__ = ["refs_dir", "SHIPPED_REFS_DIR", "provenance", "Reference", "load_reference", "make_reference", "ensure_reference",
            "load_probe_reference", "ensure_probe_reference", "RELATIVE_ERROR", "MAX_SPP"]
 
 RELATIVE_ERROR = 0.005
@@ -56,13 +57,64 @@ MAX_SPP = 1 << 16
 PILOT_SPP = 256
 
 
+SHIPPED_REFS_DIR = REFERENCE_SCENES_DIR / "refs"
+"""The shipped scenes' committed references (package data of ``lightlab.reference_scenes``)."""
+
+
+def _installed(path: Path) -> bool:
+    """Whether ``path`` lies inside an installation folder (site-packages, dist-packages)."""
+    return any(part in ("site-packages", "dist-packages") for part in path.resolve().parts)
+
+
+def _shipped_is_writable() -> bool:
+    """Whether new references may be written beside the committed ones: a checkout (an editable
+    install, or no install at all), not an installed package, and a folder this user may write."""
+    folder = SHIPPED_REFS_DIR if SHIPPED_REFS_DIR.is_dir() else REFERENCE_SCENES_DIR
+    return not _installed(folder) and os.access(folder, os.W_OK)
+
+
 def refs_dir(override: str | Path | None = None) -> Path:
-    """Where references live: ``override``, else ``$LIGHTLAB_REFS_DIR``, else reference_scenes/refs."""
+    """Where references are written, and read first.
+
+    1. ``override`` (``--refs DIR``), else ``$LIGHTLAB_REFS_DIR``: the one folder references are read
+       from and written to.
+    2. Else, when lightlab runs from a checkout (an editable install: the shipped folder is
+       writable and not inside a site-packages or dist-packages folder), the committed references
+       themselves, :data:`SHIPPED_REFS_DIR` (``reference_scenes/refs``): a stale one is re-rendered
+       in place and ``lightlab reference --all`` regenerates them there, for a commit.
+    3. Else (an installed wheel) the user cache ``$XDG_CACHE_HOME/lightlab/refs`` (default
+       ``~/.cache/lightlab/refs``; ``$LIGHTLAB_CACHE_DIR/refs`` when that is set): references of a
+       user's scene, and re-renders of a shipped scene whose committed reference is stale, go there,
+       never into site-packages.
+
+    In cases 2 and 3 a reference is read from the first of this folder and :data:`SHIPPED_REFS_DIR`
+    that holds a fresh one (:func:`_read_dirs`), so a shipped scene's committed reference is read from
+    the installed package while it is fresh, and a re-rendered one in the cache wins from then on.
+
+    Examples
+    --------
+    >>> refs_dir("elsewhere")
+    PosixPath('elsewhere')
+    """
     if override:
         return Path(override)
     if os.environ.get("LIGHTLAB_REFS_DIR"):
         return Path(os.environ["LIGHTLAB_REFS_DIR"])
-    return REFERENCE_SCENES_DIR / "refs"
+    if _shipped_is_writable():
+        return SHIPPED_REFS_DIR
+    return cache_dir() / "refs"
+
+
+def _read_dirs(root: str | Path | None) -> list[Path]:
+    """The folders a reference is read from, in order (the first fresh one wins): :func:`refs_dir`,
+    then the committed references unless a folder was chosen (``--refs``, ``$LIGHTLAB_REFS_DIR``).
+    ``root`` equal to ``refs_dir()`` counts as not chosen (callers pass ``refs_dir(args.refs)``)."""
+    write = refs_dir(root)
+    chosen = bool(os.environ.get("LIGHTLAB_REFS_DIR")) or (
+        bool(root) and os.path.abspath(root) != os.path.abspath(refs_dir()))
+    if chosen or os.path.abspath(write) == os.path.abspath(SHIPPED_REFS_DIR):
+        return [write]
+    return [write, SHIPPED_REFS_DIR]
 
 
 def provenance(scene: Scene) -> dict:
@@ -103,14 +155,54 @@ def _files(folder: Path, camera: Camera) -> dict[str, Path]:
 
 
 def load_reference(scene: Scene, camera: Camera, root: Path | None = None) -> tuple[MitsubaImage, dict] | None:
-    """The cached reference of ``camera``, or None when there is none.
+    """The cached reference of ``camera``, or None when there is none: the first fresh one of the
+    folders of :func:`_read_dirs`, else the first one found (stale: the caller judges).
 
     Raises
     ------
     LightlabError
         A reference file exists but cannot be read (corrupted, truncated, wrong size).
     """
-    folder = refs_dir(root) / scene.name
+    dirs = _read_dirs(root)
+    if len(dirs) == 1:
+        return _load_from(scene, camera, dirs[0] / scene.name)
+    found, _ = _lookup(scene, camera, root, None)
+    if found is not None:
+        return found[0], found[1]
+    for folder in dirs:
+        try:
+            loaded = _load_from(scene, camera, folder / scene.name)
+        except _Stale:
+            continue
+        if loaded is not None:
+            return loaded
+    return None
+
+
+def _lookup(scene: Scene, camera: Camera, root: Path | None, spp: int | None
+            ) -> tuple[tuple[MitsubaImage, dict, Path] | None, tuple[str, dict | None] | None]:
+    """The first fresh reference of the read folders as (image, metadata, folder), and the first
+    stale one's reason and metadata (None when none was found)."""
+    stale: tuple[str, dict | None] | None = None
+    want = provenance(scene)
+    for folder in _read_dirs(root):
+        try:
+            loaded = _load_from(scene, camera, folder / scene.name)
+        except _Stale as why:
+            stale = stale or (str(why), None)
+            continue
+        if loaded is None:
+            continue
+        image, meta = loaded
+        reason = _stale_reason(meta, want, spp)
+        if reason is None:
+            return (image, meta, folder), stale
+        stale = stale or (reason, meta)
+    return None, stale
+
+
+def _load_from(scene: Scene, camera: Camera, folder: Path) -> tuple[MitsubaImage, dict] | None:
+    """The reference of ``camera`` in ``folder`` (refs/<scene>), or None."""
     files = _files(folder, camera)
     if not all(p.exists() for p in files.values()):
         return None
@@ -169,30 +261,42 @@ def make_reference(scene: Scene, camera: Camera, spp: int | None = None, root: P
 
 def ensure_reference(scene: Scene, camera: Camera, spp: int | None = None, refresh: bool = False,
                      root: Path | None = None, variant: str | None = None) -> Reference:
-    """A fresh reference: the cached one when its provenance matches, else a new one."""
+    """A fresh reference: a cached one whose provenance matches (the first of :func:`_read_dirs`),
+    else a new one, written to :func:`refs_dir`."""
     if not refresh:
-        try:
-            loaded = load_reference(scene, camera, root)
-        except _Stale as why:
-            ref = make_reference(scene, camera, spp, root, variant)
-            return Reference(ref.image, ref.metadata, ref.path, f"rendered (stale: {why})")
-        if loaded is not None:
-            image, meta = loaded
-            reason = _stale_reason(meta, provenance(scene), spp)
-            if reason is None:
-                return Reference(image, meta, _files(refs_dir(root) / scene.name, camera)["mean"], "cached")
-            ref = make_reference(scene, camera, spp or int(meta.get("spp", 0)) or None, root, variant)
+        found, stale = _lookup(scene, camera, root, spp)
+        if found is not None:
+            image, meta, folder = found
+            return Reference(image, meta, _files(folder / scene.name, camera)["mean"], "cached")
+        if stale is not None:
+            reason, meta = stale
+            budget = spp or (int(meta.get("spp", 0)) if meta else 0) or None
+            ref = make_reference(scene, camera, budget, root, variant)
             return Reference(ref.image, ref.metadata, ref.path, f"rendered (stale: {reason})")
     return make_reference(scene, camera, spp, root, variant)
 
 
 def _probe_path(scene: Scene, root: Path | None) -> Path:
+    """Where a new probe reference is written."""
     return refs_dir(root) / scene.name / "probes.json"
 
 
-def load_probe_reference(scene: Scene, root: Path | None = None) -> tuple[list[dict], dict] | None:
-    """Cached Mitsuba probe values and provenance, or None."""
-    path = _probe_path(scene, root)
+def load_probe_reference(scene: Scene, root: Path | None = None, spp: int | None = None
+                         ) -> tuple[list[dict], dict] | None:
+    """Cached Mitsuba probe values and provenance, or None: the first fresh one of the folders of
+    :func:`_read_dirs`, else the first one found (stale: the caller judges)."""
+    first = None
+    want = provenance(scene) if len(_read_dirs(root)) > 1 else None
+    for folder in _read_dirs(root):
+        loaded = _load_probes_from(scene, folder / scene.name / "probes.json")
+        if loaded is not None:
+            if want is None or _stale_reason(loaded[1], want, spp) is None:
+                return loaded
+            first = first or loaded
+    return first
+
+
+def _load_probes_from(scene: Scene, path: Path) -> tuple[list[dict], dict] | None:
     if not path.exists():
         return None
     try:
@@ -209,7 +313,7 @@ def ensure_probe_reference(scene: Scene, refresh: bool = False, root: Path | Non
     want = provenance(scene)
     status = "rendered (none cached)"
     if not refresh:
-        loaded = load_probe_reference(scene, root)
+        loaded = load_probe_reference(scene, root, spp)
         if loaded is not None:
             probes, meta = loaded
             reason = _stale_reason(meta, want, spp)

@@ -7,7 +7,9 @@ one truth. :mod:`lightlab.scene.schema` holds the validated value types, :mod:`l
 turns a file into them (every error one line naming the file and key), and
 :mod:`lightlab.scene.checks` names the validations a scene can ask for.
 
-- :func:`load_scene` (from :mod:`lightlab.scene.loader`), :class:`Scene`.
+- :func:`load_scene` (from :mod:`lightlab.scene.loader`), :class:`Scene`, :func:`reference_scene_paths`
+  (the shipped scenes: package data of ``lightlab.reference_scenes``, read through importlib.resources,
+  so an installed wheel finds them as a checkout does).
 """
 
 from lightlab.scene.loader import load_scene, reference_scene_paths

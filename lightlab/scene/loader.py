@@ -7,7 +7,8 @@ one line: ``FILE: key.path: what is wrong (what is allowed)``, raised as
 :class:`~lightlab.errors.LightlabError`; nothing is rendered or written for an invalid scene.
 The format is documented in ``reference_scenes/README.md``.
 
-- :func:`load_scene`, :func:`reference_scene_paths`, :data:`REFERENCE_SCENES_DIR`.
+- :func:`load_scene`, :func:`reference_scene_paths`, :data:`REFERENCE_SCENES_DIR` (the shipped scenes,
+  read as package data of :data:`SHIPPED_PACKAGE`).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import json
 import math
 import tomllib
 from dataclasses import replace
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -51,11 +53,39 @@ from lightlab.scene.schema import (
     orthonormal_basis,
 )
 
-__all__ = ["load_scene", "reference_scene_paths", "REFERENCE_SCENES_DIR", "MAX_PIXELS", "MAX_SPP",
+__all__ = ["load_scene", "reference_scene_paths", "REFERENCE_SCENES_DIR", "SHIPPED_PACKAGE", "MAX_PIXELS", "MAX_SPP",
            "DERIVATION_VERSION", "content_hash"]
 
-REFERENCE_SCENES_DIR = Path(__file__).resolve().parents[2] / "reference_scenes"
-"""The shipped scenes (``reference_scenes/`` at the top of the repository)."""
+SHIPPED_PACKAGE = "lightlab.reference_scenes"
+"""The package whose data are the shipped scenes and their committed references (pyproject.toml maps
+it to ``reference_scenes/`` at the top of the repository)."""
+
+
+def _shipped_scenes_dir() -> Path:
+    """The folder of the shipped scenes, found through :mod:`importlib.resources`.
+
+    An installed wheel holds them as real files in ``site-packages/lightlab/reference_scenes``; an
+    editable install maps the package onto the checkout's ``reference_scenes/``. A checkout imported
+    without being installed (``PYTHONPATH``, or an install made before the mapping) has no such
+    package: its ``reference_scenes/`` beside ``lightlab/`` is used.
+    """
+    try:
+        root = resources.files(SHIPPED_PACKAGE)
+    except ModuleNotFoundError:
+        root = None
+    if root is not None:
+        if isinstance(root, Path):  # a regular package
+            return root
+        readme = root.joinpath("README.md")  # a namespace package (no __init__.py): a MultiplexedPath
+        if isinstance(readme, Path) and readme.is_file():
+            return readme.parent
+    return Path(__file__).resolve().parents[2] / "reference_scenes"
+
+
+REFERENCE_SCENES_DIR = _shipped_scenes_dir()
+"""The shipped scenes: ``reference_scenes/`` at the top of the repository, installed as the package
+data of :data:`SHIPPED_PACKAGE` (a real folder in site-packages for a wheel, the checkout's folder
+for an editable install)."""
 
 MAX_PIXELS = 4096 * 4096
 """Largest image a scene may ask for (memory safety)."""
