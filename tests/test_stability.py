@@ -304,3 +304,30 @@ def test_new_mitsuba_thresholds(mitsuba_result):
     c = by["mitsuba grazing threshold"]
     assert c["verdict"] == "data" and 1e-8 <= c["truth"] <= 1e-4
     assert c["extra"]["axis_aligned_threshold"] is None  # the cosine is a float32 coordinate: exact to 1e-12
+
+
+def test_stability_builds_no_mitsuba_scene():
+    """The Mitsuba scenes are the bridge's (lightlab.mitsuba_bridge.meters, render_image): the stability
+    suite passes plain numbers and judges what comes back."""
+    import ast
+    import inspect
+
+    source = inspect.getsource(stability)
+    tree = ast.parse(source)
+    names = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+    assert "mi" not in names
+    for word in ("load_dict", "radiancemeter\"", "ScalarTransform4f", "mitsuba_bridge.runtime"):
+        assert word not in source, word
+
+
+def test_bridge_meters_measure_plain_configurations(mitsuba_result):
+    """A point light of 1 W/sr 1 m above a white plane: E = 1 W/m^2; every meter builds its sensor with
+    the bridge's one radiancemeter helper."""
+    from lightlab.mitsuba_bridge import meters
+    from lightlab.mitsuba_bridge.translate import radiancemeter
+
+    assert meters.point_light_irradiance((0.0, 0.0, 1.0), 1.0) == pytest.approx(1.0, rel=1e-5)
+    assert meters.directional_irradiance((0.0, 0.0, -1.0), 1.0, 0.0, (0.0, 0.0, 0.5), (0.0, 0.0, -1.0)) == \
+        pytest.approx(1.0, rel=1e-5)
+    m = radiancemeter((0.0, 0.0, 0.5), (0.0, 0.0, -1.0), 4)
+    assert m["type"] == "radiancemeter" and m["film"]["width"] == m["film"]["height"] == 1

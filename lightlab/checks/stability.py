@@ -50,7 +50,9 @@ normal, albedo at 89.9 degrees. ``overflow`` there means outside float32's range
 its largest float; below its smallest subnormal: 0; ``extra["range"]``).
 
 Mitsuba cases beside the thresholds above (each Mitsuba value is data, with the threshold where
-its effect starts): vertex normals of length 1 .. 0 on a one-triangle ``mi.Mesh``, a ``spot`` at
+its effect starts; every Mitsuba scene is built and measured by :mod:`lightlab.mitsuba_bridge.meters`
+and :func:`lightlab.mitsuba_bridge.render.render_image`, from plain numbers, and judged here): vertex
+normals of length 1 .. 0 on a one-triangle ``mi.Mesh``, a ``spot`` at
 and just inside (and outside) its cutoff against :class:`~lightlab.physics.lights.MitsubaProfile`, ``disk``
 area lights of radius 1e-20 .. 1e20 against the closed form, and a Lambert plane under a
 ``directional`` light at grazing cosines down to 1e-8 (axis-aligned and tilted).
@@ -88,6 +90,7 @@ from lightlab.physics.illumination import phong_illumination
 from lightlab.physics.lights import DirectionalLight, MitsubaProfile, PointLight, SpotLight
 from lightlab.physics.radiometry import irradiance_disk, irradiance_point
 from lightlab.physics.arrays import FLOAT64_MAX
+from lightlab.mitsuba_bridge import meters
 
 __all__ = [
     "MP_DIGITS",
@@ -917,29 +920,10 @@ def float32_cases(images: bool = True) -> list[dict]:
 
 
 # -- Mitsuba cases ------------------------------------------------------------------------------
-def _film() -> dict:
-    return {"type": "hdrfilm", "width": 1, "height": 1, "rfilter": {"type": "box"}, "pixel_format": "rgb",
-            "component_format": "float32"}
-
-
-def _f32_str(x: float) -> float:
-    # Mitsuba's parser rejects some 17-digit float strings: pass 7 significant digits (float32 holds ~7)
-    return float(f"{x:.7g}")
-
-
-def _meter_point(mi: Any, I: float, d: float) -> float:
+def _meter_point(I: float, d: float) -> float:
     """Mitsuba's irradiance pi L on a white Lambertian plane z = 0 under a point light at height d,
     measured by a radiancemeter at height 0.5 looking straight down (deterministic: 4 samples)."""
-    sc = mi.load_dict({
-        "type": "scene", "integrator": {"type": "direct"},
-        "plane": {"type": "rectangle", "to_world": mi.ScalarTransform4f().scale([10.0, 10.0, 1.0]),
-                  "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 1.0}}},
-        "light": {"type": "point", "position": [0.0, 0.0, _f32_str(d)],
-                  "intensity": {"type": "rgb", "value": _f32_str(I)}},
-        "sensor": {"type": "radiancemeter", "origin": [0.0, 0.0, 0.5], "direction": [0.0, 0.0, -1.0],
-                   "film": _film(), "sampler": {"type": "independent", "sample_count": 4}},
-    })
-    return math.pi * float(np.array(mi.render(sc), dtype=np.float64).reshape(-1)[1])
+    return meters.point_light_irradiance((0.0, 0.0, d), I, origin=(0.0, 0.0, 0.5), spp=4)
 
 
 def _bisect_log(lo: float, hi: float, bad: Callable[[float], bool], steps: int = 24) -> float:
@@ -953,12 +937,12 @@ def _bisect_log(lo: float, hi: float, bad: Callable[[float], bool], steps: int =
     return hi
 
 
-def _mitsuba_magnitudes(mi: Any) -> list[dict]:
+def _mitsuba_magnitudes() -> list[dict]:
     g = "magnitudes"
     out = []
     for I in (1e-30, 1e30, 1e-310, 1e38, 1e39):
         ll = float(PointLight((0.0, 0.0, 1.0), intensity=I).illuminate([0.0, 0.0, 0.0]).E_perp[1])
-        ms = _meter_point(mi, I, 1.0)
+        ms = _meter_point(I, 1.0)
         tr = truth_inverse_square(I, (0, 0, 1.0), (0, 0, 0))
         if ms == 0.0 and I > 0:
             finding = "mitsuba flushes to 0 (float32)"
@@ -969,8 +953,8 @@ def _mitsuba_magnitudes(mi: Any) -> list[dict]:
         out.append(_case(g, f"mitsuba point light I={I:g} d=1", "E = I / d^2 on a Lambert plane", ll, tr, TOL_ULP,
                          mitsuba=ms, finding=finding))
     # thresholds: E where Mitsuba's value becomes inf, and where it becomes 0
-    over = _bisect_log(1e36, 1e39, lambda I: not math.isfinite(_meter_point(mi, I, 1.0)))
-    under = _bisect_log(1e-36, 1e-40, lambda I: _meter_point(mi, I, 1.0) == 0.0)
+    over = _bisect_log(1e36, 1e39, lambda I: not math.isfinite(_meter_point(I, 1.0)))
+    under = _bisect_log(1e-36, 1e-40, lambda I: _meter_point(I, 1.0) == 0.0)
     out.append(_case(g, "mitsuba overflow threshold", "E = I / d^2 where Mitsuba returns inf", None, over, 0.0,
                      verdict="data", finding=f"mitsuba overflows to inf at E = I/d^2 > {over:.3g} W/m^2 "
                      f"(L = E/pi > {over / math.pi:.3g}; float32 max {_F32_MAX:.3g})"))
@@ -980,7 +964,7 @@ def _mitsuba_magnitudes(mi: Any) -> list[dict]:
                      "1e-30 survives, denormals (1e-310) and anything below flush to 0"))
     # distance: the light close to / far from the plane
     for d in (1e-8, 1e8):
-        ms = _meter_point(mi, 1.0, d)
+        ms = _meter_point(1.0, d)
         ll = float(PointLight((0.0, 0.0, d), intensity=1.0).illuminate([0.0, 0.0, 0.0]).E_perp[1])
         tr = truth_inverse_square(1.0, (0, 0, d), (0, 0, 0))
         out.append(_case("geometry", f"mitsuba point light at d={d:g}", "E = I / d^2 on a Lambert plane", ll, tr,
@@ -1047,9 +1031,6 @@ def _accumulation_cases(spp_list: tuple[int, ...]) -> list[dict]:
 def _grazing_plane_cases(cosines: tuple[float, ...]) -> list[dict]:
     """A white Lambert rectangle of size 1e4 m, a point light 1 m above and 1 m beside a target
     4000 m from the centre, seen by a radiancemeter 10 m away at grazing cosines."""
-    from lightlab.mitsuba_bridge.runtime import mitsuba
-
-    mi = mitsuba()
     X0 = 4000.0
     p = np.array([X0, 0.0, 0.0])
     lpos = (X0 - 1.0, 0.0, 1.0)
@@ -1062,16 +1043,7 @@ def _grazing_plane_cases(cosines: tuple[float, ...]) -> list[dict]:
         s = math.sqrt(1.0 - c * c)
         view = np.array([s, 0.0, c])  # from the target towards the sensor
         origin = p + 10.0 * view
-        sc = mi.load_dict({
-            "type": "scene", "integrator": {"type": "direct"},
-            "plane": {"type": "rectangle", "to_world": mi.ScalarTransform4f().scale([5000.0, 5000.0, 1.0]),
-                      "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 1.0}}},
-            "light": {"type": "point", "position": list(lpos), "intensity": {"type": "rgb", "value": I}},
-            "sensor": {"type": "radiancemeter", "origin": [float(v) for v in origin],
-                       "direction": [float(v) for v in -view], "film": _film(),
-                       "sampler": {"type": "independent", "sample_count": 16}},
-        })
-        ms = math.pi * float(np.array(mi.render(sc), dtype=np.float64).reshape(-1)[1])
+        ms = meters.point_light_irradiance(lpos, I, origin=origin, direction=-view, plane_half_size=5000.0, spp=16)
         err = rel_error(ms, tr)
         out.append(_case("huge_planes", f"1e4 m plane at x=4000, cos={c:g}", "E = I h / r^3 at the aimed point",
                          ll, tr, TOL_RADIOMETRY, mitsuba=ms,
@@ -1090,51 +1062,25 @@ def _fmt_threshold(x: float | None, lo: float, hi: float) -> str:
     return f"{x:.3g}" if x is not None else f"none between {lo:g} and {hi:g}"
 
 
-def _render_meter(mi: Any, scene: dict, spp: int = 4, seed: int = 0) -> float:
-    """pi L of a 1x1 radiancemeter scene (the G channel), float64."""
-    return math.pi * float(np.array(mi.render(mi.load_dict(scene), seed=seed), dtype=np.float64).reshape(-1)[1])
-
-
-def _meter(origin: Any, direction: Any, spp: int) -> dict:
-    return {"type": "radiancemeter", "origin": [float(c) for c in origin], "direction": [float(c) for c in direction],
-            "film": _film(), "sampler": {"type": "independent", "sample_count": spp}}
-
-
-def _white_plane(mi: Any, tilt_deg: float = 0.0) -> dict:
-    return {"type": "rectangle", "to_world": mi.ScalarTransform4f().rotate([0.0, 1.0, 0.0], tilt_deg).scale([10.0, 10.0, 1.0]),
-            "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 1.0}}}
-
-
 MITSUBA_NORMAL_LENGTHS = (1.0, 1e-20, 1e-30, 0.0)
 """Vertex-normal lengths of the one-triangle Mitsuba mesh."""
 
 
-def _meter_normals(mi: Any, length: float) -> float:
-    """E = pi L on a white one-triangle mi.Mesh (z = 0, vertex normals (0, 0, length)) under a point
+def _meter_normals(length: float) -> float:
+    """E = pi L on a white one-triangle mesh (z = 0, vertex normals (0, 0, length)) under a point
     light of 4 pi W/sr 2 m above: pi W/m^2 with any normal of positive length."""
-    props = mi.Properties()
-    props["bsdf"] = mi.load_dict({"type": "diffuse", "reflectance": {"type": "rgb", "value": 1.0}})
-    mesh = mi.Mesh("stability_triangle", 3, 1, props, True, False)
-    params = mi.traverse(mesh)
-    params["vertex_positions"] = mi.Float([-10.0, -10.0, 0.0, 10.0, -10.0, 0.0, 0.0, 10.0, 0.0])
-    params["faces"] = mi.UInt([0, 1, 2])
-    params.update()  # positions first: an update of positions recomputes the normals
-    params["vertex_normals"] = mi.Float([0.0, 0.0, _f32_str(length)] * 3)
-    params.update()
-    return _render_meter(mi, {"type": "scene", "integrator": {"type": "direct"}, "triangle": mesh,
-                              "light": {"type": "point", "position": [0.0, 0.0, 2.0],
-                                        "intensity": {"type": "rgb", "value": _f32_str(4.0 * math.pi)}},
-                              "sensor": _meter((0.0, 0.0, 0.5), (0.0, 0.0, -1.0), 4)})
+    return meters.mesh_irradiance([[-10.0, -10.0, 0.0], [10.0, -10.0, 0.0], [0.0, 10.0, 0.0]], (0.0, 0.0, length),
+                                  (0.0, 0.0, 2.0), 4.0 * math.pi, origin=(0.0, 0.0, 0.5), spp=4)
 
 
-def _mitsuba_normal_cases(mi: Any, steps: int) -> list[dict]:
+def _mitsuba_normal_cases(steps: int) -> list[dict]:
     g = "geometry"
     out = []
     light = PointLight((0.0, 0.0, 2.0), intensity=4.0 * math.pi)
     for length in MITSUBA_NORMAL_LENGTHS:
         ll = math.pi * float(phong_illumination([0.0, 0.0, 0.0], (0.0, 0.0, length), [0.0, 0.0, 1.0],
                                                 make_brdf("lambert", kd=1.0), [light])[1])
-        ms = _meter_normals(mi, length)
+        ms = _meter_normals(length)
         with mpmath.workdps(MP_DIGITS):
             tr = mpmath.mpf(0) if length == 0 else mpmath.pi  # I / d^2 = 4 pi / 4
         if length == 0:
@@ -1144,8 +1090,8 @@ def _mitsuba_normal_cases(mi: Any, steps: int) -> list[dict]:
         out.append(_case(g, f"mitsuba vertex normals of length {length:g}", "E = pi L on a white triangle mesh", ll, tr,
                          TOL_RADIOMETRY, mitsuba=ms, finding=f"mitsuba reads {seen}"))
     # where Mitsuba's interpolated normal starts to lose precision, and where it is lost
-    worse = _threshold(1.0, 1e-30, lambda s: rel_error(_meter_normals(mi, s), mpmath.pi) > 1e-5, steps)
-    zero = _threshold(1.0, 1e-30, lambda s: _meter_normals(mi, s) == 0.0, steps)
+    worse = _threshold(1.0, 1e-30, lambda s: rel_error(_meter_normals(s), mpmath.pi) > 1e-5, steps)
+    zero = _threshold(1.0, 1e-30, lambda s: _meter_normals(s) == 0.0, steps)
     out.append(_case(g, "mitsuba normal length threshold", "normal length where Mitsuba's E errs by > 1e-5",
                      None, worse or 0.0, 0.0, verdict="data",
                      finding=(f"mitsuba errs by > 1e-5 below a vertex-normal length of {_fmt_threshold(worse, 1.0, 1e-30)} "
@@ -1175,16 +1121,13 @@ def _truth_spot(x: float) -> Any:
         return f / (1 + X * X) ** mpmath.mpf(1.5)
 
 
-def _meter_spot(mi: Any, x: float) -> float:
-    return _render_meter(mi, {
-        "type": "scene", "integrator": {"type": "direct"}, "plane": _white_plane(mi),
-        "light": {"type": "spot", "to_world": mi.ScalarTransform4f().look_at(origin=[0.0, 0.0, 1.0], target=[0.0, 0.0, 0.0],
-                                                                              up=[0.0, 1.0, 0.0]),
-                  "cutoff_angle": SPOT_CUTOFF_DEG, "beam_width": SPOT_BEAM_DEG, "intensity": {"type": "rgb", "value": 1.0}},
-        "sensor": _meter((x, 0.0, 0.5), (0.0, 0.0, -1.0), 4)})
+def _meter_spot(x: float) -> float:
+    """E = pi L at (x, 0, 0) on a white plane under Mitsuba's spot 1 m above, pointing down."""
+    return meters.spot_irradiance((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), SPOT_CUTOFF_DEG, SPOT_BEAM_DEG,
+                                  1.0, origin=(x, 0.0, 0.5), spp=4)
 
 
-def _mitsuba_spot_cases(mi: Any, steps: int) -> list[dict]:
+def _mitsuba_spot_cases(steps: int) -> list[dict]:
     g = "geometry"
     out = []
     spot = SpotLight((0.0, 0.0, 1.0), direction=(0.0, 0.0, -1.0), intensity=1.0,
@@ -1195,7 +1138,7 @@ def _mitsuba_spot_cases(mi: Any, steps: int) -> list[dict]:
         x = _spot_point(delta)
         tr = _truth_spot(x)
         ll = float(spot.irradiance_at([x, 0.0, 0.0], [0.0, 0.0, 1.0])[1])
-        ms = _meter_spot(mi, x)
+        ms = _meter_spot(x)
         # the point is float32-exact; theta = atan(x) carries ulp(c) absolutely: 4 eps c / (c - theta)
         eff = abs(c_rad - math.atan(x))
         tol = max(TOL_RADIOMETRY, 4 * EPS * c_rad / eff) if eff > 0 else TOL_RADIOMETRY
@@ -1206,10 +1149,10 @@ def _mitsuba_spot_cases(mi: Any, steps: int) -> list[dict]:
     # carries that error absolutely, so its relative error grows as the cutoff approaches
     def inside_bad(d: float) -> bool:
         x = _spot_point(d)
-        return rel_error(_meter_spot(mi, x), _truth_spot(x)) > 1e-2
+        return rel_error(_meter_spot(x), _truth_spot(x)) > 1e-2
 
     def beyond_lit(d: float) -> bool:
-        return _meter_spot(mi, _spot_point(-d)) == 0.0
+        return _meter_spot(_spot_point(-d)) == 0.0
 
     inside = _threshold(1e-2, 1e-8, inside_bad, steps)
     beyond = _threshold(1e-9, 1e-4, beyond_lit, steps)
@@ -1227,25 +1170,19 @@ MITSUBA_DISK_RADII = (1e-20, 1e-8, 1e-3, 1e3, 1e8, 1e20)
 """Radii (m) of the Mitsuba disk-light cases (1 m above the receiver)."""
 
 
-def _meter_disk(mi: Any, R: float, spp: int, seed: int = 0) -> float:
+def _meter_disk(R: float, spp: int, seed: int = 0) -> float:
     """E = pi L on a white plane under a disk emitter (radiance 2, facing down, 1 m up), MIS direct."""
-    return _render_meter(mi, {
-        "type": "scene", "integrator": {"type": "direct"}, "plane": _white_plane(mi),
-        "disk": {"type": "disk", "to_world": mi.ScalarTransform4f().translate([0.0, 0.0, 1.0]).rotate([1.0, 0.0, 0.0], 180.0)
-                 .scale([_f32_str(R), _f32_str(R), 1.0]),
-                 "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.0}},
-                 "emitter": {"type": "area", "radiance": {"type": "rgb", "value": 2.0}}},
-        "sensor": _meter((0.0, 0.0, 0.5), (0.0, 0.0, -1.0), spp)}, seed=seed)
+    return meters.disk_light_irradiance(R, 1.0, 2.0, spp, seed=seed, origin=(0.0, 0.0, 0.5))
 
 
-def _mitsuba_disk_cases(mi: Any, steps: int, seeds: int = 8, spp: int = 256) -> list[dict]:
+def _mitsuba_disk_cases(steps: int, seeds: int = 8, spp: int = 256) -> list[dict]:
     g = "geometry"
     out = []
     Le, h = 2.0, 1.0
     for R in MITSUBA_DISK_RADII:
         ll = float(irradiance_disk(Le, [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, h], [0.0, 0.0, -1.0], R))
         tr = truth_disk_on_axis(Le, h, R)
-        vals = np.array([_meter_disk(mi, R, spp, s) for s in range(seeds)])
+        vals = np.array([_meter_disk(R, spp, s) for s in range(seeds)])
         ms = float(vals.mean())
         se = float(vals.std(ddof=1) / math.sqrt(seeds))
         z = (ms - float(tr)) / se if se > 0 else (0.0 if ms == float(tr) else math.inf)
@@ -1256,8 +1193,8 @@ def _mitsuba_disk_cases(mi: Any, steps: int, seeds: int = 8, spp: int = 256) -> 
                          TOL_RADIOMETRY, mitsuba=ms, finding=f"mitsuba {seen}",
                          extra={"mitsuba_standard_error": se, "mitsuba_z": z if math.isfinite(z) else None,
                                 "spp": seeds * spp}))
-    small = _threshold(1e-8, 1e-20, lambda R: _meter_disk(mi, R, 16) == 0.0, steps)
-    large = _threshold(1e15, 1e20, lambda R: _meter_disk(mi, R, 16) == 0.0, steps)
+    small = _threshold(1e-8, 1e-20, lambda R: _meter_disk(R, 16) == 0.0, steps)
+    large = _threshold(1e15, 1e20, lambda R: _meter_disk(R, 16) == 0.0, steps)
     out.append(_case(g, "mitsuba disk light radius thresholds", "radius (m, 1 m away) below which Mitsuba reads 0",
                      None, small or 0.0, 0.0, verdict="data",
                      finding=(f"mitsuba's disk emitter reads 0 below R = {_fmt_threshold(small, 1e-8, 1e-20)} m and above "
@@ -1267,26 +1204,23 @@ def _mitsuba_disk_cases(mi: Any, steps: int, seeds: int = 8, spp: int = 256) -> 
     return out
 
 
-def _meter_grazing(mi: Any, cos: float, tilt_deg: float) -> float:
+def _meter_grazing(cos: float, tilt_deg: float) -> float:
     """E = pi L on a white plane tilted by tilt_deg about y under a directional light of 1 W/m^2
     whose direction makes cosine ``cos`` with the plane's normal."""
     t = math.radians(tilt_deg)
     n = np.array([math.sin(t), 0.0, math.cos(t)])
     wi = cos * n + math.sqrt(1.0 - cos * cos) * np.array([math.cos(t), 0.0, -math.sin(t)])
-    return _render_meter(mi, {
-        "type": "scene", "integrator": {"type": "direct"}, "plane": _white_plane(mi, tilt_deg),
-        "light": {"type": "directional", "direction": [float(-c) for c in wi], "irradiance": {"type": "rgb", "value": 1.0}},
-        "sensor": _meter(0.5 * n, -n, 4)})
+    return meters.directional_irradiance(-wi, 1.0, tilt_deg, origin=0.5 * n, direction=-n, spp=4)
 
 
-def _mitsuba_grazing_cases(mi: Any, steps: int) -> list[dict]:
+def _mitsuba_grazing_cases(steps: int) -> list[dict]:
     g = "geometry"
     out = []
     brdf = make_brdf("lambert", kd=1.0)
     for tilt, n in ((0.0, (0.0, 0.0, 1.0)), (36.86989764584402, (0.6, 0.0, 0.8))):
         for cos in (1e-4, 1e-8):
             _, v64, tr = _lambert_grazing(brdf, n, cos)
-            ms = _meter_grazing(mi, cos, tilt)
+            ms = _meter_grazing(cos, tilt)
             with mpmath.workdps(MP_DIGITS):
                 trE = tr * mpmath.pi
             # lightlab (float64): the cosine is a dot product of O(1) terms: 8 eps / cos relative
@@ -1294,9 +1228,9 @@ def _mitsuba_grazing_cases(mi: Any, steps: int) -> list[dict]:
             out.append(_case(g, f"mitsuba directional light at cos={cos:g}, plane tilted {tilt:.4g} deg",
                              "E = E_perp cos on a white Lambert plane", math.pi * v64, trE, tol, mitsuba=ms,
                              finding=f"mitsuba rel. error {rel_error(ms, trE):.2g}"))
-    bad = lambda c: rel_error(_meter_grazing(mi, c, 36.86989764584402), c) > 1e-2  # noqa: E731
+    bad = lambda c: rel_error(_meter_grazing(c, 36.86989764584402), c) > 1e-2  # noqa: E731
     thr = _threshold(1e-1, 1e-9, bad, steps)
-    flat = _threshold(1e-1, 1e-12, lambda c: rel_error(_meter_grazing(mi, c, 0.0), c) > 1e-2, steps)
+    flat = _threshold(1e-1, 1e-12, lambda c: rel_error(_meter_grazing(c, 0.0), c) > 1e-2, steps)
     out.append(_case(g, "mitsuba grazing threshold", "cos below which Mitsuba's E on a tilted plane errs by > 1 %",
                      None, thr or 0.0, 0.0, verdict="data",
                      finding=(f"tilted plane: mitsuba errs by > 1 % below cos = {_fmt_threshold(thr, 1e-1, 1e-9)} (float32 "
@@ -1318,14 +1252,11 @@ def mitsuba_cases(spp_list: tuple[int, ...] = ACCUMULATION_SPP,
 
     Raises whatever importing Mitsuba raises when it is not usable (:func:`run_stability` catches it).
     """
-    from lightlab.mitsuba_bridge.runtime import mitsuba
-
     from lightlab.mitsuba_bridge.cpu import cpu_features
 
-    mi = mitsuba()
-    cases = (_mitsuba_magnitudes(mi) + _accumulation_cases(spp_list) + _grazing_plane_cases(grazing)
-             + _mitsuba_normal_cases(mi, steps) + _mitsuba_spot_cases(mi, steps) + _mitsuba_disk_cases(mi, steps)
-             + _mitsuba_grazing_cases(mi, steps))
+    cases = (_mitsuba_magnitudes() + _accumulation_cases(spp_list) + _grazing_plane_cases(grazing)
+             + _mitsuba_normal_cases(steps) + _mitsuba_spot_cases(steps) + _mitsuba_disk_cases(steps)
+             + _mitsuba_grazing_cases(steps))
     # Dr.Jit compiles Mitsuba's kernels for the host CPU (AVX2 or AVX-512, FMA or not, denormals kept
     # or flushed), so Mitsuba's values and thresholds are data of the machine they were measured on:
     # every Mitsuba record says which (model and features, lightlab.mitsuba_bridge.cpu.cpu_features)

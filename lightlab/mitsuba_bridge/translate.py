@@ -37,7 +37,8 @@ mesh                   a ``mi.Mesh`` built in memory: vertex normals for phong a
 What has no counterpart raises :class:`Untranslatable` with the reason (linear fog, attenuation
 with kc or kl, exponential fog with a fog colour); those checks are analytic only.
 
-- :func:`scene_dict`, :func:`probe_scene_dicts`, :class:`Untranslatable`, :data:`BRIDGE_VERSION`.
+- :func:`scene_dict`, :func:`probe_scene_dicts`, :func:`radiancemeter`, :class:`Untranslatable`,
+  :data:`BRIDGE_VERSION`.
 """
 
 from __future__ import annotations
@@ -55,8 +56,8 @@ from lightlab.physics.lights import AmbientLight, CosineProfile, DirectionalLigh
 from lightlab.scene.checks import mitsuba_counterpart_missing
 from lightlab.scene.schema import AreaLight, Camera, Disk, Mesh, Probe, Rectangle, Scene, Sphere, orthonormal_basis
 
-__all__ = ["Untranslatable", "scene_dict", "probe_scene_dict", "BRIDGE_VERSION", "SPOT_TEXELS", "integrator",
-           "spot_cutoff", "spot_texture_error", "translation_tolerance"]
+__all__ = ["Untranslatable", "scene_dict", "probe_scene_dict", "radiancemeter", "BRIDGE_VERSION", "SPOT_TEXELS",
+           "integrator", "spot_cutoff", "spot_texture_error", "translation_tolerance"]
 
 BRIDGE_VERSION = 1
 """Bumped whenever the translation changes: references made by an older one are stale."""
@@ -380,6 +381,24 @@ def _probe_offset(scene: Scene, probe: Probe) -> float:
     return offset
 
 
+def radiancemeter(origin: Any, direction: Any, spp: int) -> dict:
+    """A ``radiancemeter`` sensor at ``origin`` looking along ``direction``: a 1x1 float32 RGB
+    ``hdrfilm`` with a ``box`` filter and an ``independent`` sampler of ``spp`` samples (every
+    radiancemeter lightlab builds: probes, the white furnace, the stability suite's meters).
+
+    Examples
+    --------
+    >>> m = radiancemeter((0, 0, 0.5), np.array([0.0, 0.0, -1.0]), 4)
+    >>> m["type"], m["origin"], m["direction"], m["sampler"]["sample_count"], m["film"]["width"]
+    ('radiancemeter', [0.0, 0.0, 0.5], [0.0, 0.0, -1.0], 4, 1)
+    """
+    return {"type": "radiancemeter", "origin": [float(c) for c in origin],
+            "direction": [float(c) for c in direction],
+            "film": {"type": "hdrfilm", "width": 1, "height": 1, "rfilter": {"type": "box"},
+                     "pixel_format": "rgb", "component_format": "float32"},
+            "sampler": {"type": "independent", "sample_count": int(spp)}}
+
+
 def probe_scene_dict(mi: Any, scene: Scene, probe: Probe, spp: int, irradiance: bool,
                      lights: set[int] | None = None) -> dict:
     """A scene measuring one probe with a radiancemeter: L of the real surface, or (``irradiance``)
@@ -392,11 +411,7 @@ def probe_scene_dict(mi: Any, scene: Scene, probe: Probe, spp: int, irradiance: 
     d["integrator"] = integrator(scene, moment=True)
     view = np.asarray(probe.view)
     origin = np.asarray(probe.position) + view * _probe_offset(scene, probe)
-    d["sensor"] = {"type": "radiancemeter", "origin": [float(c) for c in origin],
-                   "direction": [float(c) for c in -view],
-                   "film": {"type": "hdrfilm", "width": 1, "height": 1, "rfilter": {"type": "box"},
-                            "pixel_format": "rgb", "component_format": "float32"},
-                   "sampler": {"type": "independent", "sample_count": int(spp)}}
+    d["sensor"] = radiancemeter(origin, -view, spp)
     return d
 
 
