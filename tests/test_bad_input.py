@@ -160,8 +160,10 @@ CASES = {
     "unknown-brdf": (lambda t: ["energy", "cook-torrance"], ()),
     "unknown-variant": (lambda t: ["render", "lambert_sphere", "--renderer", "mitsuba", "--variant", "cuda_bogus_rgb",
                                    "--out", str(t / "out" / "x.exr")], ("cuda_bogus_rgb",)),
-    "render-out-missing-folder": (lambda t: ["render", "lambert_sphere", "--out", str(t / "out" / "no" / "x.exr")],
-                                  ("does not exist",)),
+    # render creates the missing folders of --out (tests/test_render_cli.py); a file in the way is refused
+    "render-out-below-a-file": (lambda t: (t / "a-file").write_text("x") and
+                                ["render", "lambert_sphere", "--out", str(t / "a-file" / "no" / "x.exr")],
+                                ("a-file is not a folder",)),
     "render-out-not-exr": (lambda t: ["render", "lambert_sphere", "--out", str(t / "out" / "x.png")], (".exr",)),
     "report-out-missing-folder": (lambda t: ["report", "--from", _results(t, GOOD_RESULTS),
                                              "--out", str(t / "out" / "no" / "latest")], ("does not exist",)),

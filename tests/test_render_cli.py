@@ -135,6 +135,22 @@ def test_render_one_named_camera(tmp_path):
     assert read_exr(tmp_path / "one.exr")[1]["lightlab_camera"] == "d=10"
 
 
+def test_render_creates_the_folders_of_out(tmp_path):
+    res = run_cli("render", "lambert_sphere", "--out", "out/x.exr", "--spp", "1", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert files_in(tmp_path) == {"out", "out/x.exr", "out/x.png"}
+    res = run_cli("render", "lambert_sphere", "--out", str(tmp_path / "a" / "b" / "y.exr"), "--spp", "1", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "a" / "b" / "y.exr").is_file() and (tmp_path / "a" / "b" / "y.png").is_file()
+
+
+def test_render_refused_before_writing_makes_no_folder(tmp_path):
+    """A bad argument is refused before the folder of --out is made."""
+    res = run_cli("render", "lambert_sphere", "--out", "out/x.exr", "--camera", "nope", cwd=tmp_path)
+    assert res.returncode == 2 and len(res.stderr.splitlines()) == 1, res.stderr
+    assert files_in(tmp_path) == set()
+
+
 # -- probe -------------------------------------------------------------------------------------
 def test_probe_json_document(tmp_path):
     res = run_cli("probe", "cosine_law", "--json", cwd=tmp_path)
@@ -194,7 +210,8 @@ def test_scenes_lists_every_reference_scene_by_name(tmp_path):
 
 # -- broken inputs -----------------------------------------------------------------------------
 BROKEN = [
-    pytest.param(["render", "lambert_sphere", "--out", "missing/x.exr"], "missing", id="out-folder-missing"),
+    pytest.param(["render", "lambert_sphere", "--out", "bad.toml/x.exr"], "bad.toml is not a folder",
+                 id="out-below-a-file"),
     pytest.param(["render", "lambert_sphere", "--out", "x.png"], ".exr", id="out-not-exr"),
     pytest.param(["render", "lambert_sphere", "--spp", "0"], "positive integer", id="spp-zero"),
     pytest.param(["render", "lambert_sphere", "--spp", "many"], "positive integer", id="spp-text"),

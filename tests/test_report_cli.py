@@ -89,3 +89,49 @@ def test_out_must_be_a_report_folder(tmp_path, first, make):
     res = run("--from", str(first / "results.json"), "--out", str(target))
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert (target.read_text() == "not a folder") if make == "file" else (target / "notes.txt").exists()
+
+
+def run_in(cwd: Path, *args: str, umask: int = -1) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "lightlab", "report", *args], cwd=cwd, capture_output=True,
+                          text=True, timeout=600, env=dict(os.environ), umask=umask)
+
+
+def test_default_out_creates_its_reports_folder(first, tmp_path):
+    """``lightlab report`` from a folder without reports/: the default reports/latest is made."""
+    res = run_in(tmp_path, "--from", str(first / "results.json"))
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "reports" / "latest" / "index.html").is_file()
+    assert sorted(p.name for p in (tmp_path / "reports").iterdir()) == ["latest"]  # no temporary folder left
+    res = run_in(tmp_path, "--from", str(first / "results.json"))
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "reports" / "previous" / "index.html").is_file()
+
+
+def test_refused_report_makes_no_reports_folder(tmp_path):
+    res = run_in(tmp_path, "--from", str(tmp_path / "missing.json"))
+    assert res.returncode == 2 and len(res.stderr.splitlines()) == 1 and "Traceback" not in res.stderr, res.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def modes(folder: Path) -> set[tuple[str, int]]:
+    """("dir" or "file", permission bits) of the folder and everything in it."""
+    return {("dir" if p.is_dir() else "file", p.stat().st_mode & 0o777) for p in [folder, *folder.rglob("*")]}
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o027])
+def test_report_folders_have_ordinary_permissions(first, tmp_path, umask):
+    """Folders 0777 and files 0666 less the umask (0755 / 0644 with 022), not a temporary folder's 0700."""
+    out = tmp_path / "perm"
+    res = run_in(tmp_path, "--from", str(first / "results.json"), "--out", str(out), umask=umask)
+    assert res.returncode == 0, res.stderr
+    assert modes(out) == {("dir", 0o777 & ~umask), ("file", 0o666 & ~umask)}
+    res = run_in(tmp_path, "--from", str(out / "results.json"), "--out", str(out), umask=umask)  # republished
+    assert res.returncode == 0, res.stderr
+    assert modes(out) == {("dir", 0o777 & ~umask), ("file", 0o666 & ~umask)}
+
+
+def test_a_measured_report_has_ordinary_permissions(first):
+    mask = os.umask(0)
+    os.umask(mask)
+    assert modes(first) <= {("dir", 0o777 & ~mask), ("file", 0o666 & ~mask)}
+    assert ("dir", 0o777 & ~mask) in modes(first)

@@ -552,3 +552,42 @@ def light_table(light: Any, spectrum: Spectrum | None = None, area_m2: float | N
     if isinstance(light, (DirectionalLight, AmbientLight)):
         return [row("irradiance", pair(light.irradiance))]
     raise ValueError(f"no photometric table for a {type(light).__name__}")
+
+
+# -- probes ---------------------------------------------------------------------------------------
+_SPECTRAL_BASIS = "spectral: K_m integral(ybar) Y"
+
+
+def probe_photometry(values: Any, spectral: bool) -> tuple[list[tuple[float, float]], str]:
+    """Illuminance (lx) and luminance (cd/m^2) of probes from their irradiance E and radiance L.
+
+    Parameters
+    ----------
+    values
+        (E, L) pairs of linear RGB triples, one per probe: W/m^2 and W/(m^2 sr) for an RGB scene;
+        for a spectral scene the relative XYZ of the spectral E and L as linear RGB (Mitsuba's
+        matrix, :func:`lightlab.physics.colour.rgb_to_xyz` gives the XYZ back).
+    spectral
+        True: exact, ``K_m * Y_NORMALISATION * Y`` (K_m times the integral of the spectrum
+        against ybar); False: :func:`luminous_from_rgb`, under the D65-white assumption.
+
+    Returns
+    -------
+    list of (E_v, L_v), str
+        One pair per probe (a value beyond the float range, or NaN, is the largest float, like
+        every lightlab value), and the basis the values rest on.
+    """
+    from lightlab.physics.colour import Y_NORMALISATION, rgb_to_xyz  # here: this section is one late addition
+
+    big = float(np.finfo(float).max)
+
+    def capped(x: float) -> float:  # beyond the float range: the largest float, like every lightlab value
+        return min(x, big) if x == x else big
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        if spectral:
+            k = K_m * Y_NORMALISATION
+            return [(capped(k * float(rgb_to_xyz(E)[1])), capped(k * float(rgb_to_xyz(L)[1]))) for E, L in values], \
+                _SPECTRAL_BASIS
+        return [(capped(float(luminous_from_rgb(E))), capped(float(luminous_from_rgb(L)))) for E, L in values], \
+            _RGB_BASIS

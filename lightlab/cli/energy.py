@@ -1,0 +1,88 @@
+"""``lightlab energy``: energy conservation of a BRDF (built-in or the user's own)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from lightlab.cli.options import dtype_name, json_option, mitsuba_options, mitsuba_setup, positive_int
+from lightlab.errors import LightlabError
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("energy", help="energy conservation of a BRDF (built-in or your own)")
+    p.add_argument("brdf", help="a built-in name (lambert, phong, modified-phong, blinn-phong, normalized-blinn-phong, "
+                   "blinn-phong-exact, beckmann) or path/to/file.py:ClassName or package.module:ClassName")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="a BRDF parameter (repeatable)")
+    p.add_argument("--angles", help="incidence angles in degrees, comma-separated (default: a dense sweep)")
+    json_option(p)
+    p.add_argument("--html", help="also write a small HTML page with the albedo curve")
+    p.add_argument("--furnace", action="store_true", help="also render the BRDF in Mitsuba's white furnace")
+    p.add_argument("--furnace-spp", type=positive_int, default=65536, help="white-furnace samples per angle")
+    p.add_argument("--dtype", type=dtype_name, default="float64", metavar="float64|float32",
+                   help="precision of the quadrature (default float64)")
+    mitsuba_options(p)
+    p.set_defaults(func=run)
+
+
+def _parse_params(items: list[str] | None) -> dict[str, str]:
+    """``--param NAME=VALUE`` (repeated): the BRDF's parameters, values as text (the BRDF parses them)."""
+    params: dict[str, str] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise LightlabError(f"--param {item}: expected name=value")
+        name, value = item.split("=", 1)
+        name = name.strip()
+        if not name:
+            raise LightlabError(f"--param {item}: empty parameter name")
+        params[name] = value.strip()
+    return params
+
+
+def _parse_angles(text: str | None) -> list[float] | None:
+    """``--angles 0,30,60``: incidence angles in degrees, each in [0, 90)."""
+    if text is None:
+        return None
+    angles = []
+    for part in text.split(","):
+        try:
+            a = float(part)
+        except ValueError:
+            raise LightlabError(f"--angles {text}: {part!r} is not a number") from None
+        if not math.isfinite(a) or not 0.0 <= a < 90.0:
+            raise LightlabError(f"--angles {text}: {part!r} is not an incidence angle in [0, 90) degrees")
+        angles.append(a)
+    return angles
+
+
+def run(args: argparse.Namespace) -> int:
+    """Energy conservation of a BRDF: albedo per angle, reciprocity, positivity, verdict."""
+    from lightlab.checks.energy.engine import analyse_brdf
+    from lightlab.physics.brdfs.user import load_brdf
+
+    brdf = load_brdf(args.brdf, _parse_params(args.param))
+    report = analyse_brdf(brdf, angles_deg=_parse_angles(args.angles), dtype=args.dtype)
+    doc = report.to_dict()
+    if args.furnace:
+        from lightlab.checks.furnace import white_furnace
+
+        mitsuba_setup(args)
+        doc["white_furnace"] = [r.to_dict() for r in white_furnace(brdf, spp=args.furnace_spp, variant=args.variant)]
+    if args.html:
+        from lightlab.report import build_energy_page
+
+        build_energy_page(doc, Path(args.html))
+    if args.json:
+        print(json.dumps(doc, indent=2))
+    else:
+        print(report.summary())
+        for r in doc.get("white_furnace", []):
+            print(f"  white furnace (Mitsuba path tracer, {r['spp']} spp) at {r['theta_deg']:g} deg: "
+                  f"{r['mitsuba']:.5f} +- {r['standard_error']:.1e} vs lightlab {r['lightlab']:.5f} "
+                  f"(z {r['z']:+.2f}: {'agrees' if r['passed'] else 'DISAGREES'})")
+    furnace_ok = all(r["passed"] for r in doc.get("white_furnace", []))
+    if not furnace_ok:
+        return 1
+    return 0 if doc["verdict"] == "conserving" else 1

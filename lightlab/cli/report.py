@@ -1,0 +1,68 @@
+"""``lightlab report``: measure (results.json), then publish (index.html) into ``--out``.
+
+The measuring is :func:`lightlab.results.measure.run_suite`; the publishing (a temporary folder
+beside ``--out``, renamed into place, the previous report kept beside it) is
+:mod:`lightlab.report.publish`."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from lightlab.cli.options import mitsuba_options
+
+DEFAULT_OUT = "reports/latest"
+"""``--out`` when none is given: its folder (``reports/`` here) is created when missing."""
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("report", help="the validation report: every scene, Mitsuba and energy")
+    p.add_argument("--out", help="report folder (default reports/latest; the previous "
+                   "report is kept beside it as reports/previous)")
+    p.add_argument("--scenes", help="comma-separated scene names or files (default: all reference scenes)")
+    p.add_argument("--quick", action="store_true", help="cached references and a small energy table")
+    p.add_argument("--refresh-references", action="store_true", help="re-render every Mitsuba reference")
+    p.add_argument("--from", dest="from_results", help="rebuild the page from an existing results.json")
+    p.add_argument("--bench", action="store_true", help="measure error against run time also with --quick "
+                   "(full runs always do)")
+    mitsuba_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Measure (results.json), then publish (index.html); exit 0 all pass, 1 any fails."""
+    from lightlab.report.publish import check_destination, publish, write_report
+    from lightlab.results import read_results
+
+    shown = DEFAULT_OUT if args.out is None else args.out
+    create_parent = args.out is None  # the default's reports/ folder; a given --out's folder must exist
+    out = Path(shown).resolve()
+    check_destination(out, shown=shown, create_parent=create_parent)
+    if args.from_results:
+        doc = read_results(args.from_results)  # validated: its summary is the one its records give
+        source = Path(args.from_results).resolve().parent
+    else:
+        doc = None
+        source = None
+
+    def build(work: Path) -> dict:
+        measured = doc
+        if measured is None:
+            from lightlab.results.measure import run_suite
+
+            scenes = [s for s in args.scenes.split(",") if s] if args.scenes else None
+            if args.threads:
+                from lightlab.mitsuba_bridge.runtime import set_threads
+
+                set_threads(args.threads)
+            measured = run_suite(work, scenes, quick=args.quick, refresh=args.refresh_references,
+                                 variant=args.variant, bench=True if args.bench else None)
+            measured["options"]["threads"] = args.threads
+        write_report(measured, work, artefacts_from=source)
+        return measured
+
+    doc = publish(build, out, shown=shown, create_parent=create_parent)
+    from lightlab.checks.summary import exit_status, summary_line
+
+    print(f"lightlab report: {summary_line(doc['summary'])}; {out / 'index.html'}")
+    return exit_status(doc["summary"])
