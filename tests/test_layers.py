@@ -105,3 +105,12 @@ def test_the_layer_test_sees_function_local_and_relative_imports(tmp_path):
     f.write_text("def f():\n    import mitsuba\n    from . import sibling\n    from ..render import camera\n")
     found = {t for t, _ in imports("lightlab.checks.sub.m", f)}
     assert {"mitsuba", "lightlab.checks.sub.sibling", "lightlab.checks.render.camera"} <= found
+
+
+@pytest.mark.parametrize("name,path", ALL, ids=[n for n, _ in ALL])
+def test_no_private_name_is_imported_from_another_module(name, path):
+    tree = ast.parse(path.read_text(), str(path))
+    bad = [f"line {node.lineno}: {node.module}.{a.name}" for node in ast.walk(tree)
+           if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("lightlab")
+           for a in node.names if a.name.startswith("_") and not a.name.startswith("__")]
+    assert not bad, f"{name} imports private names: " + "; ".join(bad)

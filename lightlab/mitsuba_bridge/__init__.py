@@ -13,6 +13,7 @@ The only part of lightlab that imports ``mitsuba`` or ``drjit``, and only when w
 - :mod:`lightlab.mitsuba_bridge.references` the reference cache and its provenance.
 - :mod:`lightlab.mitsuba_bridge.bsdfs` Mitsuba's own BSDFs as lightlab BRDFs, and their sample weights.
 - :mod:`lightlab.mitsuba_bridge.furnace` Mitsuba's white-furnace radiance of a BRDF.
+- :mod:`lightlab.mitsuba_bridge.meters` Mitsuba's irradiance of small configurations (the stability suite's).
 - :mod:`lightlab.mitsuba_bridge.cpu` the CPU features Dr.Jit compiles for.
 
 Measures only: the verdicts on what it measures are :mod:`lightlab.checks`' (the audit, the white

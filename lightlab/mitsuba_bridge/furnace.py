@@ -23,9 +23,9 @@ import math
 
 import numpy as np
 
-from lightlab.mitsuba_bridge.render import PASS_SPP, _measure
+from lightlab.mitsuba_bridge.render import PASS_SPP, measure_sensor
 from lightlab.mitsuba_bridge.runtime import mitsuba
-from lightlab.mitsuba_bridge.translate import _bsdf
+from lightlab.mitsuba_bridge.translate import mitsuba_bsdf, radiancemeter
 
 __all__ = ["furnace_radiance"]
 
@@ -40,12 +40,9 @@ def furnace_radiance(brdf, theta: float, spp: int = 65536, variant: str | None =
     view = np.array([0.0, 0.0, 1.0])
     origin = n + view * 1e-2
     d = {"type": "scene", "integrator": {"type": "moment", "nested": {"type": "path", "max_depth": 2}},
-         "ball": {"type": "sphere", "center": [0.0, 0.0, 0.0], "radius": 1.0, "bsdf": _bsdf(mi, brdf)},
+         "ball": {"type": "sphere", "center": [0.0, 0.0, 0.0], "radius": 1.0, "bsdf": mitsuba_bsdf(mi, brdf)},
          "sky": {"type": "constant", "radiance": {"type": "rgb", "value": [1.0, 1.0, 1.0]}},
-         "sensor": {"type": "radiancemeter", "origin": [float(c) for c in origin], "direction": [0.0, 0.0, -1.0],
-                    "film": {"type": "hdrfilm", "width": 1, "height": 1, "rfilter": {"type": "box"},
-                             "pixel_format": "rgb", "component_format": "float32"},
-                    "sampler": {"type": "independent", "sample_count": min(spp, PASS_SPP)}}}
-    rgb, xyz, var = _measure(mi, d, spp, PASS_SPP, seed=0)
+         "sensor": radiancemeter(origin, (0.0, 0.0, -1.0), min(spp, PASS_SPP))}
+    rgb, xyz, var = measure_sensor(mi, d, spp, PASS_SPP, seed=0)
     value = float(xyz[1])  # Y of a grey result equals its value
     return value, math.sqrt(max(float(var[1]), (1e-6 * value) ** 2) / spp)

@@ -101,7 +101,8 @@ def _y_bias(mi: Any) -> float:
     return integral * float(mi.MI_CIE_Y_NORMALIZATION)
 
 
-def _passes(spp: int, pass_spp: int) -> list[int]:
+def pass_counts(spp: int, pass_spp: int) -> list[int]:
+    """The samples per pass of a ``spp`` render in passes of at most ``pass_spp`` (equal to within 1)."""
     n = max(1, math.ceil(spp / pass_spp))
     base = spp // n
     return [base + (1 if i < spp - base * n else 0) for i in range(n)]
@@ -122,7 +123,7 @@ def render_image(scene: Scene, camera: Camera, spp: int, seed: int = 0, pass_spp
         The scene has no Mitsuba counterpart.
     """
     mi = mitsuba(variant, spectral=scene.is_spectral)
-    counts = _passes(spp, pass_spp)
+    counts = pass_counts(spp, pass_spp)
     scenes: dict[int, object] = {}
     total = np.zeros((camera.height, camera.width, 9))
     seeds = []
@@ -183,8 +184,10 @@ class MitsubaProbe:
                 "spp": self.spp}
 
 
-def _measure(mi, d: dict, spp: int, pass_spp: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    counts = _passes(spp, pass_spp)
+def measure_sensor(mi, d: dict, spp: int, pass_spp: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Render the 1x1 sensor of scene dict ``d`` (a moment integrator) in passes, accumulated in float64:
+    the mean RGB, the mean XYZ and the per-sample XYZ variance."""
+    counts = pass_counts(spp, pass_spp)
     scenes: dict[int, object] = {}
     total = np.zeros(9)
     for i, n in enumerate(counts):
@@ -226,7 +229,7 @@ def render_probes(scene: Scene, spp: int | None = None, seed: int = 0, pass_spp:
         for lights, n in groups:
             for q, irradiance in (("L", False), ("W", True)):
                 d = translate.probe_scene_dict(mi, scene, probe, n, irradiance, lights)
-                rgb, xyz, var = _measure(mi, d, n, pass_spp, seed)
+                rgb, xyz, var = measure_sensor(mi, d, n, pass_spp, seed)
                 acc[q][0] += rgb
                 acc[q][1] += xyz
                 acc[q][2] += var if lights is not None and n == spp_mc and stochastic and lights == set(stochastic) else 0.0

@@ -106,7 +106,10 @@ def _matrix(columns: tuple[np.ndarray, np.ndarray, np.ndarray], origin: Any) -> 
     return [[x[0], y[0], z[0], o[0]], [x[1], y[1], z[1], o[1]], [x[2], y[2], z[2], o[2]], [0.0, 0.0, 0.0, 1.0]]
 
 
-def _bsdf(mi: Any, brdf: BRDF, scene: Scene | None = None, index: int = -1) -> Any:
+def mitsuba_bsdf(mi: Any, brdf: BRDF, scene: Scene | None = None, index: int = -1) -> Any:
+    """The Mitsuba BSDF of a lightlab BRDF: ``diffuse`` for Lambert, ``roughconductor`` for Beckmann with
+    kd = 0, lightlab's plugin (:mod:`lightlab.mitsuba_bridge.plugin`) for the rest; the colours of a
+    scene's shape ``index`` as that scene gives them (spectra in spectral scenes)."""
     def colour(attr: str) -> dict:
         value = getattr(brdf, attr)
         return _rgb(value) if scene is None else _colour(scene, "shapes", index, attr, value)
@@ -290,7 +293,7 @@ def _base(mi: Any, scene: Scene, replace_bsdf: dict[str, Any] | None = None,
     emitters = {light.shape: (k, light) for k, light in enumerate(scene.lights)
                 if isinstance(light, AreaLight) and wanted(k)}
     for k, s in enumerate(scene.shapes):
-        bsdf = (replace_bsdf or {}).get(s.name) or _bsdf(mi, s.bsdf, scene, k)
+        bsdf = (replace_bsdf or {}).get(s.name) or mitsuba_bsdf(mi, s.bsdf, scene, k)
         entry = _shape(mi, s, bsdf)
         if isinstance(entry, dict):
             if s.name in emitters:

@@ -390,7 +390,7 @@ def _sweep_seed(point: int, repeat: int) -> int:
 
 
 def _passes(spp: int) -> list[int]:
-    from lightlab.mitsuba_bridge.render import PASS_SPP, _passes as passes
+    from lightlab.mitsuba_bridge.render import PASS_SPP, pass_counts as passes
 
     return passes(spp, PASS_SPP)
 

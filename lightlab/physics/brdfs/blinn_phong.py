@@ -30,7 +30,7 @@ from typing import Any, ClassVar
 
 from lightlab.physics.arrays import NUMPY, Vec3
 from lightlab.physics.brdfs.base import BRDF, scaled_pow_cosine
-from lightlab.physics.brdfs.phong import _check_exponent
+from lightlab.physics.brdfs.phong import check_exponent
 
 __all__ = [
     "BlinnPhong",
@@ -122,7 +122,7 @@ class BlinnPhong(BRDF):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        object.__setattr__(self, "exponent", _check_exponent(self.exponent))
+        object.__setattr__(self, "exponent", check_exponent(self.exponent))
 
     def normalisation(self) -> float:
         """Factor in front of (n.h)^m, 1/sr: 1 for the unnormalised model."""

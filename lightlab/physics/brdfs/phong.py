@@ -47,7 +47,8 @@ def one_minus_cos_mirror(wi: Vec3, wo: Vec3) -> Any:
     return 0.5 * (dx * dx + dy * dy + dz * dz)
 
 
-def _check_exponent(m: Any) -> float:
+def check_exponent(m: Any) -> float:
+    """The lobe exponent m as a float parameter (finite, >= 0; a clear ValueError otherwise)."""
     return as_parameter(m, "exponent")
 
 
@@ -73,7 +74,7 @@ class Phong(BRDF):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        object.__setattr__(self, "exponent", _check_exponent(self.exponent))
+        object.__setattr__(self, "exponent", check_exponent(self.exponent))
 
     def normalisation(self) -> float:
         """Factor in front of ``(r.wo)^m``: 1 for the classic model."""
