@@ -75,11 +75,11 @@ fi
 # 4. The package with its extras, re-installed only when pyproject.toml changed. Editable: the
 #    shipped scenes and their committed references stay in reference_scenes/ (package data of
 #    lightlab.reference_scenes; 'pip install .' or a wheel copies them into site-packages instead).
-#    setuptools >= 70.1 in the environment lets tests/test_install.py build the wheel offline.
+#    setuptools >= 77 (SPDX license strings) in the environment lets tests/test_install.py build the wheel offline.
 stamp="$VENV/.lightlab-installed-$EXTRAS"
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
     say "installing lightlab[$EXTRAS] into $VENV"
-    "$VENV/bin/python" -m pip install -q --upgrade pip 'setuptools>=70.1' >/dev/null 2>&1 || true
+    "$VENV/bin/python" -m pip install -q --upgrade pip 'setuptools>=77' >/dev/null 2>&1 || true
     "$VENV/bin/python" -m pip install -q -e ".[$EXTRAS]"
     touch "$stamp"
 fi

@@ -135,13 +135,14 @@ def _git(*args: str) -> str:
 
 
 def _can_build_offline() -> bool:
-    """The running environment's setuptools can build the wheel itself (>= 70.1 has bdist_wheel)."""
+    """The running environment's setuptools can build the wheel itself (>= 77: bdist_wheel, and the
+    SPDX license string of pyproject.toml)."""
     try:
         import setuptools
     except ImportError:
         return False
     major, minor = (int(x) for x in setuptools.__version__.split(".")[:2])
-    return (major, minor) >= (70, 1)
+    return (major, minor) >= (77, 0)
 
 
 def _listing(folder: Path) -> dict[str, tuple[int, int]]:
