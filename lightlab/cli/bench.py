@@ -7,14 +7,12 @@ import json
 
 from lightlab.cli.options import json_option, mitsuba_options, mitsuba_setup, positive_int
 
-BENCH_SCENES = "lambert_sphere,radiance_invariance,spotlight,area_light,phong_vs_blinn,fog_exponential"
-"""The image scenes ``lightlab bench`` measures by default (the two slowest lightlab scenes left out)."""
-
-
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser("bench", help="benchmark: error against run time, lightlab vs Mitsuba")
     json_option(p)
-    p.add_argument("--scenes", help=f"comma-separated scenes (default: {BENCH_SCENES})")
+    p.add_argument("--scenes", help="comma-separated scenes (default: the six image scenes of "
+                   "lightlab.results.bench.DEFAULT_SCENES: lambert_sphere, radiance_invariance, spotlight, area_light, "
+                   "phong_vs_blinn, fog_exponential)")
     p.add_argument("--budget", type=positive_int, default=4096, help="largest Mitsuba spp of the sweep")
     p.add_argument("--seeds", type=positive_int, default=3, help="independent Mitsuba seeds per spp")
     p.add_argument("--tiny", action="store_true", help="a tiny budget (seconds): checks that it runs")
@@ -26,9 +24,9 @@ def run(args: argparse.Namespace) -> int:
     """Error against run time for both renderers and the energy table (a benchmark, prints figures)."""
     from lightlab.progress import progress_bar
     from lightlab.results import jsonable
-    from lightlab.results.bench import main_lines, run_bench
+    from lightlab.results.bench import DEFAULT_SCENES, main_lines, run_bench
 
-    scenes = [s for s in (args.scenes or BENCH_SCENES).split(",") if s]
+    scenes = [s for s in args.scenes.split(",") if s] if args.scenes else list(DEFAULT_SCENES)
     mitsuba_setup(args)
     with progress_bar("bench", 1) as update:
         result = run_bench(scenes=None if args.tiny and not args.scenes else scenes, budget_spp=args.budget,

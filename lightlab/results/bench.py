@@ -934,6 +934,12 @@ def _scenes(scenes: Sequence[Scene | str | os.PathLike] | None, tiny: bool) -> l
     return [s if isinstance(s, Scene) else load_scene(s) for s in items]
 
 
+DEFAULT_SCENES = ("lambert_sphere", "radiance_invariance", "spotlight", "area_light", "phong_vs_blinn",
+                  "fog_exponential")
+"""The image scenes the benchmark measures by default, ``lightlab bench`` and the full report alike
+(the two slowest lightlab scenes, shading_models and blinn_phong_exponents, left out)."""
+
+
 def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_spp: int = 4096, seeds: int = 3,
               tiny: bool = False, progress: Progress | None = None, *, truth_spp: int | None = None,
               energy: bool = True, energy_samples: Sequence[int] | None = None, repeats: int = 3,

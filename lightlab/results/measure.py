@@ -10,7 +10,7 @@ is :mod:`lightlab.report`'s job.
 Phases (each with a progress bar on stderr): ``scenes`` (lightlab renders, the Mitsuba comparisons
 against the cached references, rendering those missing or stale, and the analytic checks),
 ``energy`` (the energy table and Mitsuba's white furnace), and in full runs ``error vs time``
-(:mod:`lightlab.results.bench` on :data:`BENCH_SCENES`).
+(:mod:`lightlab.results.bench` on :data:`lightlab.results.bench.DEFAULT_SCENES`).
 
 - :func:`run_suite`, :func:`energy_table`, :data:`ENERGY_CASES`, :data:`QUICK_ENERGY_CASES`.
 """
@@ -32,6 +32,7 @@ from lightlab.results import SCHEMA_VERSION
 from lightlab.scene import load_scene, reference_scene_paths
 from lightlab.scene.checks import mitsuba_counterpart_missing
 from lightlab.scene.schema import Scene
+from lightlab.results.bench import DEFAULT_SCENES
 
 __all__ = ["run_suite", "energy_table", "ENERGY_CASES", "QUICK_ENERGY_CASES"]
 
@@ -145,7 +146,6 @@ def _spectral_variant(compared: bool) -> str | None:
     return choose_variant(None, spectral=True)
 
 
-BENCH_SCENES = ("lambert_sphere", "radiance_invariance", "spotlight", "area_light", "phong_vs_blinn", "fog_exponential")
 """Scenes whose error against run time a full report measures (the benchmark's default set)."""
 
 
@@ -193,7 +193,7 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
         cases at 4096 spp, no error-against-time; references are used from the cache when fresh.
     bench
         Measure error against run time (:mod:`lightlab.results.bench`) for the scenes of
-        :data:`BENCH_SCENES` in the run; default: in full runs, not with ``quick``.
+        :data:`lightlab.results.bench.DEFAULT_SCENES` in the run; default: in full runs, not with ``quick``.
     """
     from lightlab.results.environment import inspect_environment
     from lightlab.progress import progress_bar
@@ -263,7 +263,7 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     t_selftest = time.perf_counter() - t0
     t0 = time.perf_counter()
     energy_curve = None
-    bench_scenes = [s for s in loaded if s.name in BENCH_SCENES]  # the Scene objects measured above
+    bench_scenes = [s for s in loaded if s.name in DEFAULT_SCENES]  # the Scene objects measured above
     if (not quick if bench is None else bench) and bench_scenes and with_mitsuba:
         from lightlab.results.bench import run_bench
 
