@@ -61,6 +61,7 @@ from lightlab.physics.colour import Spectrum, cmf, spectrum_to_XYZ
 from lightlab.physics.lights import AmbientLight, DirectionalLight, PointLight, SpotLight
 
 __all__ = [
+    "probe_photometry",
     "K_m",
     "V",
     "luminous",
