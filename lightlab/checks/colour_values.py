@@ -38,6 +38,7 @@ from lightlab.physics.colour import (
     linear_sRGB_to_XYZ,
     spectrum_to_XYZ,
 )
+from lightlab.physics.colour import D65_XY
 from lightlab.scene.schema import LIGHT_COLOUR_FIELDS, AreaLight, Disk, Rectangle, Scene, Sphere
 
 __all__ = ["colour_items", "photometry_rows", "published_checks", "colour_document", "shape_area", "PUBLISHED"]
@@ -184,8 +185,6 @@ def published_checks() -> list[dict]:
 
 def colour_document(scenes: list[Scene]) -> dict:
     """``results.json``'s ``"colour"`` part for the scenes of a run."""
-    from lightlab.physics.colour import D65_XY
-
     items: list[dict] = []
     rows: list[dict] = []
     for scene in scenes:

@@ -26,7 +26,9 @@ from typing import Any
 import numpy as np
 
 from lightlab.checks.compare import ImageComparison, compare_image
+from lightlab.mitsuba_bridge.references import ensure_probe_reference, ensure_reference
 from lightlab.render.renderer import ProbeResult, Renderer
+from lightlab.render.spectral import probe_spectral, render_spectral
 from lightlab.scene.schema import Camera, Scene
 from lightlab.checks.validation import comparable_scene
 
@@ -110,8 +112,6 @@ class SceneRun:
         """lightlab's probes of :attr:`subject` (spectral scenes: per-wavelength, in RGB)."""
         t0 = time.perf_counter()
         if self.subject.is_spectral:
-            from lightlab.render.spectral import probe_spectral
-
             out = probe_spectral(self.subject)
         else:
             out = self.renderer.probes()
@@ -129,8 +129,6 @@ class SceneRun:
             t0 = time.perf_counter()
             scene = self.comparable[1] if key[1] else self.subject
             if scene.is_spectral:
-                from lightlab.render.spectral import render_spectral
-
                 img = render_spectral(scene, camera).radiance
             else:
                 img = (self._comparable_renderer if key[1] else self.renderer).render(camera).radiance
@@ -160,8 +158,6 @@ class SceneRun:
         :class:`lightlab.mitsuba_bridge.references.Reference`). Raises ``Untranslatable`` where the
         scene has no Mitsuba counterpart."""
         if camera.name not in self._references:
-            from lightlab.mitsuba_bridge.references import ensure_reference
-
             ref = ensure_reference(self.comparable[0], camera, None, self.refresh, self.refs, self.variant)
             self.timings["mitsuba_s"] += ref.image.seconds + ref.image.first_pass_seconds if ref.status != "cached" else 0.0
             self._references[camera.name] = ref
@@ -181,8 +177,6 @@ class SceneRun:
     @cached_property
     def mitsuba_probes(self) -> tuple[list[dict], dict, str]:
         """Mitsuba's probe values of the declared scene, their provenance and cache status."""
-        from lightlab.mitsuba_bridge.references import ensure_probe_reference
-
         probes, meta, status = ensure_probe_reference(self.comparable[0], self.refresh, self.refs, self.variant)
         if status != "cached":
             self.timings["mitsuba_s"] += float(meta.get("seconds", 0.0))

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from lightlab.physics.brdfs.blinn_phong import NormalizedBlinnPhong
 from lightlab.physics.lights import Attenuation, MitsubaProfile, PointLight, SpotLight
 from lightlab.scene.schema import LIGHT_COLOUR_FIELDS, AreaLight, Scene
 
@@ -74,8 +75,6 @@ def _fog_density_times(factor: float) -> Callable[[Scene], Scene]:
 
 def _rtr_for_exact(scene: Scene) -> Scene:
     """Every blinn-phong-exact BRDF replaced by the seed's (m+8)/(8 pi) normalisation."""
-    from lightlab.physics.brdfs.blinn_phong import NormalizedBlinnPhong
-
     shapes = []
     for s in scene.shapes:
         b = s.bsdf

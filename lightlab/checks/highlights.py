@@ -73,6 +73,7 @@ import numpy as np
 from lightlab.checks.context import SceneRun
 from lightlab.checks.record import CheckRecord
 from lightlab.checks.compare import sidak_alpha, z_critical
+from lightlab.mitsuba_bridge.translate import Untranslatable
 from lightlab.physics.colour import rgb_to_xyz
 from lightlab.physics.lights import AmbientLight, DirectionalLight, PointLight
 from lightlab.scene.schema import Camera, Disk, Mesh, Rectangle, Scene, Shape, Sphere
@@ -852,7 +853,6 @@ def _mitsuba(run: SceneRun, cases: list[_Case], skipped: list[dict]) -> list[Che
     if not run.with_mitsuba:
         return [CheckRecord.not_evaluated(NAME, run.mitsuba_reason, renderer="mitsuba", metric="peak radiance z"),
                 CheckRecord.not_evaluated(NAME, run.mitsuba_reason, renderer="mitsuba", metric="peak location")]
-    from lightlab.mitsuba_bridge.translate import Untranslatable
 
     refs = {}
     try:

@@ -33,6 +33,8 @@ from lightlab.checks.context import SceneRun
 from lightlab.checks.record import CheckRecord
 from lightlab.checks.statistics import fit_slope
 from lightlab.checks.compare import DETERMINISTIC_RTOL
+from lightlab.checks.validation import compare_probes
+from lightlab.mitsuba_bridge.translate import translation_tolerance
 from lightlab.physics.lights import AmbientLight, CosineProfile, DirectionalLight, MitsubaProfile, PointLight, SpotLight
 from lightlab.scene.checks import mitsuba_counterpart_missing
 from lightlab.scene.schema import Scene
@@ -118,8 +120,6 @@ def _probe_law(run: SceneRun, name: str) -> list[CheckRecord]:
     if missing is None:
         unavailable = _mitsuba_unavailable(run, name)
         if unavailable is None:
-            from lightlab.mitsuba_bridge.translate import translation_tolerance
-
             by_name = {m["name"]: m for m in run.mitsuba_probes[0]}
             mitsuba = [by_name[p.name] for p in ours]
             extra, why = translation_tolerance(scene)
@@ -231,7 +231,6 @@ def check_probes_against_mitsuba(run: SceneRun) -> list[CheckRecord]:
     unavailable = _mitsuba_unavailable(run, "probes")
     if unavailable is not None:
         return [unavailable]
-    from lightlab.checks.validation import compare_probes
 
     mitsuba, meta, status = run.mitsuba_probes
     comparable = run.comparable[0]

@@ -17,13 +17,14 @@ A name the loader accepts always has a function here: importing this module fail
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from lightlab.checks import ambient, area_light, fog, highlights, images, probes, radiance_invariance, shading
 from lightlab.checks.energy import check as energy
 from lightlab.checks.context import SceneRun
 from lightlab.checks.record import CheckRecord
 from lightlab.errors import LightlabError
+from lightlab.mitsuba_bridge.translate import Untranslatable
 from lightlab.scene.checks import CHECKS, Check
 
 __all__ = ["CheckSpec", "REGISTRY", "evaluate"]
@@ -92,8 +93,6 @@ def evaluate(run: SceneRun, names: tuple[str, ...] | None = None) -> list[CheckR
     counterpart for a Mitsuba record, or no usable Mitsuba, gives ``not_evaluated`` records (the
     check functions decide); a check that returns nothing is a bug and gives an ``error`` record.
     """
-    from lightlab.mitsuba_bridge.translate import Untranslatable
-
     out: list[CheckRecord] = []
     for name in names if names is not None else run.scene.checks:
         spec = REGISTRY[name]
@@ -114,6 +113,4 @@ def evaluate(run: SceneRun, names: tuple[str, ...] | None = None) -> list[CheckR
 
 
 def _with_truth(r: CheckRecord, truth: str) -> CheckRecord:
-    from dataclasses import replace
-
     return replace(r, truth=truth)

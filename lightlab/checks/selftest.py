@@ -23,11 +23,12 @@ import math
 import time
 from collections.abc import Callable
 
+from lightlab.checks.compare import detectable_bias
 from lightlab.checks.context import SceneRun
 from lightlab.checks.faults import FAULTS, SCALE_FAULTS, Fault
 from lightlab.checks.record import Status
 from lightlab.checks.registry import REGISTRY, evaluate
-from lightlab.scene import load_scene
+from lightlab.scene import load_scene, reference_scene_paths
 from lightlab.scene.schema import Scene
 
 __all__ = ["run_matrix", "sensitivity", "selftest", "selftest_lines"]
@@ -124,8 +125,6 @@ def sensitivity(scenes: list[Scene], with_mitsuba: bool = True,
         if e is None:
             row["reason"] = f"a brightness error of {E_HIGH:g} is not detected"
         if check == "images":
-            from lightlab.checks.compare import detectable_bias
-
             row["analytic"] = {}
             for cam in scene.cameras:
                 ref = base.reference(cam).image
@@ -142,8 +141,6 @@ def selftest(with_mitsuba: bool = True, scenes: list[Scene] | None = None, matri
              progress: Callable[[str, int, int], None] | None = None) -> dict:
     """The matrix (faults planted in the shipped scenes among ``scenes``) and the sensitivity table
     of ``scenes`` (default: every RGB reference scene) — ``lightlab selftest --json``'s document."""
-    from lightlab.scene import reference_scene_paths
-
     t0 = time.perf_counter()
     if scenes is None:
         scenes = [load_scene(p) for p in reference_scene_paths() if not p.stem.startswith("spectral")]

@@ -73,6 +73,7 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import tempfile
@@ -82,6 +83,9 @@ from typing import Any, Callable
 import mpmath
 import numpy as np
 
+from lightlab.checks.energy.engine import directional_albedo
+from lightlab.mitsuba_bridge.cpu import cpu_features
+from lightlab.mitsuba_bridge.render import PASS_SPP, render_image
 from lightlab.physics.brdfs import make_brdf
 from lightlab.physics.brdfs.base import pow_cosine
 from lightlab.physics.brdfs.beckmann import beckmann_D, smith_g1_walter
@@ -91,6 +95,8 @@ from lightlab.physics.lights import DirectionalLight, MitsubaProfile, PointLight
 from lightlab.physics.radiometry import irradiance_disk, irradiance_point
 from lightlab.physics.arrays import FLOAT64_MAX
 from lightlab.mitsuba_bridge import meters
+from lightlab.render.renderer import Renderer
+from lightlab.scene.loader import load_scene
 
 __all__ = [
     "MP_DIGITS",
@@ -799,11 +805,6 @@ _F32_SCENES = ("lambert_sphere", "phong_vs_blinn")
 
 
 def _f32_image_cases(scenes: tuple[str, ...] = _F32_SCENES) -> list[dict]:
-    import dataclasses
-
-    from lightlab.render.renderer import Renderer
-    from lightlab.scene.loader import load_scene
-
     out = []
     for name in scenes:
         scene = load_scene(name)
@@ -837,8 +838,6 @@ def _f32_image_cases(scenes: tuple[str, ...] = _F32_SCENES) -> list[dict]:
 
 
 def _f32_albedo_cases() -> list[dict]:
-    from lightlab.checks.energy.engine import directional_albedo  # lazy: the energy engine is only needed here
-
     out = []
     with mpmath.workdps(MP_DIGITS):
         def exact_blinn(m, t):  # (m cos^2 + 2 sin^2) / (m + 2^(-m/2)) while the horizon does not cut the lobe
@@ -998,9 +997,6 @@ spp = 16
 
 
 def _accumulation_cases(spp_list: tuple[int, ...]) -> list[dict]:
-    from lightlab.mitsuba_bridge.render import PASS_SPP, render_image
-    from lightlab.scene.loader import load_scene
-
     E, kd = 3.0, 0.5
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "stability_accumulation.toml")
@@ -1252,8 +1248,6 @@ def mitsuba_cases(spp_list: tuple[int, ...] = ACCUMULATION_SPP,
 
     Raises whatever importing Mitsuba raises when it is not usable (:func:`run_stability` catches it).
     """
-    from lightlab.mitsuba_bridge.cpu import cpu_features
-
     cases = (_mitsuba_magnitudes() + _accumulation_cases(spp_list) + _grazing_plane_cases(grazing)
              + _mitsuba_normal_cases(steps) + _mitsuba_spot_cases(steps) + _mitsuba_disk_cases(steps)
              + _mitsuba_grazing_cases(steps))

@@ -25,7 +25,10 @@ import numpy as np
 
 from lightlab.checks.compare import ImageComparison, ProbeComparison, compare_image, compare_probe
 from lightlab.errors import LightlabError
+from lightlab.mitsuba_bridge.references import ensure_probe_reference, ensure_reference
+from lightlab.mitsuba_bridge.translate import Untranslatable, translation_tolerance
 from lightlab.render.renderer import Renderer
+from lightlab.render.spectral import probe_spectral, render_spectral, scene_nodes
 from lightlab.scene.schema import Camera, Mesh, Scene
 
 __all__ = ["ImageResult", "SceneValidation", "validate_scene", "comparable_scene", "compare_probes", "spectral_note"]
@@ -33,8 +36,6 @@ __all__ = ["ImageResult", "SceneValidation", "validate_scene", "comparable_scene
 
 def spectral_note(scene: Scene) -> str:
     """How a spectral scene is compared (for the report and ``lightlab compare``)."""
-    from lightlab.render.spectral import scene_nodes
-
     return (f"spectral scene: lightlab renders images by their spectral terms (geometric factors times spectral "
             f"products integrated exactly against the CIE 1931 CMFs) and probes at {len(scene_nodes(scene))} wavelengths "
             f"(a {scene.spectral_step:g} nm grid over 360-830 nm and the samples of sampled spectra); Mitsuba renders "
@@ -117,8 +118,6 @@ def compare_probes(scene: Scene, ours: list, mitsuba_probes: list[dict]) -> tupl
     LightlabError
         The reference lacks one of the scene's probes (it is stale: regenerate it).
     """
-    from lightlab.mitsuba_bridge.translate import translation_tolerance
-
     deterministic = not scene.area_lights and scene.ambient is None and not scene.is_spectral
     extra, why = translation_tolerance(scene)
     n = 2 * len(ours)
@@ -151,16 +150,11 @@ def validate_scene(scene: Scene, refresh: bool = False, spp: int | None = None, 
     refs
         Reference folder (default :func:`lightlab.mitsuba_bridge.references.refs_dir`).
     """
-    from lightlab.mitsuba_bridge.references import ensure_probe_reference, ensure_reference
-    from lightlab.mitsuba_bridge.translate import Untranslatable
-
     result = SceneValidation(scene.name)
     comparable, notes = comparable_scene(scene)
     result.notes.extend(notes)
     renderer = Renderer(comparable)
-    if comparable.is_spectral:  # colour-science is imported by spectral scenes only
-        from lightlab.render.spectral import probe_spectral, render_spectral
-
+    if comparable.is_spectral:
         result.notes.append(spectral_note(comparable))
     t_ll = t_mi = 0.0
     try:

@@ -85,6 +85,12 @@ from numpy.polynomial.legendre import leggauss
 
 from lightlab.physics.arrays import NUMPY, Vec3, as_float_array, float_dtype
 from lightlab.errors import LightlabError
+from lightlab.physics.brdfs import BRDFS
+from lightlab.physics.brdfs.base import BRDF
+from lightlab.physics.brdfs.beckmann import Beckmann
+from lightlab.physics.brdfs.blinn_phong import BlinnPhong, BlinnPhongExact, NormalizedBlinnPhong, normalisation_exact
+from lightlab.physics.brdfs.phong import ModifiedPhong, Phong
+from lightlab.physics.brdfs.user import UserBRDF, load_brdf, wrap_brdf
 
 __all__ = [
     "ENERGY_TOLERANCE",
@@ -384,10 +390,6 @@ def lobe_layout(brdf: Any) -> LobeLayout | None:
     >>> lobe_layout(make_brdf("lambert")) is None
     True
     """
-    from lightlab.physics.brdfs.beckmann import Beckmann
-    from lightlab.physics.brdfs.blinn_phong import BlinnPhong, BlinnPhongExact, NormalizedBlinnPhong
-    from lightlab.physics.brdfs.phong import ModifiedPhong, Phong
-
     kind = type(brdf)
     if kind in (Phong, ModifiedPhong):
         m = brdf.exponent
@@ -538,9 +540,6 @@ def _builtin_albedo(brdf: Any, ti: np.ndarray, dt: np.dtype = _F64, rules: Any =
 # ---------------------------------------------------------------------------------------------
 def _evaluator(brdf: Any, dt: np.dtype = _F64) -> tuple[Any, int]:
     """(f(wi (N,3), wo (N,3)) -> (N, C), C) for any BRDF-like object, evaluated in precision dt."""
-    from lightlab.physics.brdfs.base import BRDF
-    from lightlab.physics.brdfs.user import UserBRDF, wrap_brdf
-
     if isinstance(brdf, UserBRDF):
         if dt == _F64:
             return brdf.eval_channels, brdf.channels
@@ -554,9 +553,6 @@ def _evaluator(brdf: Any, dt: np.dtype = _F64) -> tuple[Any, int]:
 
 def _as_analysable(brdf: Any) -> Any:
     """Built-in BRDFs and UserBRDFs as they are; a spec string loaded; other objects wrapped."""
-    from lightlab.physics.brdfs.base import BRDF
-    from lightlab.physics.brdfs.user import UserBRDF, load_brdf, wrap_brdf
-
     if isinstance(brdf, str):
         return load_brdf(brdf, {})
     if isinstance(brdf, (BRDF, UserBRDF)):
@@ -817,9 +813,6 @@ def _check_angles(theta: np.ndarray, unit: str = "rad") -> None:
 def _albedo_channels(brdf: Any, ti: np.ndarray, dt: np.dtype = _F64, rules: Any = None) -> tuple[np.ndarray, np.ndarray]:
     """(T, C) albedo and error at incidences ti (rad, flat); rho = 0 at ti = pi/2 (f = 0 there).
     ``rules``: the built-in lobes' quadrature rules (:func:`directional_albedo`)."""
-    from lightlab.physics.brdfs import BRDFS
-    from lightlab.physics.brdfs.base import BRDF
-
     brdf = _as_analysable(brdf)
     builtin = isinstance(brdf, BRDF) and type(brdf) in BRDFS.values()
     C = 3 if isinstance(brdf, BRDF) else brdf.channels
@@ -1228,9 +1221,6 @@ def closed_form_albedo(brdf: Any, theta_i: float) -> tuple[np.ndarray, str] | No
     >>> round(float(rgb[0]), 12), formula
     (1.075, '(m+8)(2^(-m/2)+m)/((m+2)(m+4))')
     """
-    from lightlab.physics.brdfs.base import BRDF
-    from lightlab.physics.brdfs.blinn_phong import normalisation_exact
-
     if not isinstance(brdf, BRDF):
         return None
     kd, ks = np.asarray(brdf.kd, float), np.asarray(brdf.ks, float)
