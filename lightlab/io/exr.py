@@ -27,6 +27,7 @@ References
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import io
 import json
 import numbers
@@ -193,8 +194,6 @@ def _decode_metadata(header: dict) -> dict[str, str | float | int]:
 def _flush_c_stdio() -> None:
     """``fflush(NULL)``: push out what C and C++ code left in the C library's stdio buffers."""
     try:
-        import ctypes
-
         ctypes.CDLL(None).fflush(None)
     except (OSError, AttributeError):
         pass

@@ -26,7 +26,8 @@ import numpy as np
 
 from lightlab.mitsuba_bridge import translate
 from lightlab.mitsuba_bridge.runtime import active_variant, mitsuba, threads
-from lightlab.scene.schema import Camera, Scene
+from lightlab.physics.lights import AmbientLight
+from lightlab.scene.schema import AreaLight, Camera, Scene
 
 __all__ = ["MitsubaImage", "MitsubaProbe", "render_image", "render_probes", "spp_for_standard_error", "PASS_SPP"]
 
@@ -213,9 +214,6 @@ def render_probes(scene: Scene, spp: int | None = None, seed: int = 0, pass_spp:
     every light of a spectral scene (the spectral variants sample wavelengths: nothing is
     deterministic there).
     """
-    from lightlab.physics.lights import AmbientLight
-    from lightlab.scene.schema import AreaLight
-
     mi = mitsuba(variant, spectral=scene.is_spectral)
     delta = [k for k, light in enumerate(scene.lights) if not isinstance(light, (AreaLight, AmbientLight))]
     stochastic = [k for k, light in enumerate(scene.lights) if isinstance(light, (AreaLight, AmbientLight))]

@@ -14,9 +14,12 @@ from __future__ import annotations
 
 import os
 import sys
+from importlib import metadata
 from typing import Any
 
 from lightlab.errors import LightlabError
+from lightlab.mitsuba_bridge.plugin import register
+from lightlab.mitsuba_bridge.variants import LLVM_FIX, preferred_variant, probe_llvm, probe_mitsuba, usable_variants
 
 __all__ = ["mitsuba", "active_variant", "set_threads", "choose_variant", "versions"]
 
@@ -31,8 +34,6 @@ def choose_variant(requested: str | None = None, spectral: bool = False) -> str:
     LightlabError
         The requested variant is unknown or unusable, or no variant is usable.
     """
-    from lightlab.mitsuba_bridge.variants import LLVM_FIX, preferred_variant, probe_llvm, probe_mitsuba, usable_variants
-
     probe = probe_mitsuba()
     if probe.version is None:
         raise LightlabError(f"Mitsuba is not usable: {probe.message}")
@@ -85,7 +86,6 @@ def mitsuba(variant: str | None = None, spectral: bool = False) -> Any:
             if not threads.isdigit() or int(threads) < 1:
                 raise LightlabError(f"LIGHTLAB_THREADS={threads}: must be a positive integer (Dr.Jit worker threads)")
             set_threads(int(threads))
-        from lightlab.mitsuba_bridge.plugin import register
 
         register(mi)
     return mi
@@ -113,6 +113,4 @@ def threads() -> int:
 
 def versions() -> dict[str, str]:
     """Mitsuba and Dr.Jit versions (for reference provenance)."""
-    from importlib import metadata
-
     return {"mitsuba": metadata.version("mitsuba"), "drjit": metadata.version("drjit")}

@@ -48,11 +48,13 @@ from typing import Any
 
 import numpy as np
 
+from lightlab.mitsuba_bridge.plugin import bsdf_object
 from lightlab.physics.brdfs import BRDF
 from lightlab.physics.brdfs.beckmann import Beckmann
 from lightlab.physics.brdfs.lambert import Lambert
 from lightlab.physics.fog import ExponentialFog, LinearFog
 from lightlab.physics.lights import AmbientLight, CosineProfile, DirectionalLight, MitsubaProfile, PointLight, SpotLight
+from lightlab.render.renderer import Renderer
 from lightlab.scene.checks import mitsuba_counterpart_missing
 from lightlab.scene.schema import AreaLight, Camera, Disk, Mesh, Probe, Rectangle, Scene, Sphere, orthonormal_basis
 
@@ -124,7 +126,6 @@ def mitsuba_bsdf(mi: Any, brdf: BRDF, scene: Scene | None = None, index: int = -
                 "alpha": float(brdf.alpha), "sample_visible": True, "specular_reflectance": colour("ks")}
     if ks_zero:
         return {"type": "diffuse", "reflectance": colour("kd")}
-    from lightlab.mitsuba_bridge.plugin import bsdf_object
 
     if spectral:  # the plugin evaluates kd and ks as Mitsuba spectra at the sampled wavelengths
         return bsdf_object(mi, brdf, {attr: mi.load_dict(colour(attr)) for attr in ("kd", "ks")})
@@ -371,8 +372,6 @@ def _probe_offset(scene: Scene, probe: Probe) -> float:
     """How far off the surface the radiancemeter sits: beyond Mitsuba's ray epsilon (hits closer
     than ~1e-4 m relative are ignored), within the probed shape, and well before anything else along
     the view direction."""
-    from lightlab.render.renderer import Renderer
-
     s = scene.shape(probe.shape)
     size = s.radius if isinstance(s, (Disk, Sphere)) else min(s.size)
     p = np.asarray(probe.position, dtype=float)

@@ -57,7 +57,7 @@ from typing import Any
 
 import numpy as np
 
-from lightlab.physics.colour import Spectrum, cmf, spectrum_to_XYZ
+from lightlab.physics.colour import Y_NORMALISATION, Spectrum, cmf, rgb_to_xyz, spectrum_to_XYZ
 from lightlab.physics.lights import AmbientLight, DirectionalLight, PointLight, SpotLight
 
 __all__ = [
@@ -578,8 +578,6 @@ def probe_photometry(values: Any, spectral: bool) -> tuple[list[tuple[float, flo
         One pair per probe (a value beyond the float range, or NaN, is the largest float, like
         every lightlab value), and the basis the values rest on.
     """
-    from lightlab.physics.colour import Y_NORMALISATION, rgb_to_xyz  # here: this section is one late addition
-
     big = float(np.finfo(float).max)
 
     def capped(x: float) -> float:  # beyond the float range: the largest float, like every lightlab value

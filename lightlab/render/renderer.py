@@ -54,11 +54,11 @@ import numpy as np
 
 from lightlab.physics.arrays import as_float_array, float_dtype, float_max
 from lightlab.physics.brdfs.lambert import Lambert
-from lightlab.physics.illumination import phong_illumination
+from lightlab.physics.illumination import phong_illumination, shading_frame
 from lightlab.physics.radiometry import irradiance_disk, irradiance_polygon, irradiance_sphere
 from lightlab.render import intersect as ix
 from lightlab.render.camera import pixel_directions, primary_rays, subpixel_rays
-from lightlab.scene.schema import AreaLight, Camera, Disk, Mesh, Rectangle, Scene, Sphere
+from lightlab.scene.schema import AreaLight, Camera, Disk, Mesh, Rectangle, Scene, Sphere, orthonormal_basis
 
 __all__ = ["Renderer", "Image", "ProbeResult", "render", "probe", "RAY_EPSILON", "RAY_EPSILON_FLOAT32"]
 
@@ -445,8 +445,6 @@ class Renderer:
             wt = (np.outer(w, w) * s.size[0] * s.size[1] / 4).ravel()
             nrm = np.broadcast_to(np.asarray(s.normal), y.shape)
         elif isinstance(s, Disk):
-            from lightlab.scene.schema import orthonormal_basis
-
             u, v = (np.asarray(c) for c in orthonormal_basis(s.normal))
             r = 0.5 * (x + 1) * s.radius
             wr = 0.5 * w * s.radius * r  # r dr
@@ -476,7 +474,6 @@ class Renderer:
             return np.where(facing[:, None], as_float_array(shape.bsdf.kd, dt) / math.pi * E, 0.0)
         y, ny, wt = self._area_nodes(light)
         emitter = next(i for i, s in enumerate(self.shapes) if s.name == light.shape)
-        from lightlab.physics.illumination import shading_frame
 
         frame = shading_frame(n_shade, dt)
         wo_local = frame.to_local(wo)

@@ -50,6 +50,7 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -57,9 +58,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lightlab.physics.colour import CMF_RANGE, node_weights, spectral_nodes
-from lightlab.physics.colour import xyz_to_rgb
+from lightlab.physics.colour import Spectrum, spectrum_to_XYZ, xyz_to_rgb
+from lightlab.physics.lights import AmbientLight
 from lightlab.render.renderer import Image, ProbeResult, Progress, Renderer
-from lightlab.scene.schema import Camera, Scene
+from lightlab.scene.schema import LIGHT_COLOUR_FIELDS, AreaLight, Camera, Scene
 
 if TYPE_CHECKING:
     from lightlab.physics.colour import Spectrum
@@ -177,8 +179,6 @@ class Term:
 def _colour_spectrum(scene: Scene, owner: str, index: int, attr: str, value) -> "Spectrum | None":
     """A colour of a spectral scene as a spectrum (its own, or the flat spectrum of a grey value);
     None for black."""
-    from lightlab.physics.colour import Spectrum
-
     s = scene.spectrum_of(owner, index, attr)
     if s is not None:
         return s if any(s.values) else None
@@ -190,8 +190,6 @@ def _product(a: "Spectrum", b: "Spectrum") -> "Spectrum":
     """a(lambda) b(lambda) sampled on both spectra's breakpoints and a 1 nm grid, within their common
     range (each is 0 outside its own). The product of two piecewise-linear functions is quadratic
     between breakpoints: sampled at 1 nm or finer its interpolant errs by h^2 |a' b'| / 4 at most."""
-    from lightlab.physics.colour import Spectrum
-
     lo = max(a.wavelengths[0], b.wavelengths[0], CMF_RANGE[0])
     hi = min(a.wavelengths[-1], b.wavelengths[-1], CMF_RANGE[1])
     if not hi > lo:
@@ -210,10 +208,6 @@ def scene_terms(scene: Scene) -> list[Term]:
     >>> [(t.kind, t.light, t.shape) for t in scene_terms(load_scene("spectral_blackbody"))]
     [('kd', 0, 0), ('kd', 0, 1), ('ks', 0, 1)]
     """
-    from lightlab.physics.colour import Spectrum
-    from lightlab.physics.lights import AmbientLight
-    from lightlab.scene.schema import LIGHT_COLOUR_FIELDS, AreaLight
-
     terms: list[Term] = []
     for k, light in enumerate(scene.lights):
         attr = LIGHT_COLOUR_FIELDS[type(light)]
@@ -238,10 +232,6 @@ def scene_terms(scene: Scene) -> list[Term]:
 def _term_pass(scene: Scene, terms: list[Term]) -> Scene:
     """An RGB scene whose channel c renders the geometric factor of ``terms[c]`` alone: its light on
     in channel c (every other light off there), only its BRDF component on (every other off)."""
-    import dataclasses
-
-    from lightlab.scene.schema import LIGHT_COLOUR_FIELDS
-
     def unit(hit: list[bool]) -> tuple[float, float, float]:
         return tuple(1.0 if h else 0.0 for h in hit) + (0.0,) * (3 - len(hit))  # type: ignore[return-value]
 
@@ -296,8 +286,6 @@ def _passes_of(terms: list[Term]) -> list[list[Term]]:
 
 def _render_terms(scene: Scene, camera: Camera, spp: int | None, progress: Progress | None) -> tuple[np.ndarray, int, int]:
     """XYZ image by the term decomposition; (xyz, footprint nodes used, passes)."""
-    from lightlab.physics.colour import spectrum_to_XYZ
-
     terms = scene_terms(scene)
     # a channel lighting through an area light also sees that emitter's front directly: its emission
     # term is rendered too and subtracted from those channels

@@ -12,6 +12,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from lightlab.physics.fog import ExponentialFog, LinearFog
+from lightlab.physics.lights import PointLight, SpotLight
+from lightlab.scene.schema import AreaLight, Mesh
+
 if TYPE_CHECKING:
     from lightlab.scene.schema import Scene
 
@@ -66,10 +70,6 @@ def mitsuba_counterpart_missing(scene: "Scene") -> str | None:
     The Mitsuba bridge refuses exactly these (one home for the rule), and the loader refuses the
     checks that need Mitsuba (``images``, ``probes``) on such a scene.
     """
-    from lightlab.physics.fog import ExponentialFog, LinearFog
-    from lightlab.physics.lights import PointLight, SpotLight
-    from lightlab.scene.schema import AreaLight, Mesh
-
     if isinstance(scene.fog, LinearFog):
         return "linear fog has no Mitsuba counterpart (the fog check is analytic only)"
     if isinstance(scene.fog, ExponentialFog) and any(scene.fog.colour):

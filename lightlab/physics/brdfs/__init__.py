@@ -27,6 +27,7 @@ pi (E_perp = pi E_L, :func:`lightlab.physics.illumination.physical_irradiance`);
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 from lightlab.physics.brdfs.base import BRDF
@@ -52,8 +53,6 @@ def parameter_names(name: str) -> tuple[str, ...]:
     >>> parameter_names("blinn-phong")
     ('kd', 'ks', 'exponent')
     """
-    import dataclasses
-
     return tuple(f.name for f in dataclasses.fields(BRDFS[name]))
 
 

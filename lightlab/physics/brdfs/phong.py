@@ -22,6 +22,7 @@ Seed convention: the lecture's specular term ``ks (r.v)^m E_L`` has no cos(theta
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -100,6 +101,4 @@ class ModifiedPhong(Phong):
 
     def normalisation(self) -> float:
         """(m + 2) / (2 pi): albedo 1 at normal incidence (Lafortune & Willems 1994)."""
-        import math
-
         return (self.exponent + 2.0) / (2.0 * math.pi)

@@ -60,6 +60,7 @@ import numpy as np
 from lightlab.physics.arrays import as_float_array, float_dtype
 
 from lightlab.errors import LightlabError
+from lightlab.physics.brdfs import BRDFS, make_brdf
 
 __all__ = [
     "DEFAULT_TIME_LIMIT_S",
@@ -555,8 +556,6 @@ def load_brdf(spec: str, params: Mapping[str, Any] | None = None, *, time_limit_
     ...
     lightlab.errors.LightlabError: no/such/file.py:Foo: no such file no/such/file.py
     """
-    from lightlab.physics.brdfs import BRDFS, make_brdf
-
     parsed = {str(k): parse_value(v) for k, v in dict(params or {}).items()}
     if spec in BRDFS:
         try:
