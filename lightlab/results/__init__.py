@@ -98,6 +98,8 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from lightlab.checks.summary import summarise
 from lightlab.errors import LightlabError
 from lightlab.io import write_text_atomically
@@ -130,8 +132,6 @@ def jsonable(value: Any, _path: tuple = ()) -> Any:
     ...
     lightlab.results.schema.ResultsSchemaError: s[0].z: inf is not JSON data lightlab writes (NaN and +-inf are refused; cap unbounded values at +-1.7976931348623157e+308)
     """
-    import numpy as np
-
     if value is None or isinstance(value, bool):
         return value
     if isinstance(value, enum.Enum):

@@ -81,12 +81,29 @@ from typing import Any
 
 import numpy as np
 
+import lightlab.scene
 from lightlab.checks.compare import RELMSE_EPSILON, rel_l2, relmse
+from lightlab.checks.energy.engine import RULE_HIGH, closed_form_albedo, directional_albedo, lobe_layout
 from lightlab.checks.statistics import fit_slope, positive_pairs
+from lightlab.checks.validation import comparable_scene
+from lightlab.errors import LightlabError
+from lightlab.mitsuba_bridge import translate
+from lightlab.mitsuba_bridge.bsdfs import albedo_sampler
+from lightlab.mitsuba_bridge.plugin import bsdf_object
+from lightlab.mitsuba_bridge.references import load_reference, provenance
+from lightlab.mitsuba_bridge.render import PASS_SPP, pass_counts, render_image
+from lightlab.mitsuba_bridge.runtime import active_variant, mitsuba, set_threads, threads as thread_count, versions
+from lightlab.mitsuba_bridge.translate import Untranslatable
+from lightlab.physics.brdfs import make_brdf
+from lightlab.physics.brdfs.lambert import Lambert
 from lightlab.physics.colour import rgb_to_xyz
 from lightlab.physics.arrays import FLOAT64_MAX
+from lightlab.physics.lights import PointLight
 from lightlab.physics.radiometry import solid_angle_polygon
-from lightlab.scene.schema import Camera, Scene
+from lightlab.render.camera import pixel_directions
+from lightlab.render.renderer import Renderer
+from lightlab.results.environment import inspect_environment
+from lightlab.scene.schema import Camera, Rectangle, Scene
 
 __all__ = [
     "run_bench", "main_lines", "time_to_threshold", "extrapolate_time", "closed_form_image",
@@ -317,11 +334,6 @@ def closed_form_image(scene: Scene, camera: Camera) -> tuple[np.ndarray, str] | 
     >>> closed_form_image(load_scene("lambert_sphere"), load_scene("lambert_sphere").cameras[0]) is None
     True
     """
-    from lightlab.physics.brdfs.lambert import Lambert
-    from lightlab.physics.lights import PointLight
-    from lightlab.render.camera import pixel_directions
-    from lightlab.scene.schema import Rectangle
-
     if len(scene.shapes) != 1 or not isinstance(scene.shapes[0], Rectangle):
         return None
     s = scene.shapes[0]
@@ -390,9 +402,7 @@ def _sweep_seed(point: int, repeat: int) -> int:
 
 
 def _passes(spp: int) -> list[int]:
-    from lightlab.mitsuba_bridge.render import PASS_SPP, pass_counts as passes
-
-    return passes(spp, PASS_SPP)
+    return pass_counts(spp, PASS_SPP)
 
 
 def _sweep_seed_set(points: Sequence[int], seeds: int) -> set[int]:
@@ -401,8 +411,6 @@ def _sweep_seed_set(points: Sequence[int], seeds: int) -> set[int]:
 
 def _fresh(scene: Scene, meta: dict) -> str | None:
     """Why a committed reference is stale (None: fresh)."""
-    from lightlab.mitsuba_bridge.references import provenance
-
     for key, value in provenance(scene).items():
         if str(meta.get(key)) != str(value):
             return f"{key} changed ({meta.get(key)} -> {value})"
@@ -412,10 +420,6 @@ def _fresh(scene: Scene, meta: dict) -> str | None:
 def _mitsuba_truth(scene: Scene, camera: Camera, truth_spp: int, forbidden: set[int], variant: str | None,
                    use_committed: bool = True) -> dict:
     """Converged Mitsuba mean and per-sample variance (XYZ) from seeds disjoint from ``forbidden``."""
-    from lightlab.errors import LightlabError
-    from lightlab.mitsuba_bridge.references import load_reference
-    from lightlab.mitsuba_bridge.render import render_image
-
     parts: list[tuple[str, Any]] = []
     notes: list[str] = []
     if use_committed:
@@ -458,9 +462,6 @@ def _mitsuba_truth(scene: Scene, camera: Camera, truth_spp: int, forbidden: set[
 def _mitsuba_sweep(scene: Scene, camera: Camera, points: Sequence[int], seeds: int, truth_xyz: np.ndarray,
                    truth_se: float | None, per_sample_var: np.ndarray | None, variant: str | None,
                    progress: Callable[[], None] | None = None) -> tuple[list[dict], dict]:
-    from lightlab.mitsuba_bridge import translate
-    from lightlab.mitsuba_bridge.runtime import mitsuba
-
     mi = mitsuba(variant)
     rows = []
     compile_total = 0.0
@@ -541,8 +542,6 @@ def _time_render(renderer: Any, camera: Camera, spp: int, edge: int, repeats: in
 def _lightlab_sweep(scene: Scene, camera: Camera, settings: Sequence[tuple[int, int]], converged: tuple[int, int],
                     truth_xyz: np.ndarray, truth_se: float | None, repeats: int,
                     progress: Callable[[], None] | None = None) -> tuple[list[dict], dict, list[str]]:
-    from lightlab.render.renderer import Renderer
-
     renderer = Renderer(scene)
     notes = []
     renderer.render(camera, 1, edge_subpixels=0)  # warm-up (per-shape caches)
@@ -631,9 +630,6 @@ def bench_image(scene: Scene, camera: Camera, budget_spp: int = 4096, seeds: int
     lightlab.mitsuba_bridge.translate.Untranslatable
         The scene has no Mitsuba counterpart.
     """
-    from lightlab.mitsuba_bridge import translate
-    from lightlab.mitsuba_bridge.runtime import active_variant, mitsuba, threads
-
     mi = mitsuba(variant)
     translate.scene_dict(mi, scene, camera, 1, moment=False)  # raises Untranslatable early
     points = _spp_points(budget_spp)
@@ -649,8 +645,6 @@ def bench_image(scene: Scene, camera: Camera, budget_spp: int = 4096, seeds: int
         truth = {"kind": "closed form", "formula": formula, "spp": None, "standard_error": 0.0,
                  "note": "exact pixel-footprint averages (float64 rounding only)"}
         try:
-            from lightlab.mitsuba_bridge.references import load_reference
-
             loaded = load_reference(scene, camera)
             if loaded is not None:
                 per_sample_var = loaded[0].var_xyz
@@ -676,7 +670,7 @@ def bench_image(scene: Scene, camera: Camera, budget_spp: int = 4096, seeds: int
            "space": "CIE XYZ", "relmse_epsilon": RELMSE_EPSILON, "truth": truth,
            "compile_seconds": mi_meta["compile_seconds"],
            "compile_seconds_first_point": mi_meta["compile_seconds_first_point"],
-           "load_seconds": mi_meta["load_seconds"], "threads": threads(), "lightlab_threads": 1,
+           "load_seconds": mi_meta["load_seconds"], "threads": thread_count(), "lightlab_threads": 1,
            "variant": active_variant()}
     # derived figures
     mt = [r["seconds"] for r in mi_rows]
@@ -747,9 +741,7 @@ def _energy_rules(order: int) -> tuple[tuple[int, ...], tuple[int, ...]]:
     >>> _energy_rules(8)
     ((8, 8, 8), (6, 6, 6))
     """
-    from lightlab.checks.energy import engine as energy
-
-    axes = len(tuple(energy.RULE_HIGH))
+    axes = len(tuple(RULE_HIGH))
     return (int(order),) * axes, (max(1, (3 * int(order)) // 4),) * axes
 
 
@@ -762,12 +754,6 @@ def bench_energy(cases: Sequence[tuple[str, dict, float]] = ENERGY_CASES, sample
                  seeds: int = 3, orders: Sequence[int] = ENERGY_ORDERS, variant: str | None = None,
                  progress: Callable[[], None] | None = None) -> dict:
     """Albedo error against time: lightlab's quadrature and Mitsuba's sample weights (module docstring)."""
-    from lightlab.physics.brdfs import make_brdf
-    from lightlab.checks.energy.engine import closed_form_albedo, directional_albedo, lobe_layout
-    from lightlab.mitsuba_bridge.bsdfs import albedo_sampler
-    from lightlab.mitsuba_bridge.plugin import bsdf_object
-    from lightlab.mitsuba_bridge.runtime import active_variant, mitsuba, threads
-
     thr, factor = ENERGY_TARGET
     mi = mitsuba(variant)
     rows = []
@@ -888,7 +874,7 @@ def bench_energy(cases: Sequence[tuple[str, dict, float]] = ENERGY_CASES, sample
         weakest = min(measured, key=lambda r: r["derived"]["speedup"] or math.inf)
         target["weakest_case"] = {"brdf": weakest["brdf"], "theta_deg": weakest["theta_deg"],
                                   "speedup": weakest["derived"]["speedup"]}
-    return {"cases": rows, "threshold": thr, "target": target, "threads": threads(), "variant": active_variant(),
+    return {"cases": rows, "threshold": thr, "target": target, "threads": thread_count(), "variant": active_variant(),
             "samples": [int(n) for n in samples], "seeds": seeds, "orders": [int(o) for o in orders]}
 
 
@@ -927,11 +913,10 @@ def _clean(v: Any) -> Any:
 def _scenes(scenes: Sequence[Scene | str | os.PathLike] | None, tiny: bool) -> list[Scene]:
     """The benchmark's scenes as Scene objects: a Scene as it is, a name or path loaded once here
     (default: lambert_sphere and radiance_invariance with ``tiny``, else every shipped scene)."""
-    from lightlab.scene import load_scene, reference_scene_paths
-
     items = list(scenes) if scenes is not None else (
-        ["lambert_sphere", "radiance_invariance"] if tiny else list(reference_scene_paths()))
-    return [s if isinstance(s, Scene) else load_scene(s) for s in items]
+        ["lambert_sphere", "radiance_invariance"] if tiny else list(lightlab.scene.reference_scene_paths()))
+    # the loader looked up on the package when called (a test wraps lightlab.scene.load_scene)
+    return [s if isinstance(s, Scene) else lightlab.scene.load_scene(s) for s in items]
 
 
 DEFAULT_SCENES = ("lambert_sphere", "radiance_invariance", "spotlight", "area_light", "phong_vs_blinn",
@@ -984,11 +969,6 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
         ``energy``, ``targets``, ``machine`` (the environment, as a results document records it),
         ``parameters``, ``seconds``.
     """
-    from lightlab.mitsuba_bridge.runtime import active_variant, mitsuba, set_threads, versions
-    from lightlab.mitsuba_bridge.runtime import threads as thread_count
-    from lightlab.mitsuba_bridge.translate import Untranslatable
-    from lightlab.checks.validation import comparable_scene
-
     start = time.perf_counter()
     given = scenes is not None
     scenes = _scenes(scenes, tiny)  # names and paths loaded once, before anything runs
@@ -1051,8 +1031,6 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
         "met": sum(1 for m in met if m is True), "missed": sum(1 for m in met if m is False),
         "not_measurable": sum(1 for m in met if m is None), "total": len(met)}
     if environment is None:
-        from lightlab.results.environment import inspect_environment
-
         environment = inspect_environment().to_dict()
     result = {
         "version": 1,

@@ -24,15 +24,26 @@ from typing import Any
 
 import numpy as np
 
+from lightlab.checks.colour_values import colour_document
 from lightlab.checks.context import SceneRun
+from lightlab.checks.energy.engine import analyse_brdf
+from lightlab.checks.furnace import white_furnace
 from lightlab.checks.registry import evaluate
+from lightlab.checks.selftest import selftest
+from lightlab.checks.stability import run_stability
 from lightlab.checks.summary import summarise
+from lightlab.checks.validation import spectral_note
 from lightlab.io.exr import write_exr
+from lightlab.mitsuba_bridge.runtime import active_variant, choose_variant
+from lightlab.physics.brdfs import make_brdf
+from lightlab.progress import progress_bar
+from lightlab.render.spectral import scene_nodes
 from lightlab.results import SCHEMA_VERSION
+from lightlab.results.environment import inspect_environment
 from lightlab.scene import load_scene, reference_scene_paths
 from lightlab.scene.checks import mitsuba_counterpart_missing
 from lightlab.scene.schema import Scene
-from lightlab.results.bench import DEFAULT_SCENES
+from lightlab.results.bench import DEFAULT_SCENES, run_bench
 
 __all__ = ["run_suite", "energy_table", "ENERGY_CASES", "QUICK_ENERGY_CASES"]
 
@@ -71,9 +82,6 @@ silhouette and face edges, each integrated exactly)."""
 
 def energy_table(cases: list[tuple[str, dict]], angles: list[float] | None = None) -> list[dict]:
     """Energy analysis of each case (see :mod:`lightlab.checks.energy.engine`)."""
-    from lightlab.physics.brdfs import make_brdf
-    from lightlab.checks.energy.engine import analyse_brdf
-
     out = []
     for name, params in cases:
         report = analyse_brdf(make_brdf(name, **params), angles_deg=angles)
@@ -105,9 +113,6 @@ def _scene_result(scene: Scene, out: Path, refresh: bool, variant: str | None, r
     entry: dict[str, Any] = {"name": scene.name, "description": scene.description, "declared_checks": list(scene.checks),
                              "images": [], "probes": [], "notes": list(run.comparable[2]), "analytic_only": missing}
     if scene.is_spectral:
-        from lightlab.render.spectral import scene_nodes
-        from lightlab.checks.validation import spectral_note
-
         entry["spectral"] = True
         entry["notes"].append(spectral_note(scene))
         entry["spectral_info"] = {"nodes": len(scene_nodes(scene)), "step_nm": scene.spectral_step,
@@ -141,7 +146,6 @@ def _spectral_variant(compared: bool) -> str | None:
     """The Mitsuba variant that renders a spectral scene's references (None without Mitsuba)."""
     if not compared:
         return None
-    from lightlab.mitsuba_bridge.runtime import choose_variant
 
     return choose_variant(None, spectral=True)
 
@@ -195,9 +199,6 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
         Measure error against run time (:mod:`lightlab.results.bench`) for the scenes of
         :data:`lightlab.results.bench.DEFAULT_SCENES` in the run; default: in full runs, not with ``quick``.
     """
-    from lightlab.results.environment import inspect_environment
-    from lightlab.progress import progress_bar
-
     t_start = time.perf_counter()
     skipped = []
     if scenes:
@@ -227,9 +228,6 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
             update(i + 1, len(cases))
     furnace = []
     if with_mitsuba:
-        from lightlab.physics.brdfs import make_brdf
-        from lightlab.checks.furnace import white_furnace
-
         cases_wf = FURNACE_CASES[:2] if quick else FURNACE_CASES
         with progress_bar("white furnace", len(cases_wf), progress) as update:
             for i, (name, params) in enumerate(cases_wf):
@@ -238,7 +236,6 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
                 update(i + 1, len(cases_wf))
     t_energy = time.perf_counter() - t0
     t0 = time.perf_counter()
-    from lightlab.checks.stability import run_stability
 
     with progress_bar("stability", 1, progress) as update:
         # quick runs keep Mitsuba's accumulation cases to one pass size (65536 spp)
@@ -246,14 +243,12 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
         update(1, 1)
     t_stability = time.perf_counter() - t0
     t0 = time.perf_counter()
-    from lightlab.checks.colour_values import colour_document
 
     with progress_bar("colour", 1, progress) as update:
         colour_doc = colour_document(loaded)
         update(1, 1)
     t_colour = time.perf_counter() - t0
     t0 = time.perf_counter()
-    from lightlab.checks.selftest import selftest
 
     with progress_bar("self-test", 1, progress) as update:
         # full runs plant the whole fault matrix; quick runs measure the sensitivity table only
@@ -265,8 +260,6 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     energy_curve = None
     bench_scenes = [s for s in loaded if s.name in DEFAULT_SCENES]  # the Scene objects measured above
     if (not quick if bench is None else bench) and bench_scenes and with_mitsuba:
-        from lightlab.results.bench import run_bench
-
         with progress_bar("error vs time", 1, progress) as update:
             measured = run_bench(scenes=bench_scenes, budget_spp=1024, seeds=2, progress=update, variant=variant,
                                  environment=env.to_dict())
@@ -289,8 +282,6 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
                    "total_s": time.perf_counter() - t_start},
     }
     if with_mitsuba:
-        from lightlab.mitsuba_bridge.runtime import active_variant
-
         doc["options"]["variant_used"] = active_variant()
     if energy_curve:
         doc["error_vs_time"] = energy_curve
