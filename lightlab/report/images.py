@@ -43,6 +43,7 @@ import numpy as np
 from lightlab.errors import LightlabError
 from lightlab.io.exr import read_exr
 from lightlab.io.png import LUMINANCE_WEIGHTS, auto_exposure, srgb_encode, write_png
+from lightlab.report import plots
 
 __all__ = ["artefact_path", "read_artefact", "tone_map", "diverging", "signed_max_z", "z_threshold",
            "colour_stops", "plan_comparison", "plan_render", "write_previews", "Preview",
@@ -139,13 +140,11 @@ def diverging(values: np.ndarray, scale: float, cmap: str = DIVERGING) -> np.nda
     >>> diverging(np.array([[-1.0, 0.0, 1.0]]), 1.0)[0, 1].tolist()  # 0 is the map's white centre
     [247, 247, 247]
     """
-    import matplotlib
-
     v = np.asarray(values, dtype=np.float64)
     v = np.where(np.isnan(v), 0.0, v)
     s = float(scale) if scale > 0 and math.isfinite(scale) else 1.0
     t = np.clip(0.5 + 0.5 * v / s, 0.0, 1.0)
-    rgba = matplotlib.colormaps[cmap].resampled(255)(t)  # an odd table: 0 falls on the centre entry
+    rgba = plots.colour_map(cmap)(t)  # an odd table: 0 falls on the centre entry
     return np.round(rgba[..., :3] * 255.0).astype(np.uint8)
 
 
@@ -157,9 +156,7 @@ def colour_stops(n: int = 9, cmap: str = DIVERGING) -> list[str]:
     >>> colour_stops(3)
     ['#053061', '#f7f7f7', '#67001f']
     """
-    import matplotlib
-
-    m = matplotlib.colormaps[cmap].resampled(255)
+    m = plots.colour_map(cmap)
     out = []
     for k in range(n):
         r, g, b, _ = m(k / (n - 1))
@@ -196,7 +193,7 @@ def z_threshold(alpha: float) -> float | None:
         return None
     if not 0.0 < a < 1.0:
         return None
-    from lightlab.checks.compare import z_critical
+    from lightlab.checks.compare import z_critical  # local: defers colour-science (checks.compare imports lightlab.physics.colour)
 
     return z_critical(a)
 

@@ -34,10 +34,13 @@ import numpy as np
 matplotlib.use("Agg")
 
 from matplotlib.figure import Figure  # noqa: E402  (after the backend is chosen)
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Polygon  # noqa: E402
+from matplotlib.ticker import FuncFormatter  # noqa: E402
 
 __all__ = ["to_svg", "power_label", "falloff", "cosine_law", "residuals", "radiance_invariance", "albedo_curves",
            "normalisations", "max_albedo", "shading", "error_vs_time", "chromaticity", "ZERO_FLOOR", "LOCUS_TICKS_NM",
-           "LIGHTLAB", "MITSUBA"]
+           "LIGHTLAB", "MITSUBA", "colour_map"]
 
 LIGHTLAB = "#0072B2"
 MITSUBA = "#D55E00"
@@ -65,6 +68,17 @@ _RC = {
     "lines.linewidth": 1.3,
     "lines.markersize": 5,
 }
+
+
+def colour_map(name: str, n: int = 255):
+    """matplotlib's colour map ``name`` resampled to ``n`` entries (call it on values in [0, 1] for RGBA).
+
+    Examples
+    --------
+    >>> [round(float(c), 3) for c in colour_map("RdBu_r")(0.5)[:3]]
+    [0.969, 0.969, 0.969]
+    """
+    return matplotlib.colormaps[name].resampled(n)
 
 
 @contextlib.contextmanager
@@ -121,8 +135,6 @@ def power_label(value: float, _pos: object = None) -> str:
 
 def _log(ax, axis: str) -> None:
     """Log scale on ``axis`` ("x" or "y") with plain-text power-of-ten labels."""
-    from matplotlib.ticker import FuncFormatter
-
     (ax.set_xscale if axis == "x" else ax.set_yscale)("log")
     target = ax.xaxis if axis == "x" else ax.yaxis
     target.set_major_formatter(FuncFormatter(power_label))
@@ -417,9 +429,6 @@ def chromaticity(items: Sequence[dict], locus_xy: Sequence, locus_wavelengths: S
     ``chromaticity-purples``, ``chromaticity-srgb``, ``chromaticity-white``, ``chromaticity-point-K``
     (K: the item's index) and, for a flagged item, its ring ``chromaticity-flag-K``.
     """
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Polygon
-
     locus = [(float(x), float(y)) for x, y in locus_xy]
     waves = [float(w) for w in locus_wavelengths]
     prim = [(float(x), float(y)) for x, y in primaries_xy]

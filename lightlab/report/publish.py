@@ -31,6 +31,8 @@ from pathlib import Path
 from typing import TypeVar
 
 from lightlab.errors import LightlabError
+from lightlab.report.page import build_page
+from lightlab.results import write_results
 
 __all__ = ["check_destination", "publish", "write_report", "previous_path"]
 
@@ -142,9 +144,6 @@ def write_report(doc: dict, folder: Path, artefacts_from: Path | None = None) ->
     (the EXRs and previews the document references) are copied along when it has one; a measured
     run has written its artefacts into ``folder`` already. Returns the page's path.
     """
-    from lightlab.report.page import build_page
-    from lightlab.results import write_results
-
     if artefacts_from is not None and (artefacts_from / "artefacts").is_dir():
         shutil.copytree(artefacts_from / "artefacts", folder / "artefacts")
     write_results(folder / "results.json", doc)
