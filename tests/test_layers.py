@@ -114,3 +114,131 @@ def test_no_private_name_is_imported_from_another_module(name, path):
            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("lightlab")
            for a in node.names if a.name.startswith("_") and not a.name.startswith("__")]
     assert not bad, f"{name} imports private names: " + "; ".join(bad)
+
+
+# --- function-local imports ------------------------------------------------------------------
+# The rule: an import inside a function only where it defers a heavy dependency (a module that
+# costs import time or may be absent), and each heavy dependency imported in one place. Import times
+# are cumulative `python -X importtime` figures on top of the interpreter's start, measured when the
+# rule was written (numpy alone is ~60 ms; lightlab.physics.radiometry ~70 ms, lightlab.scene
+# ~120 ms, lightlab.mitsuba_bridge.translate ~140 ms: numpy plus lightlab, nothing deferred).
+
+HEAVY: dict[str, str] = {
+    "mitsuba": "Mitsuba 3 (~100 ms, then a variant to set); imported on use by mitsuba_bridge.runtime.mitsuba()",
+    "drjit": "Dr.Jit (~75 ms); used by the bridge once Mitsuba's variant is set",
+    "matplotlib": "matplotlib (~155 ms, pyplot ~400 ms); the report's plots only",
+    "jinja2": "Jinja (~35 ms); the report page's template only",
+    "markupsafe": "MarkupSafe, Jinja's escaping; the report page only",
+    "colour": "colour-science (~640 ms: it pulls matplotlib, PIL and tqdm); the CIE tables",
+    "OpenEXR": "OpenEXR (~120 ms with numpy); read and written by lightlab.io.exr on use",
+    "PIL": "Pillow (~10 ms; a preview-only need); written by lightlab.io.png on use",
+    "tqdm": "tqdm (~40 ms); progress bars on a terminal only",
+    "selenium": "the browser test's driver; a test extra, absent from a plain install",
+    "jsonschema": "jsonschema (~60 ms, as much as the rest of lightlab.results); documents are checked on write/read",
+    "lightlab.physics.colour": "imports colour-science at module level (~700 ms): its one home",
+    "lightlab.render.spectral": "imports lightlab.physics.colour at module level (~750 ms): spectral scenes only",
+    "lightlab.report": "every module of the report imports report.plots, hence matplotlib (~450 ms)",
+}
+"""Modules a function may import locally (a name here covers its submodules)."""
+
+CLI = "lightlab.cli"
+"""The CLI's rule: its modules import only argparse and the standard library at module level, and
+everything below them inside the command that runs, so ``lightlab --help`` and a bad argument answer
+without loading numpy (~40 ms against ~800 ms for a command that measures)."""
+
+LOCAL_IMPORTS_ALLOWED: dict[tuple[str, str], str] = {
+    ("lightlab.report.images", "lightlab.checks.compare"):
+        "defers colour-science: checks.compare imports lightlab.physics.colour, the report needs one z quantile",
+    ("lightlab.scene.loader", "lightlab.physics.photometry"):
+        "defers colour-science: photometry imports lightlab.physics.colour; only scenes with photometric units need it",
+    ("lightlab.scene.loader", "lightlab.scene.mesh"): "not moved yet (no cycle: scene.schema imports scene.mesh)",
+    ("lightlab.scene.loader", "re"): "not moved yet (the standard library's re: cheap)",
+    ("lightlab.mitsuba_bridge.references", "lightlab.mitsuba_bridge.runtime"):
+        "not moved yet (runtime imports nothing heavy at module level; references imports it at the top already)",
+}
+"""(module, imported module) pairs kept function-local for another reason, each with it."""
+
+
+def is_heavy(target: str) -> bool:
+    return any(target == h or target.startswith(h + ".") for h in HEAVY)
+
+
+def function_local_imports(module: str, path: Path) -> list[tuple[int, list[str]]]:
+    """(line, imported modules) of every import inside a function body, ``if TYPE_CHECKING:`` ones
+    left out; a ``from X import y`` names both X and X.y (y may be a module)."""
+    tree = ast.parse(path.read_text(), str(path))
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    out: list[tuple[int, list[str]]] = []
+
+    def visit(node: ast.AST, in_function: bool) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and "TYPE_CHECKING" in ast.unparse(child.test):
+                continue
+            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+                visit(child, True)
+            elif in_function and isinstance(child, ast.Import):
+                out.append((child.lineno, [a.name for a in child.names]))
+            elif in_function and isinstance(child, ast.ImportFrom):
+                if child.level:
+                    base = package.split(".")[: len(package.split(".")) - child.level + 1]
+                    mod = ".".join(base + ([child.module] if child.module else []))
+                else:
+                    mod = child.module or ""
+                out.append((child.lineno, [mod] + [f"{mod}.{a.name}" for a in child.names]))
+            else:
+                visit(child, in_function)
+
+    visit(tree, False)
+    return out
+
+
+@pytest.mark.parametrize("name,path", ALL, ids=[n for n, _ in ALL])
+def test_function_local_imports_only_defer_heavy_dependencies(name, path):
+    if name == CLI or name.startswith(CLI + "."):
+        return  # the CLI's rule (CLI above)
+    bad = [f"line {line}: {targets[0]}" for line, targets in function_local_imports(name, path)
+           if not any(is_heavy(t) or (name, t) in LOCAL_IMPORTS_ALLOWED for t in targets)]
+    assert not bad, (f"{name} imports inside a function what defers no heavy dependency (move it to the top, "
+                     "or list it in HEAVY or LOCAL_IMPORTS_ALLOWED with the reason): " + "; ".join(bad))
+
+
+def test_the_allow_list_names_imports_that_exist():
+    found = {(name, t) for name, path in ALL for _, targets in function_local_imports(name, path) for t in targets}
+    assert not set(LOCAL_IMPORTS_ALLOWED) - found, "stale LOCAL_IMPORTS_ALLOWED entries"
+
+
+def test_the_local_import_walk_sees_nested_and_skips_type_checking(tmp_path):
+    f = tmp_path / "m.py"
+    f.write_text("from typing import TYPE_CHECKING\nimport os\nif TYPE_CHECKING:\n    import json\n"
+                 "def f():\n    if True:\n        import math\n    def g():\n        from . import sibling\n")
+    got = function_local_imports("lightlab.checks.m", f)
+    assert got == [(7, ["math"]), (9, ["lightlab.checks", "lightlab.checks.sibling"])]
+
+
+HOMES: dict[str, tuple[str, ...]] = {
+    "mitsuba": ("lightlab.mitsuba_bridge.runtime",),
+    "drjit": ("lightlab.mitsuba_bridge",),  # the bridge's plugin, sampler and translation call Dr.Jit ops
+    "matplotlib": ("lightlab.report.plots",),
+    "jinja2": ("lightlab.report.page",),
+    "markupsafe": ("lightlab.report.page",),
+    "colour": ("lightlab.physics.colour",),
+    "OpenEXR": ("lightlab.io.exr",),
+    "PIL": ("lightlab.io.png",),
+    "tqdm": ("lightlab.progress",),
+    "jsonschema": ("lightlab.results.schema",),
+    "mpmath": ("lightlab.checks.stability",),  # ~30 ms, imported at its home's top, deferred nowhere
+    "selenium": (),  # the tests' browser driver only
+}
+"""The one home (a module, or for Dr.Jit the bridge package) of each heavy third-party dependency."""
+
+
+def test_heavy_third_party_dependencies_are_all_homed():
+    assert {h for h in HEAVY if not h.startswith("lightlab")} <= set(HOMES)
+
+
+@pytest.mark.parametrize("name,path", ALL, ids=[n for n, _ in ALL])
+def test_one_place_per_heavy_dependency(name, path):
+    bad = sorted({f"line {line}: {target}" for target, line in imports(name, path)
+                  if target.split(".")[0] in HOMES
+                  and not any(name == h or name.startswith(h + ".") for h in HOMES[target.split(".")[0]])})
+    assert not bad, f"{name} imports a heavy dependency outside its home (HOMES): " + "; ".join(bad)
