@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from typing import Any
 from dataclasses import dataclass, field
 
@@ -29,7 +30,8 @@ from lightlab.mitsuba_bridge.runtime import active_variant, mitsuba, threads
 from lightlab.physics.lights import AmbientLight
 from lightlab.scene.schema import AreaLight, Camera, Scene
 
-__all__ = ["MitsubaImage", "MitsubaProbe", "render_image", "render_probes", "spp_for_standard_error", "PASS_SPP"]
+__all__ = ["MitsubaImage", "MitsubaProbe", "render_image", "render_probes", "spp_for_standard_error", "PASS_SPP",
+           "pass_counts", "measure_sensor", "timed_renderer"]
 
 PASS_SPP = 4096
 """Largest sample count of one pass (float32 film accumulation stays below ~1e-5 there)."""
@@ -263,3 +265,27 @@ def spp_for_standard_error(pilot: MitsubaImage, relative_error: float, quantile:
     if n > PASS_SPP:
         n = math.ceil(n / PASS_SPP) * PASS_SPP
     return n
+
+
+def timed_renderer(scene: Scene, camera: Camera, counts: list[int], variant: str | None = None
+                   ) -> tuple[Callable[[int], tuple[np.ndarray, float]], float]:
+    """Mitsuba's plain (not moment) renders of ``camera`` in passes of ``counts`` samples, for
+    timing: the scenes are loaded once, and the returned ``render(seed)`` gives the pass-weighted
+    mean RGB image and the seconds spent in ``mi.render`` alone (synchronised by the conversion to
+    numpy); also the loading seconds."""
+    mi = mitsuba(variant)
+    t0 = time.perf_counter()
+    scenes = {c: mi.load_dict(translate.scene_dict(mi, scene, camera, c, moment=False)) for c in set(counts)}
+    loading = time.perf_counter() - t0
+
+    def render(seed: int) -> tuple[np.ndarray, float]:
+        total = np.zeros((camera.height, camera.width, 3))
+        dt = 0.0
+        for i, c in enumerate(counts):
+            t1 = time.perf_counter()
+            img = np.array(mi.render(scenes[c], seed=seed + i), dtype=np.float64)  # synchronises
+            dt += time.perf_counter() - t1
+            total += img * c
+        return total / sum(counts), dt
+
+    return render, loading

@@ -91,7 +91,7 @@ from lightlab.mitsuba_bridge import translate
 from lightlab.mitsuba_bridge.bsdfs import albedo_sampler
 from lightlab.mitsuba_bridge.plugin import bsdf_object
 from lightlab.mitsuba_bridge.references import load_reference, provenance
-from lightlab.mitsuba_bridge.render import PASS_SPP, pass_counts, render_image
+from lightlab.mitsuba_bridge.render import PASS_SPP, pass_counts, render_image, timed_renderer
 from lightlab.mitsuba_bridge.runtime import active_variant, mitsuba, set_threads, threads as thread_count, versions
 from lightlab.mitsuba_bridge.translate import Untranslatable
 from lightlab.physics.brdfs import make_brdf
@@ -462,28 +462,13 @@ def _mitsuba_truth(scene: Scene, camera: Camera, truth_spp: int, forbidden: set[
 def _mitsuba_sweep(scene: Scene, camera: Camera, points: Sequence[int], seeds: int, truth_xyz: np.ndarray,
                    truth_se: float | None, per_sample_var: np.ndarray | None, variant: str | None,
                    progress: Callable[[], None] | None = None) -> tuple[list[dict], dict]:
-    mi = mitsuba(variant)
     rows = []
     compile_total = 0.0
     compile_first = None
     load_seconds = 0.0
     for p, n in enumerate(points):
-        counts = _passes(n)
-        scenes = {}
-        t0 = time.perf_counter()
-        for c in set(counts):
-            scenes[c] = mi.load_dict(translate.scene_dict(mi, scene, camera, c, moment=False))
-        load_seconds += time.perf_counter() - t0
-
-        def render(seed: int) -> tuple[np.ndarray, float]:
-            total = np.zeros((camera.height, camera.width, 3))
-            dt = 0.0
-            for i, c in enumerate(counts):
-                t1 = time.perf_counter()
-                img = np.array(mi.render(scenes[c], seed=seed + i), dtype=np.float64)  # synchronises
-                dt += time.perf_counter() - t1
-                total += img * c
-            return total / sum(counts), dt
+        render, loading = timed_renderer(scene, camera, _passes(n), variant)
+        load_seconds += loading
 
         _, t_warm = render(WARMUP_SEED_BASE + 1000 * p)
         estimates, times = [], []
