@@ -151,10 +151,6 @@ LOCAL_IMPORTS_ALLOWED: dict[tuple[str, str], str] = {
         "defers colour-science: checks.compare imports lightlab.physics.colour, the report needs one z quantile",
     ("lightlab.scene.loader", "lightlab.physics.photometry"):
         "defers colour-science: photometry imports lightlab.physics.colour; only scenes with photometric units need it",
-    ("lightlab.scene.loader", "lightlab.scene.mesh"): "not moved yet (no cycle: scene.schema imports scene.mesh)",
-    ("lightlab.scene.loader", "re"): "not moved yet (the standard library's re: cheap)",
-    ("lightlab.mitsuba_bridge.references", "lightlab.mitsuba_bridge.runtime"):
-        "not moved yet (runtime imports nothing heavy at module level; references imports it at the top already)",
 }
 """(module, imported module) pairs kept function-local for another reason, each with it."""
 

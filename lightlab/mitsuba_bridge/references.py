@@ -42,7 +42,7 @@ from lightlab.io import write_text_atomically
 from lightlab.io.exr import read_exr, write_exr
 from lightlab.mitsuba_bridge import translate
 from lightlab.mitsuba_bridge.render import MitsubaImage, MitsubaProbe, render_image, render_probes, spp_for_standard_error
-from lightlab.mitsuba_bridge.runtime import versions
+from lightlab.mitsuba_bridge.runtime import active_variant, versions
 from lightlab.mitsuba_bridge.variants import cache_dir
 from lightlab.scene.loader import REFERENCE_SCENES_DIR
 from lightlab.scene.schema import Camera, Scene
@@ -325,8 +325,6 @@ def ensure_probe_reference(scene: Scene, refresh: bool = False, root: Path | Non
     t0 = time.perf_counter()
     results: list[MitsubaProbe] = render_probes(scene, spp, variant=variant)
     meta = want | {"spp": results[0].spp if results else 0, "seconds": time.perf_counter() - t0}
-    from lightlab.mitsuba_bridge.runtime import active_variant
-
     meta["variant"] = active_variant()
     probes = [r.to_dict() for r in results]
     path = _probe_path(scene, root)

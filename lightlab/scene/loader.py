@@ -18,6 +18,7 @@ import difflib
 import hashlib
 import json
 import math
+import re
 import tomllib
 from dataclasses import replace
 from importlib import resources
@@ -38,6 +39,7 @@ from lightlab.physics.lights import (
     PointLight,
     SpotLight,
 )
+from lightlab.scene import mesh as meshes
 from lightlab.scene.checks import CHECKS, mitsuba_counterpart_missing
 from lightlab.scene.schema import (
     SPECTRAL_FIELDS,
@@ -475,8 +477,6 @@ def _shape(r: _Reader, index: int, base: Path, hashes: list[bytes]) -> Any:
         r.finish()
         return Sphere(name, bsdf, centre, radius)
     # mesh
-    from lightlab.scene import mesh as meshes
-
     shading = r.string("shading", "phong", allowed=("flat", "gouraud", "phong"))
     if r.has("file") == r.has("generator"):
         r.fail("give exactly one of 'file' (an .obj or .ply path) and 'generator' (\"uv_sphere\")")
@@ -812,8 +812,6 @@ def _spectral_colours(lights: list, shapes: list) -> tuple[SpectralColour, ...]:
 
 def _is_ambient_key(top: _Reader, key: str) -> bool:
     """Whether ``lights[i].irradiance`` belongs to an ambient light of the file."""
-    import re
-
     m = re.fullmatch(r"lights\[(\d+)\]\.irradiance", key)
     lights = top.table.get("lights")
     if not m or not isinstance(lights, list) or int(m.group(1)) >= len(lights):
