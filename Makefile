@@ -3,6 +3,7 @@
 #
 #   make report    the validation report: reports/latest/index.html and results.json
 #   make test      run the regression suite (pytest, doctests included)
+#   make test-fast the fast tier: no Mitsuba renders, no browser, no wheel build (tests/conftest.py says which)
 #   make doctor    check the environment a validation run depends on (Mitsuba variants, libLLVM)
 
 VENV ?= .venv
@@ -10,7 +11,7 @@ PYTEST_ARGS ?=
 
 REPORT_ARGS ?=
 
-.PHONY: report doctor test setup clean
+.PHONY: report doctor test test-fast setup clean
 
 setup:
 	@scripts/setup.sh test
@@ -24,6 +25,9 @@ doctor: setup
 
 test: setup
 	$(VENV)/bin/python -m pytest $(PYTEST_ARGS)
+
+test-fast: setup
+	$(VENV)/bin/python -m pytest -m "not mitsuba and not slow" $(PYTEST_ARGS)
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info

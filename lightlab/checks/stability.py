@@ -881,7 +881,7 @@ def _f32_albedo_cases() -> list[dict]:
                                   "a lobe 2e-5 rad wide against float32 directions rounded to 6e-8"),
                          extra={"error_estimate_float32": float(e32[0])}))
     # grazing incidence, no closed form: lightlab's float64 quadrature (accurate to 1e-14 against
-    # independent references in tests/test_energy.py) is the reference
+    # independent references in tests/checks/test_energy.py) is the reference
     brdf = make_brdf("blinn-phong-exact", kd=0.0, ks=1.0, exponent=1e6)
     theta = np.radians([89.9])
     r32, e32 = directional_albedo(brdf, theta, dtype=np.float32)

@@ -21,7 +21,7 @@ closed forms of :mod:`lightlab.physics.radiometry` (exact); otherwise the outgoi
 ``samples x samples`` nodes over the emitter (rectangle: its two sides; disk: radius with r dr and
 angle; sphere: cos(theta) and angle), with shadow rays to every node when the scene has occluders.
 Its error for smooth integrands falls faster than any power of ``samples``; measured in
-``tests/test_renderer.py``.
+``tests/render/test_renderer.py``.
 
 Shading models of meshes: ``flat`` uses the face normal; ``phong`` interpolates vertex normals
 and lights every pixel; ``gouraud`` lights the vertices (vertex normal, view direction from the

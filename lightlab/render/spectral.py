@@ -36,7 +36,7 @@ The nodes are the regular grid plus every sample wavelength of the scene's sampl
 sampled spectrum is 0 outside its samples: a step), so a spectrum given by a few samples -- a narrow
 line, a reflectance with a sharp edge -- is represented exactly by the interpolant: with one sampled
 spectrum times smooth ones the only error is the grid's on the smooth factors. Measured in
-``tests/test_spectral.py``: a 3000 K blackbody light on a sampled reflectance, 3.6e-4 of the
+``tests/render/test_spectral.py``: a 3000 K blackbody light on a sampled reflectance, 3.6e-4 of the
 continuous integral at 5 nm, 1.9e-5 at 1 nm (the error falls as the step squared).
 
 - :class:`SpectralImage`, :func:`render_spectral`, :func:`probe_spectral`, :func:`scene_nodes`,

@@ -123,7 +123,7 @@ constant, another table, another interpolation), and re-render the references of
 photometric scenes (``lightlab reference <scene>``). Scenes whose colours are all literal RGB do not
 depend on it, and their references stay fresh.
 
-A tripwire test (tests/test_content_hash.py) records the derived colours of the shipped scenes to 9
+A tripwire test (tests/scene/test_content_hash.py) records the derived colours of the shipped scenes to 9
 significant digits with this version, so a derivation change without a bump fails there.
 """
 

@@ -3,8 +3,6 @@ record, a check that cannot run says so and never passes, a check that raises gi
 
 from __future__ import annotations
 
-import textwrap
-
 import pytest
 
 from lightlab.checks.context import SceneRun
@@ -73,47 +71,34 @@ def test_a_check_that_raises_gives_an_error_record():
     assert summarise([{"checks": [records[0].to_dict()], "declared_checks": ["inverse_square"]}])["verdict"] == "fail"
 
 
-def _scene_file(tmp_path, checks: str, fog: str) -> str:
-    path = tmp_path / "s.toml"
-    path.write_text(textwrap.dedent(f'''
-        name = "s"
-        checks = {checks}
-        [fog]
-        {fog}
-        [[lights]]
-        type = "directional"
-        direction = [0.0, 0.0, -1.0]
-        irradiance = 1.0
-        [[shapes]]
-        name = "floor"
-        type = "rectangle"
-        size = [4.0, 4.0]
-        bsdf = {{ type = "lambert", kd = 0.5 }}
-        [camera]
-        origin = [0.0, -3.0, 1.0]
-        target = [0.0, 0.0, 0.0]
-        width = 8
-        height = 8
-        '''))
-    return str(path)
+def _scene(checks: list[str], fog: dict) -> dict:
+    """A Lambertian floor under a directional light, seen by a small camera, with ``fog``."""
+    return {"name": "s", "checks": checks, "fog": fog,
+            "lights": [{"type": "directional", "direction": [0.0, 0.0, -1.0], "irradiance": 1.0}],
+            "shapes": [{"name": "floor", "type": "rectangle", "size": [4.0, 4.0],
+                        "bsdf": {"type": "lambert", "kd": 0.5}}],
+            "camera": {"origin": [0.0, -3.0, 1.0], "target": [0.0, 0.0, 0.0], "width": 8, "height": 8}}
 
 
-def test_the_loader_refuses_a_mitsuba_check_on_a_scene_mitsuba_cannot_render(tmp_path):
-    path = _scene_file(tmp_path, '["fog", "images"]', 'mode = "linear"\nstart = 1.0\nend = 5.0')
+LINEAR = {"mode": "linear", "start": 1.0, "end": 5.0}
+EXPONENTIAL = {"mode": "exponential", "density": 0.1}
+
+
+def test_the_loader_refuses_a_mitsuba_check_on_a_scene_mitsuba_cannot_render(scene_file):
     with pytest.raises(LightlabError) as err:
-        load_scene(path)
+        load_scene(scene_file(_scene(["fog", "images"], LINEAR)))
     msg = str(err.value)
     assert "\n" not in msg and "'images'" in msg and "linear fog has no Mitsuba counterpart" in msg
-    assert load_scene(_scene_file(tmp_path, '["fog"]', 'mode = "linear"\nstart = 1.0\nend = 5.0')).checks == ("fog",)
+    assert load_scene(scene_file(_scene(["fog"], LINEAR))).checks == ("fog",)
 
 
-def test_the_loader_refuses_an_unknown_check(tmp_path):
+def test_the_loader_refuses_an_unknown_check(scene_file):
     with pytest.raises(LightlabError, match="unknown check 'highlight'"):
-        load_scene(_scene_file(tmp_path, '["highlight"]', 'mode = "exponential"\ndensity = 0.1'))
+        load_scene(scene_file(_scene(["highlight"], EXPONENTIAL)))
 
 
-def test_the_content_hash_ignores_checks_and_description(tmp_path):
-    a = load_scene(_scene_file(tmp_path, '["fog"]', 'mode = "exponential"\ndensity = 0.1'))
-    b = load_scene(_scene_file(tmp_path, '["fog", "images"]', 'mode = "exponential"\ndensity = 0.1'))
-    c = load_scene(_scene_file(tmp_path, '["fog"]', 'mode = "exponential"\ndensity = 0.2'))
+def test_the_content_hash_ignores_checks_and_description(scene_file):
+    a = load_scene(scene_file(_scene(["fog"], EXPONENTIAL), "s"))
+    b = load_scene(scene_file(_scene(["fog", "images"], EXPONENTIAL) | {"description": "another"}, "s"))
+    c = load_scene(scene_file(_scene(["fog"], EXPONENTIAL | {"density": 0.2}), "s"))
     assert a.content_hash == b.content_hash != c.content_hash

@@ -1,6 +1,6 @@
 """User BRDF fixtures that work: planted energy gains, a non-reciprocal and a negative BRDF, RGB
 output, hints, and delegates to built-in BRDFs (so the generic quadrature can be checked against
-closed forms). Loaded by tests/test_user_brdfs.py and tests/test_energy.py as
+closed forms). Loaded by tests/physics/test_user_brdfs.py and tests/checks/test_energy.py as
 ``tests/user_brdfs/brdf_lobes.py:ClassName``."""
 
 import math

@@ -52,7 +52,7 @@ import cie_d65
 
 pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")  # no overflow / invalid-value warnings
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 # Independent data for the brute-force integrals: the raw 1 nm CIE 1931 table from colour-science.
 _TABLE = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]

@@ -26,7 +26,7 @@ from lightlab.io.exr import read_exr
 from lightlab.render.renderer import Renderer
 from lightlab.scene import load_scene
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SCENES = REPO / "reference_scenes"
 
 PROBE_RTOL = 1e-12

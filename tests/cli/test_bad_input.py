@@ -117,7 +117,7 @@ def _results(tmp: Path, doc) -> str:
 
 def _good_results() -> dict:
     """A minimal valid version-2 results document (``validate_document`` accepts it; the same shape
-    as tests/test_results_schema.py's ``minimal``, without scenes)."""
+    as tests/results/test_results_schema.py's ``minimal``, without scenes)."""
     from lightlab.results import summarise
 
     doc = {
@@ -160,7 +160,7 @@ CASES = {
     "unknown-brdf": (lambda t: ["energy", "cook-torrance"], ()),
     "unknown-variant": (lambda t: ["render", "lambert_sphere", "--renderer", "mitsuba", "--variant", "cuda_bogus_rgb",
                                    "--out", str(t / "out" / "x.exr")], ("cuda_bogus_rgb",)),
-    # render creates the missing folders of --out (tests/test_render_cli.py); a file in the way is refused
+    # render creates the missing folders of --out (tests/cli/test_render_cli.py); a file in the way is refused
     "render-out-below-a-file": (lambda t: (t / "a-file").write_text("x") and
                                 ["render", "lambert_sphere", "--out", str(t / "a-file" / "no" / "x.exr")],
                                 ("a-file is not a folder",)),

@@ -20,8 +20,8 @@ import pytest
 from lightlab.render.renderer import Renderer
 from lightlab.scene import load_scene
 
-SCENES = Path(__file__).resolve().parents[1] / "reference_scenes"
-AREA_TWO_LAMPS = Path(__file__).resolve().parent / "scenes" / "area_light_two_lamps.toml"
+SCENES = Path(__file__).resolve().parents[2] / "reference_scenes"
+AREA_TWO_LAMPS = Path(__file__).resolve().parents[1] / "scenes" / "area_light_two_lamps.toml"
 """The shipped area_light scene as it was before its sphere emitter and walls (two lamps, four probes)."""
 
 # -- tolerances ------------------------------------------------------------------------------------

@@ -22,7 +22,7 @@ from lightlab.checks.energy.engine import analyse_brdf, directional_albedo
 from lightlab.errors import LightlabError
 from lightlab.testing import assert_energy_conserving, assert_positive, assert_reciprocal
 
-HERE = Path(__file__).parent
+HERE = Path(__file__).resolve().parents[1]
 LOBES = HERE / "user_brdfs" / "brdf_lobes.py"
 BROKEN = HERE / "user_brdfs" / "brdf_broken.py"
 

@@ -36,7 +36,7 @@ pytestmark = pytest.mark.mitsuba
 
 from lightlab.io.exr import read_exr, write_exr  # noqa: E402
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SCENES = REPO / "reference_scenes"
 COMMITTED_REFS = SCENES / "refs"
 

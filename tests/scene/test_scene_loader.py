@@ -28,8 +28,8 @@ from lightlab.scene.checks import CHECKS
 from lightlab.scene.loader import REFERENCE_SCENES_DIR
 from lightlab.scene.schema import AreaLight, Disk, Mesh, Rectangle
 
-ROOT = Path(__file__).resolve().parents[1]
-BROKEN = Path(__file__).resolve().parent / "scenes" / "broken"
+ROOT = Path(__file__).resolve().parents[2]
+BROKEN = Path(__file__).resolve().parents[1] / "scenes" / "broken"
 
 RTOL = 1e-15
 """Normalising a vector or summing three numbers: one or two roundings of float64."""

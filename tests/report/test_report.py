@@ -33,7 +33,7 @@ from lightlab.report import images as previews  # noqa: E402
 from lightlab.report import plots  # noqa: E402
 from lightlab.report import sections  # noqa: E402
 
-FIXTURE = Path(__file__).with_name("data") / "results_small.json"
+FIXTURE = Path(__file__).resolve().parents[1] / "data" / "results_small.json"
 SHAPES = {("shading_models", "main"): (8, 12)}
 """(height, width) of each fixture image; 8x8 where not listed."""
 SECTIONS = ("summary", "laws", "energy", "images", "shading", "environment")

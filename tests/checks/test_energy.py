@@ -44,7 +44,7 @@ from lightlab.checks.energy.engine import (
 )
 from lightlab.errors import LightlabError
 
-FIXTURES = Path(__file__).parent / "user_brdfs"
+FIXTURES = Path(__file__).resolve().parents[1] / "user_brdfs"
 
 # ---------------------------------------------------------------------------------------------
 # Tolerances

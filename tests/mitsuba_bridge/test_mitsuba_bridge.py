@@ -69,7 +69,7 @@ from lightlab.render.renderer import Renderer  # noqa: E402
 from lightlab.scene import load_scene, reference_scene_paths  # noqa: E402
 from lightlab.checks.validation import comparable_scene, validate_scene  # noqa: E402
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SCENES = REPO / "reference_scenes"
 COMMITTED_REFS = SCENES / "refs"
 

@@ -20,7 +20,7 @@ import pytest
 
 import cie_d65
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 K_M = 683.0
 

@@ -1268,7 +1268,7 @@ def test_content_hash_covers_derived_colours(monkeypatch):
     value's W/sr, a spectrum table's samples) enter that hash through the explicit
     ``DERIVATION_VERSION`` (bumped with any change of how they are derived), not as floats computed at
     run time (whose last bits depend on the CPU); literal RGB scenes keep the plain hash of their file
-    bytes. tests/test_content_hash.py checks the recipe in detail."""
+    bytes. tests/scene/test_content_hash.py checks the recipe in detail."""
     import hashlib
 
     import lightlab.physics.photometry as photometry
