@@ -1,55 +1,98 @@
 """
-Progress bars
-=============
+Progress
+========
 
-The only importer of ``tqdm``. Bars go to stderr and only when stderr is a terminal, so piped
-output and CI logs stay clean.
+Progress of long work on stderr: a bar (tqdm, the only importer of it) when stderr is a terminal,
+and otherwise plain lines, so that CI logs and log files show life: one line when a phase ends
+(``lightlab: scenes: 16/16 done, 91 s``) and, while it runs, one every :data:`LINE_INTERVAL_S`
+seconds (``lightlab: scenes: 7/16 done, 41 s``). Standard output stays for results.
 
-- :func:`progress_bar` a context manager yielding an ``update(done, total)`` callback.
+- :func:`progress_bar` a context manager yielding an ``update(done, total)`` callback;
+  :data:`LINE_INTERVAL_S`.
 """
 
 from __future__ import annotations
 
 import sys
+import threading
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
-__all__ = ["progress_bar"]
+__all__ = ["progress_bar", "LINE_INTERVAL_S"]
+
+LINE_INTERVAL_S = 15.0
+"""Seconds between two plain progress lines of a running phase."""
 
 
 @contextmanager
-def progress_bar(description: str, total: int, enabled: bool | None = None) -> Iterator[Callable[[int, int], None]]:
-    """A progress bar for ``total`` units of work, as a callback ``update(done, total)``.
+def progress_bar(description: str, total: int, enabled: bool | None = None,
+                 interval_s: float = LINE_INTERVAL_S) -> Iterator[Callable[[int, int], None]]:
+    """Progress of ``total`` units of work, as a callback ``update(done, total)``.
 
     Parameters
     ----------
     description
-        Label shown before the bar.
+        The phase's label.
     total
         Units of work.
     enabled
-        Force the bar on or off; default: on when stderr is a terminal.
+        ``True``: a bar (terminal) or lines (otherwise), as stderr is; ``False``: nothing; default
+        ``None``: the same as ``True``.
+    interval_s
+        Seconds between the plain lines of a running phase.
 
     Examples
     --------
     >>> with progress_bar("render", 4, enabled=False) as update:
     ...     update(4, 4)
     """
-    if enabled is None:
-        enabled = sys.stderr.isatty()
-    if not enabled:
+    if enabled is False:
         yield lambda done, total: None
         return
-    from tqdm import tqdm
+    if sys.stderr.isatty():
+        from tqdm import tqdm
 
-    bar = tqdm(total=total, desc=description, file=sys.stderr, leave=False, dynamic_ncols=True)
+        bar = tqdm(total=total, desc=description, file=sys.stderr, leave=False, dynamic_ncols=True)
+
+        def update(done: int, total_now: int) -> None:
+            bar.total = total_now
+            bar.n = done
+            bar.refresh()
+
+        try:
+            yield update
+        finally:
+            bar.close()
+        return
+    yield from _lines(description, total, interval_s)
+
+
+def _lines(description: str, total: int, interval_s: float) -> Iterator[Callable[[int, int], None]]:
+    """Plain progress lines: every ``interval_s`` while the phase runs, and one when it ends."""
+    start = time.monotonic()
+    state = {"done": 0, "total": total}
+    stop = threading.Event()
+
+    def line() -> None:
+        print(f"lightlab: {description}: {state['done']}/{state['total']} done, {time.monotonic() - start:.0f} s",
+              file=sys.stderr, flush=True)
+
+    def beat() -> None:
+        while not stop.wait(interval_s):
+            line()
 
     def update(done: int, total_now: int) -> None:
-        bar.total = total_now
-        bar.n = done
-        bar.refresh()
+        state["done"], state["total"] = done, total_now
 
+    ticker = threading.Thread(target=beat, name="lightlab-progress", daemon=True)
+    ticker.start()
+    finished = False
     try:
         yield update
+        finished = True
     finally:
-        bar.close()
+        stop.set()
+        ticker.join()
+        if finished:
+            line()

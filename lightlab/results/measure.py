@@ -7,7 +7,7 @@ probes against the cached references, and the scene's analytic checks), and the 
 built-in BRDFs. It writes ``results.json`` and the EXR artefacts it references; publishing the HTML
 is :mod:`lightlab.report`'s job.
 
-Phases (each with a progress bar on stderr): ``scenes`` (lightlab renders, the Mitsuba comparisons
+Phases (each with its progress on stderr, lightlab.progress): ``scenes`` (lightlab renders, the Mitsuba comparisons
 against the cached references, rendering those missing or stale, and the analytic checks),
 ``energy`` (the energy table and Mitsuba's white furnace), and in full runs ``error vs time``
 (:mod:`lightlab.results.bench` on :data:`lightlab.results.bench.DEFAULT_SCENES`).

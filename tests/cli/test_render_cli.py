@@ -269,7 +269,8 @@ def test_radiance_beyond_float32_is_capped_in_the_exr_and_said(tmp_path, dtype):
     args = ["render", "big.toml", "--out", "big.exr"] + (["--dtype", dtype] if dtype else [])
     r = run_cli(*args, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    warnings = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    # the warning lines (progress lines, "lightlab: <phase>: n/N done", go to stderr too when it is not a terminal)
+    warnings = [ln for ln in r.stderr.splitlines() if ln.strip() and " done, " not in ln]
     assert len(warnings) == 1 and warnings[0].startswith("lightlab: warning:"), r.stderr
     assert "RuntimeWarning" not in r.stderr
     rgb, _ = read_exr(tmp_path / "big.exr")
