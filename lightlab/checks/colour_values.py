@@ -183,7 +183,7 @@ def published_checks() -> list[dict]:
     return out
 
 
-def colour_document(scenes: list[Scene]) -> dict:
+def colour_document(scenes: list[Scene], published: bool = True) -> dict:
     """``results.json``'s ``"colour"`` part for the scenes of a run."""
     items: list[dict] = []
     rows: list[dict] = []
@@ -194,5 +194,5 @@ def colour_document(scenes: list[Scene]) -> dict:
                    "photometric_symbol": q.photometric_symbol, "photometric_unit": q.photometric_unit}
                   for q in photometry.QUANTITIES]
     return {"observer": "CIE 1931 2 degree", "white_point_xy": [float(v) for v in D65_XY], "items": items,
-            "photometry": rows, "quantities": quantities, "checks": published_checks(),
+            "photometry": rows, "quantities": quantities, "checks": published_checks() if published else [],
             "K_m": photometry.K_m, "K_D65": photometry.K_D65}

@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from lightlab.errors import LightlabError
+
 from lightlab.cli.options import mitsuba_options
 
 DEFAULT_OUT = "reports/latest"
@@ -23,6 +25,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--quick", action="store_true", help="cached references and a small energy table")
     p.add_argument("--refresh-references", action="store_true", help="re-render every Mitsuba reference")
     p.add_argument("--from", dest="from_results", help="rebuild the page from an existing results.json")
+    p.add_argument("--sections", help="with --scenes: the global sections to run as well, comma-separated, of "
+                   "energy, furnace, stability, colour-values, bench (a full report runs them all; a report of "
+                   "given scenes only what they need)")
     p.add_argument("--bench", action="store_true", help="measure error against run time also with --quick "
                    "(full runs always do)")
     mitsuba_options(p)
@@ -34,6 +39,13 @@ def run(args: argparse.Namespace) -> int:
     from lightlab.report.publish import check_destination, publish, write_report
     from lightlab.results import read_results
 
+    sections = [x for x in args.sections.split(",") if x] if args.sections else None
+    if sections:
+        from lightlab.results.measure import GLOBAL_SECTIONS
+
+        unknown = [x for x in sections if x not in GLOBAL_SECTIONS]
+        if unknown:
+            raise LightlabError(f"--sections: unknown section {unknown[0]!r} (allowed: {', '.join(GLOBAL_SECTIONS)})")
     shown = DEFAULT_OUT if args.out is None else args.out
     create_parent = args.out is None  # the default's reports/ folder; a given --out's folder must exist
     out = Path(shown).resolve()
@@ -56,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
 
                 set_threads(args.threads)
             measured = run_suite(work, scenes, quick=args.quick, refresh=args.refresh_references,
-                                 variant=args.variant, bench=True if args.bench else None)
+                                 variant=args.variant, bench=True if args.bench else None, sections=sections)
             measured["options"]["threads"] = args.threads
         write_report(measured, work, artefacts_from=source)
         return measured

@@ -36,6 +36,7 @@ from lightlab.checks.validation import spectral_note
 from lightlab.io.exr import write_exr
 from lightlab.mitsuba_bridge.runtime import active_variant, choose_variant
 from lightlab.physics.brdfs import make_brdf
+from lightlab.errors import LightlabError
 from lightlab.progress import progress_bar
 from lightlab.render.spectral import scene_nodes
 from lightlab.results import SCHEMA_VERSION
@@ -74,6 +75,16 @@ FURNACE_CASES: list[tuple[str, dict]] = [
     ("beckmann", {"alpha": 0.5}),
 ]
 """BRDFs rendered in Mitsuba's white furnace (:mod:`lightlab.mitsuba_bridge.furnace`)."""
+
+GLOBAL_SECTIONS: dict[str, str] = {
+    "energy": "the energy table of the built-in BRDFs",
+    "furnace": "Mitsuba's white furnace of the built-in BRDFs",
+    "stability": "the numerical-stability suite",
+    "colour-values": "the published colour and photometric values",
+    "bench": "error against run time (the benchmark)",
+}
+"""The sections that belong to no scene: a full report (every reference scene) runs them all, a
+report of given scenes only those named with ``--sections`` (``bench`` also with ``--bench``)."""
 
 SLOW_SCENES = ("shading_models", "blinn_phong_exponents")
 """Scenes ``--quick`` leaves out unless named (their lightlab renders take tens of seconds: many
@@ -183,7 +194,7 @@ def _attach_bench(results: list[dict], bench: dict) -> dict | None:
 
 def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, refresh: bool = False,
               variant: str | None = None, refs: Path | None = None, progress: bool | None = None,
-              bench: bool | None = None) -> dict:
+              bench: bool | None = None, sections: list[str] | None = None) -> dict:
     """Measure everything and return the results document (artefacts written under ``out``).
 
     Parameters
@@ -201,6 +212,13 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     """
     t_start = time.perf_counter()
     skipped = []
+    unknown = sorted(set(sections or ()) - set(GLOBAL_SECTIONS))
+    if unknown:
+        raise LightlabError(f"--sections: unknown section {unknown[0]!r} (allowed: {', '.join(GLOBAL_SECTIONS)})")
+    # a report of given scenes runs what those scenes need; the global sections only when named
+    wanted = set(GLOBAL_SECTIONS) if not scenes else set(sections or ())
+    if bench:
+        wanted.add("bench")
     if scenes:
         paths = scenes
     else:
@@ -220,14 +238,15 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
             update(i + 1, len(loaded))
     t_scenes = time.perf_counter() - t0
     t0 = time.perf_counter()
-    cases = QUICK_ENERGY_CASES if quick else ENERGY_CASES
-    with progress_bar("energy", len(cases), progress) as update:
-        energy = []
-        for i, case in enumerate(cases):
-            energy += energy_table([case], QUICK_ANGLES if quick else None)
-            update(i + 1, len(cases))
+    cases = (QUICK_ENERGY_CASES if quick else ENERGY_CASES) if "energy" in wanted else []
+    energy = []
+    if cases:
+        with progress_bar("energy", len(cases), progress) as update:
+            for i, case in enumerate(cases):
+                energy += energy_table([case], QUICK_ANGLES if quick else None)
+                update(i + 1, len(cases))
     furnace = []
-    if with_mitsuba:
+    if with_mitsuba and "furnace" in wanted:
         cases_wf = FURNACE_CASES[:2] if quick else FURNACE_CASES
         with progress_bar("white furnace", len(cases_wf), progress) as update:
             for i, (name, params) in enumerate(cases_wf):
@@ -237,15 +256,17 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     t_energy = time.perf_counter() - t0
     t0 = time.perf_counter()
 
-    with progress_bar("stability", 1, progress) as update:
-        # quick runs keep Mitsuba's accumulation cases to one pass size (65536 spp)
-        stability_doc = run_stability(with_mitsuba=with_mitsuba, **({"spp_list": (65536,)} if quick else {}))
-        update(1, 1)
+    stability_doc = None
+    if "stability" in wanted:
+        with progress_bar("stability", 1, progress) as update:
+            # quick runs keep Mitsuba's accumulation cases to one pass size (65536 spp)
+            stability_doc = run_stability(with_mitsuba=with_mitsuba, **({"spp_list": (65536,)} if quick else {}))
+            update(1, 1)
     t_stability = time.perf_counter() - t0
     t0 = time.perf_counter()
 
     with progress_bar("colour", 1, progress) as update:
-        colour_doc = colour_document(loaded)
+        colour_doc = colour_document(loaded, published="colour-values" in wanted)
         update(1, 1)
     t_colour = time.perf_counter() - t0
     t0 = time.perf_counter()
@@ -259,7 +280,7 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     t0 = time.perf_counter()
     energy_curve = None
     bench_scenes = [s for s in loaded if s.name in DEFAULT_SCENES]  # the Scene objects measured above
-    if (not quick if bench is None else bench) and bench_scenes and with_mitsuba:
+    if (not quick if bench is None else bench) and "bench" in wanted and bench_scenes and with_mitsuba:
         with progress_bar("error vs time", 1, progress) as update:
             measured = run_bench(scenes=bench_scenes, budget_spp=1024, seeds=2, progress=update, variant=variant,
                                  environment=env.to_dict())
@@ -271,21 +292,25 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
         "environment": env.to_dict(),
         "options": {"quick": quick, "refresh": refresh, "variant": variant, "scenes": [s.name for s in loaded],
                     "left_out": [{"scene": Path(p).stem, "why": "--quick leaves out the slowest scenes; run "
-                                  "without --quick (or name them with --scenes)"} for p in skipped]},
+                                  "without --quick (or name them with --scenes)"} for p in skipped]
+                    + [{"scene": GLOBAL_SECTIONS[k], "why": "a report of given scenes runs only what they need; "
+                        f"add it with --sections {k}"} for k in GLOBAL_SECTIONS if k not in wanted],
+                    "sections": sorted(wanted)},
         "summary": summarise(results, colour_doc["checks"]),
         "scenes": results,
         "energy": energy,
-        "stability": stability_doc,
         "colour": colour_doc,
         "phases": {"scenes_s": t_scenes, "energy_s": t_energy, "stability_s": t_stability, "colour_s": t_colour,
                    "error_vs_time_s": t_bench, "selftest_s": t_selftest,
                    "total_s": time.perf_counter() - t_start},
     }
-    if with_mitsuba:
+    if with_mitsuba and active_variant() is not None:  # None: every reference was cached, Mitsuba never started
         doc["options"]["variant_used"] = active_variant()
     if energy_curve:
         doc["error_vs_time"] = energy_curve
     if furnace:
         doc["white_furnace"] = furnace
     doc["selftest"] = selftest_doc
+    if stability_doc is not None:
+        doc["stability"] = stability_doc
     return doc

@@ -74,6 +74,8 @@ class Options(TypedDict):
     left_out: list[LeftOut]
     threads: NotRequired[int | None]
     variant_used: NotRequired[str]
+    sections: NotRequired[list[str]]
+    """The global sections the run measured (lightlab.results.measure.GLOBAL_SECTIONS)."""
 
 
 class Summary(TypedDict):
@@ -355,7 +357,7 @@ class Document(TypedDict):
     summary: Summary
     scenes: list[Scene]
     energy: list[EnergyRow]
-    stability: Stability
+    stability: NotRequired[Stability]
     colour: Colour
     phases: Phases
     white_furnace: NotRequired[list[FurnaceRow]]

@@ -26,7 +26,7 @@ def run(*args: str) -> subprocess.CompletedProcess:
 @pytest.fixture(scope="module")
 def first(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("reports") / "latest"
-    res = run("--quick", "--scenes", SCENES, "--out", str(out))
+    res = run("--quick", "--scenes", SCENES, "--sections", "stability", "--out", str(out))
     assert res.returncode == 0, res.stderr
     assert "checks passed, 0 failed" in res.stdout and str(out / "index.html") in res.stdout
     return out
@@ -41,7 +41,7 @@ def test_report_writes_page_and_results(first):
     validate_document(doc)  # what lightlab writes is a valid version-2 document
     page = (first / "index.html").read_text()
     assert "inverse_square" in page and "<svg" in page
-    # the stability suite runs with every report: lightlab's cases within tolerance, shown on the page
+    # the stability suite, named with --sections: lightlab's cases within tolerance, shown on the page
     assert doc["stability"]["summary"]["failed"] == 0 and doc["stability"]["summary"]["ok"] > 100
     assert 'id="stability"' in page and "Numerical stability" in page
     assert not list(first.parent.glob(".latest.*.tmp"))  # no leftovers of the atomic write
@@ -135,3 +135,24 @@ def test_a_measured_report_has_ordinary_permissions(first):
     os.umask(mask)
     assert modes(first) <= {("dir", 0o777 & ~mask), ("file", 0o666 & ~mask)}
     assert ("dir", 0o777 & ~mask) in modes(first)
+
+
+def test_a_report_of_given_scenes_runs_only_what_they_need(tmp_path):
+    """No global section unless named: no stability suite, no energy table, no published colour
+    values among the checks; the document and the page say what was left out and how to add it."""
+    out = tmp_path / "one"
+    res = run("--scenes", "cosine_law", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    doc = json.loads((out / "results.json").read_text())
+    assert "stability" not in doc and doc["energy"] == [] and doc["colour"]["checks"] == []
+    assert doc["options"]["sections"] == [] and doc["summary"]["checks"] == 3  # cosine_law's own records
+    left = {r["scene"]: r["why"] for r in doc["options"]["left_out"]}
+    assert "the numerical-stability suite" in left and "--sections stability" in left["the numerical-stability suite"]
+    page = (out / "index.html").read_text()
+    assert 'id="stability"' not in page and "the numerical-stability suite" in page
+
+
+def test_an_unknown_section_is_one_line_and_writes_nothing(tmp_path):
+    res = run("--scenes", "cosine_law", "--sections", "stabilty", "--out", str(tmp_path / "x"))
+    assert res.returncode == 2 and len(res.stderr.splitlines()) == 1 and "Traceback" not in res.stderr, res.stderr
+    assert "--sections: unknown section 'stabilty'" in res.stderr and not (tmp_path / "x").exists()
