@@ -16,11 +16,26 @@ say() { printf 'setup: %s\n' "$*" >&2; }
 as_root() {
     if [ "$(id -u)" = 0 ]; then "$@"; elif command -v sudo >/dev/null && sudo -n true 2>/dev/null; then sudo "$@"; else return 1; fi
 }
+APT_LOG=$(mktemp)
+trap 'rm -f "$APT_LOG"' EXIT
+APT_WHY=""
+# apt waits up to 5 minutes for another apt or dpkg process to release its lock instead of failing at
+# once; when it fails, APT_WHY holds what really failed (its last error line), for the message
 apt_install() {
-    command -v apt-get >/dev/null || return 1
-    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$@" >/dev/null 2>&1 && return 0
-    as_root apt-get update -qq >/dev/null 2>&1 || return 1
-    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$@" >/dev/null 2>&1
+    APT_WHY=""
+    if ! command -v apt-get >/dev/null; then APT_WHY="no apt-get on this machine"; return 1; fi
+    if [ "$(id -u)" != 0 ] && ! { command -v sudo >/dev/null && sudo -n true 2>/dev/null; }; then
+        APT_WHY="not root, and sudo is not available without a password"; return 1
+    fi
+    local apt=(apt-get -o DPkg::Lock::Timeout=300 -y -qq)
+    as_root env DEBIAN_FRONTEND=noninteractive "${apt[@]}" install "$@" >"$APT_LOG" 2>&1 && return 0
+    if as_root "${apt[@]}" update >"$APT_LOG" 2>&1 \
+        && as_root env DEBIAN_FRONTEND=noninteractive "${apt[@]}" install "$@" >"$APT_LOG" 2>&1; then
+        return 0
+    fi
+    APT_WHY="apt-get: $(grep -E '^(E|W):' "$APT_LOG" | tail -n 1 || true)"
+    [ "$APT_WHY" = "apt-get: " ] && APT_WHY="apt-get: $(tail -n 1 "$APT_LOG")"
+    return 1
 }
 
 # 1. Python >= 3.11 with venv.
@@ -43,7 +58,7 @@ elif [ -z "$newest_llvm" ] || [ "$newest_llvm" -lt 16 ]; then
     if apt_install libllvm19; then
         say "installed libllvm19"
     else
-        say "could not install libllvm19 (needs root and apt). Without it lightlab falls back to the slow"
+        say "could not install libllvm19 ($APT_WHY). Without it lightlab falls back to the slow"
         say "scalar_rgb variant. Fix: 'sudo apt-get install libllvm19' (Debian 12+/Ubuntu 24.04+), or point"
         say "DRJIT_LIBLLVM_PATH at a libLLVM.so of version 16 or newer."
     fi
@@ -55,7 +70,7 @@ if [[ ",$EXTRAS," == *",test,"* ]] && { [ ! -x /usr/bin/chromium ] || [ ! -x /us
     if apt_install chromium chromium-driver; then
         say "installed chromium and chromium-driver (the report's page test)"
     else
-        say "could not install chromium and chromium-driver (needs root and apt): the report's page test will be"
+        say "could not install chromium and chromium-driver ($APT_WHY): the report's page test will be"
         say "skipped. Fix: 'sudo apt-get install chromium chromium-driver' (Debian/Ubuntu)."
     fi
 fi
