@@ -150,10 +150,14 @@ def selftest(with_mitsuba: bool = True, scenes: list[Scene] | None = None, matri
     rows = run_matrix(faults, with_mitsuba, (lambda i, n: progress("faults", i, n)) if progress else None)
     table = sensitivity(scenes, with_mitsuba, (lambda i, n: progress("sensitivity", i, n)) if progress else None)
     covered = {r["check"] for r in rows if r["detected"]}
+    # every check must have a detected fault when the whole matrix ran (its scenes all in the run);
+    # a run of some scenes plants only their faults, and says so instead
+    whole = matrix and {f.scene for f in FAULTS} <= planted_in
     return {"faults": rows, "sensitivity": table,
             "summary": {"faults": len(rows), "detected": sum(1 for r in rows if r["detected"]),
                         "checks": sorted(REGISTRY), "checks_with_a_detected_fault": sorted(covered),
-                        "checks_without": sorted(set(REGISTRY) - covered) if matrix else []},
+                        "checks_without": sorted(set(REGISTRY) - covered) if whole else [],
+                        "whole_matrix": bool(whole)},
             "seconds": time.perf_counter() - t0}
 
 
@@ -183,6 +187,8 @@ def selftest_lines(doc: dict) -> list[str]:
         lines.append(f"  {r['scene']:<22} {r['check']:<20} {_percent(r['smallest_error'])}{why}{extra}")
     s = doc["summary"]
     missing = f"; checks without a detected fault: {', '.join(s['checks_without'])}" if s["checks_without"] else ""
+    if not s.get("whole_matrix", True):
+        missing += " (the faults of the scenes in this run; the whole matrix plants one for every check)"
     head = "PASS" if s["detected"] == s["faults"] and not s["checks_without"] else "FAIL"
     lines.append(f"{head}: {s['detected']} of {s['faults']} planted faults detected{missing} ({doc['seconds']:.0f} s)")
     return lines

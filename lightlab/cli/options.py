@@ -16,8 +16,9 @@ __all__ = ["SCENE_HELP", "REFS_HELP", "positive_int", "dtype_name", "json_option
            "mitsuba_setup"]
 
 SCENE_HELP = "a scene file, or the name of a reference scene"
-REFS_HELP = ("reference folder (default: reference_scenes/refs in a checkout, else ~/.cache/lightlab/refs; "
-             "or $LIGHTLAB_REFS_DIR)")
+REFS_HELP = ("reference folder, read and written (default: reference_scenes/refs in a checkout; installed, "
+             "$LIGHTLAB_CACHE_DIR/refs or $XDG_CACHE_HOME/lightlab/refs, ~/.cache/lightlab/refs, then the "
+             "package's committed references; or $LIGHTLAB_REFS_DIR)")
 
 
 def positive_int(text: str) -> int:

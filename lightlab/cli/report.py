@@ -40,6 +40,9 @@ def run(args: argparse.Namespace) -> int:
     from lightlab.results import read_results
 
     sections = [x for x in args.sections.split(",") if x] if args.sections else None
+    if sections and not args.scenes:
+        raise LightlabError("--sections: names the global sections to add to a report of given scenes (--scenes); "
+                            "a full report runs every section")
     if sections:
         from lightlab.results.measure import GLOBAL_SECTIONS
 

@@ -40,5 +40,5 @@ def run(args: argparse.Namespace) -> int:
     else:
         for line in selftest_lines(doc):
             print(line)
-    complete = scenes is not None or not doc["summary"]["checks_without"]  # the whole matrix covers every check
-    return 0 if all(r["detected"] for r in doc["faults"]) and complete else 1
+    # the last line's verdict: every planted fault detected, and (the whole matrix) every check covered
+    return 0 if all(r["detected"] for r in doc["faults"]) and not doc["summary"]["checks_without"] else 1
