@@ -156,3 +156,18 @@ def test_an_unknown_section_is_one_line_and_writes_nothing(tmp_path):
     res = run("--scenes", "cosine_law", "--sections", "stabilty", "--out", str(tmp_path / "x"))
     assert res.returncode == 2 and len(res.stderr.splitlines()) == 1 and "Traceback" not in res.stderr, res.stderr
     assert "--sections: unknown section 'stabilty'" in res.stderr and not (tmp_path / "x").exists()
+
+
+def test_sections_without_scenes_is_one_line(tmp_path):
+    res = run("--sections", "energy", "--out", str(tmp_path / "x"))
+    assert res.returncode == 2 and len(res.stderr.splitlines()) == 1 and "--scenes" in res.stderr, res.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_selftest_last_line_and_exit_status_agree():
+    """Without Mitsuba its faults are not evaluated, so not detected: the last line says FAIL and the
+    exit status is 1; with it every fault of the scene is detected: PASS and 0."""
+    for extra, head, code in ((["--no-mitsuba"], "FAIL", 1), ([], "PASS", 0)):
+        res = subprocess.run([sys.executable, "-m", "lightlab", "selftest", "--scenes", "inverse_square", *extra],
+                             capture_output=True, text=True, timeout=300)
+        assert res.returncode == code and res.stdout.splitlines()[-1].startswith(head + ":"), res.stdout[-400:]
