@@ -28,10 +28,10 @@ import re
 import numpy as np
 
 from lightlab.checks.context import SceneRun
-from lightlab.checks.geometry import pinhole_rays
+from lightlab.checks.geometry import distance_to, pinhole_rays
 from lightlab.checks.record import CheckRecord
 from lightlab.physics.lights import DirectionalLight, PointLight
-from lightlab.scene.schema import Mesh
+from lightlab.scene.schema import Mesh, Sphere
 
 __all__ = ["check_shading", "uv_sphere_params"]
 
@@ -72,13 +72,8 @@ def _analytic_image(scene, spheres: list[tuple[int, np.ndarray, float]], cam) ->
     o = np.asarray(cam.origin, float)
     t_best = np.full(len(d), np.inf)
     which = np.full(len(d), -1)
-    for k, c, r in spheres:
-        oc = o - c
-        b = d @ oc
-        disc = b * b - (float(oc @ oc) - r * r)
-        with np.errstate(invalid="ignore"):
-            t = -b - np.sqrt(disc)
-        t = np.where((disc > 0) & (t > 0), t, np.inf)
+    for k, c, r in spheres:  # the nearest analytic sphere (checks.geometry's ray-sphere distance)
+        t = distance_to(o, d, Sphere(scene.shapes[k].name, scene.shapes[k].bsdf, tuple(c), r))
         closer = t < t_best
         t_best = np.where(closer, t, t_best)
         which = np.where(closer, k, which)
