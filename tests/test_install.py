@@ -9,7 +9,7 @@ the dependencies of this one (a ``.pth`` line: the editable lightlab of this env
 seen), prove that the imported lightlab is the wheel's, and run the command from a folder outside the
 checkout: ``lightlab scenes``, ``lightlab compare``, ``lightlab report --quick`` on two scenes. Nothing
 may be written into the new environment's site-packages (new references go to the user cache,
-``$XDG_CACHE_HOME/lightlab/refs``) nor into the checkout.
+``$XDG_CACHE_HOME/lightlab/refs``; a user's scene's in ``<name>-<hash of its path>/``) nor into the checkout.
 
 The fast tests first: pyproject's package list against the folders of lightlab/, and the rule of
 :func:`lightlab.mitsuba_bridge.references.refs_dir` in a checkout and in an installed package.
@@ -17,6 +17,7 @@ The fast tests first: pyproject's package list against the folders of lightlab/,
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -31,6 +32,7 @@ import pytest
 
 from lightlab.mitsuba_bridge import references
 from lightlab.scene import loader
+from lightlab.scene.schema import Scene
 
 REPO = Path(__file__).resolve().parents[1]
 PYPROJECT = tomllib.loads((REPO / "pyproject.toml").read_text())
@@ -79,10 +81,15 @@ def _ship_at(monkeypatch, scenes: Path) -> Path:
     return scenes / "refs"
 
 
+def _shipped_scene(shipped_refs: Path) -> Scene:
+    """A scene whose file lies among the shipped scenes of :func:`_ship_at` (``s.toml``)."""
+    return Scene("s", path=shipped_refs.parent / "s.toml")
+
+
 def test_refs_dir_in_a_checkout_is_the_committed_folder(fresh_env, monkeypatch):
     shipped = _ship_at(monkeypatch, fresh_env / "checkout" / "reference_scenes")
-    assert references.refs_dir() == shipped
-    assert references._read_dirs(None) == references._read_dirs(references.refs_dir()) == [shipped]
+    assert references.refs_dir() == references.refs_dir(scene=_shipped_scene(shipped)) == shipped
+    assert references._read_dirs(_shipped_scene(shipped), None) == [shipped / "s"]
 
 
 def test_refs_dir_of_the_real_checkout_is_unchanged(fresh_env):
@@ -99,9 +106,9 @@ def test_refs_dir_of_the_real_checkout_is_unchanged(fresh_env):
 def test_refs_dir_of_an_installed_package_is_the_user_cache(fresh_env, monkeypatch, folder):
     shipped = _ship_at(monkeypatch, fresh_env / "lib" / folder / "lightlab" / "reference_scenes")
     cache = fresh_env / "xdg" / "lightlab" / "refs"
-    assert references.refs_dir() == cache
+    assert references.refs_dir() == references.refs_dir(scene=_shipped_scene(shipped)) == cache
     # read: the cache first (re-rendered references win), then the committed ones
-    assert references._read_dirs(None) == references._read_dirs(references.refs_dir()) == [cache, shipped]
+    assert references._read_dirs(_shipped_scene(shipped), None) == [cache / "s", shipped / "s"]
     monkeypatch.delenv("XDG_CACHE_HOME")
     monkeypatch.setenv("HOME", str(fresh_env / "home"))
     assert references.refs_dir() == fresh_env / "home" / ".cache" / "lightlab" / "refs"
@@ -113,17 +120,17 @@ def test_refs_dir_of_a_read_only_checkout_is_the_user_cache(fresh_env, monkeypat
     shipped = _ship_at(monkeypatch, fresh_env / "checkout" / "reference_scenes")
     monkeypatch.setattr(references.os, "access", lambda path, mode: False)
     assert references.refs_dir() == fresh_env / "xdg" / "lightlab" / "refs"
-    assert references._read_dirs(None)[1] == shipped
+    assert references._read_dirs(_shipped_scene(shipped), None)[1] == shipped / "s"
 
 
 def test_a_chosen_folder_is_the_only_one(fresh_env, monkeypatch):
-    _ship_at(monkeypatch, fresh_env / "lib" / "site-packages" / "lightlab" / "reference_scenes")
+    shipped = _ship_at(monkeypatch, fresh_env / "lib" / "site-packages" / "lightlab" / "reference_scenes")
     mine = fresh_env / "mine"
     assert references.refs_dir(mine) == mine
-    assert references._read_dirs(mine) == [mine]
+    assert references._read_dirs(_shipped_scene(shipped), mine) == [mine / "s"]
     monkeypatch.setenv("LIGHTLAB_REFS_DIR", str(mine))
     assert references.refs_dir() == mine
-    assert references._read_dirs(None) == references._read_dirs(references.refs_dir()) == [mine]
+    assert references._read_dirs(_shipped_scene(shipped), None) == [mine / "s"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -259,18 +266,21 @@ def test_the_installed_command_runs_outside_the_checkout(wheel_env):
     assert r.returncode == 0, r.stdout + r.stderr
     assert "reference cached" in r.stdout
 
-    # a user's scene of the same name, changed: the committed reference is stale, the new one goes
-    # to the user cache, and is read from there the next time
+    # a user's scene of the same name, changed: its reference goes to the user cache, in a folder of
+    # its own (<name>-<8 hex digits of SHA-256 of the file's absolute path>: the shipped scene's
+    # references are neither read for it nor overwritten), and is read from there the next time
     mine = w["run"] / "mine.toml"
     mine.write_text(loader.REFERENCE_SCENES_DIR.joinpath("lambert_sphere.toml").read_text()
                     .replace("kd = [0.8, 0.5, 0.3]", "kd = [0.3, 0.5, 0.8]")
                     .replace("width = 64", "width = 16").replace("height = 64", "height = 16"))
     r = _run(w, "compare", str(mine), "--spp", "256")
-    assert "rendered (stale" in r.stdout, r.stdout + r.stderr
-    assert (w["cache"] / "lambert_sphere" / "camera.mean.exr").is_file()
+    assert "reference rendered" in r.stdout, r.stdout + r.stderr
+    own = w["cache"] / f"lambert_sphere-{hashlib.sha256(str(mine.resolve()).encode()).hexdigest()[:8]}"
+    assert (own / "camera.mean.exr").is_file()
+    assert not (w["cache"] / "lambert_sphere").exists()
     r = _run(w, "compare", str(mine))
     assert "reference cached" in r.stdout, r.stdout + r.stderr
-    # the shipped scene still reads its committed reference (the cache's is stale for it)
+    # the shipped scene still reads its committed reference
     r = _run(w, "compare", "lambert_sphere")
     assert r.returncode == 0 and "reference cached" in r.stdout, r.stdout + r.stderr
 

@@ -148,7 +148,8 @@ def validate_scene(scene: Scene, refresh: bool = False, spp: int | None = None, 
     spp
         Reference samples per pixel (default: chosen for the target standard error).
     refs
-        Reference folder (default :func:`lightlab.mitsuba_bridge.references.refs_dir`).
+        A chosen reference folder (``--refs``); None: the scene's own, by the rule of
+        :func:`lightlab.mitsuba_bridge.references.refs_dir`.
     """
     result = SceneValidation(scene.name)
     comparable, notes = comparable_scene(scene)

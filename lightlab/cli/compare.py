@@ -26,7 +26,6 @@ def add_parser(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     """lightlab against Mitsuba on one scene: verdict and figures; exit 0 pass, 1 fail."""
     from lightlab.checks.validation import validate_scene
-    from lightlab.mitsuba_bridge.references import refs_dir
     from lightlab.scene import load_scene
 
     scene = load_scene(args.scene)
@@ -34,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     if out is not None and not out.parent.is_dir():
         raise LightlabError(f"--out {out}: folder {out.parent} does not exist")
     mitsuba_setup(args)
-    result = validate_scene(scene, refresh=args.refresh, spp=args.spp, refs=refs_dir(args.refs), variant=args.variant)
+    result = validate_scene(scene, refresh=args.refresh, spp=args.spp, refs=args.refs, variant=args.variant)
     if out is not None:
         _write_comparison_images(scene, result, out)
     if args.json:

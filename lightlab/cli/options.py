@@ -16,9 +16,10 @@ __all__ = ["SCENE_HELP", "REFS_HELP", "positive_int", "dtype_name", "json_option
            "mitsuba_setup"]
 
 SCENE_HELP = "a scene file, or the name of a reference scene"
-REFS_HELP = ("reference folder, read and written (default: reference_scenes/refs in a checkout; installed, "
-             "$LIGHTLAB_CACHE_DIR/refs or $XDG_CACHE_HOME/lightlab/refs, ~/.cache/lightlab/refs, then the "
-             "package's committed references; or $LIGHTLAB_REFS_DIR)")
+REFS_HELP = ("one reference folder for every scene, read and written (or $LIGHTLAB_REFS_DIR); default: a shipped "
+             "scene's committed reference_scenes/refs in a checkout, else the user cache ($LIGHTLAB_CACHE_DIR/refs, "
+             "$XDG_CACHE_HOME/lightlab/refs or ~/.cache/lightlab/refs; a scene of yours in <name>-<hash of its "
+             "path>), never the installed package")
 
 
 def positive_int(text: str) -> int:

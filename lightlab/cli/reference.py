@@ -33,7 +33,7 @@ def _scene_list(args: argparse.Namespace) -> list:
 def run(args: argparse.Namespace) -> int:
     """Regenerate Mitsuba references (images and probes) of the named scenes."""
     from lightlab.checks.validation import comparable_scene
-    from lightlab.mitsuba_bridge.references import ensure_probe_reference, make_reference, refs_dir
+    from lightlab.mitsuba_bridge.references import ensure_probe_reference, make_reference, scene_refs_dir
     from lightlab.mitsuba_bridge.translate import Untranslatable
 
     scenes = _scene_list(args)
@@ -42,12 +42,12 @@ def run(args: argparse.Namespace) -> int:
         comparable, _ = comparable_scene(scene)
         try:
             for camera in comparable.cameras:
-                ref = make_reference(comparable, camera, args.spp, refs_dir(args.refs), args.variant)
+                ref = make_reference(comparable, camera, args.spp, args.refs, args.variant)
                 print(f"{ref.path}  ({ref.image.spp} spp, {ref.image.variant}, "
                       f"{ref.image.seconds + ref.image.first_pass_seconds:.2f} s; {ref.status})")
             if comparable.probes:
-                _, meta, status = ensure_probe_reference(comparable, True, refs_dir(args.refs), args.variant)
-                print(f"{refs_dir(args.refs) / scene.name / 'probes.json'}  ({len(comparable.probes)} probes, "
+                _, meta, status = ensure_probe_reference(comparable, True, args.refs, args.variant)
+                print(f"{scene_refs_dir(comparable, args.refs) / 'probes.json'}  ({len(comparable.probes)} probes, "
                       f"{meta['seconds']:.2f} s)")
         except Untranslatable as exc:
             print(f"{scene.name}: no Mitsuba reference: {exc}")

@@ -2,15 +2,34 @@
 Reference renders
 =================
 
-Mitsuba references of the reference scenes, cached on disk with their provenance so that a stale
-one is never compared silently.
+Mitsuba references of scenes, cached on disk with their provenance so that a stale one is never
+compared silently.
 
-Layout (where: :func:`refs_dir`; ``LIGHTLAB_REFS_DIR`` or ``--refs`` moves it)::
+Where (:func:`scene_refs_dir`; the root folder: :func:`refs_dir`)::
 
-    refs/<scene>/<camera>.mean.exr    mean radiance, linear RGB (float32)
-    refs/<scene>/<camera>.xyz.exr     mean in CIE XYZ
-    refs/<scene>/<camera>.var.exr     per-sample variance in XYZ (variance of the mean: / spp)
-    refs/<scene>/probes.json          Mitsuba's probe values with their variances
+    <root>/<key>/<camera>.mean.exr    mean radiance, linear RGB (float32)
+    <root>/<key>/<camera>.xyz.exr     mean in CIE XYZ
+    <root>/<key>/<camera>.var.exr     per-sample variance in XYZ (variance of the mean: / spp)
+    <root>/<key>/probes.json          Mitsuba's probe values with their variances
+
+- A folder chosen with ``--refs DIR`` or ``$LIGHTLAB_REFS_DIR`` holds every scene's references,
+  ``DIR/<scene name>/``, and is the only folder read.
+- A shipped reference scene (its file lies in :data:`~lightlab.scene.loader.REFERENCE_SCENES_DIR`)
+  uses its committed references, ``reference_scenes/refs/<scene name>/``, which a checkout
+  re-renders in place (for a commit); an installed package writes its re-renders to the user cache
+  (``<cache>/refs/<scene name>/``) and reads them first, then the committed ones.
+- Any other scene (a user's own file) is written to and read from the user cache only:
+  ``<cache>/refs/<scene name>-<hash>/``, ``<hash>`` the first 8 hexadecimal digits of the SHA-256
+  of the scene file's absolute path, so that two scenes of the same name in two folders never share
+  a reference (a scene built in memory, without a file, is keyed by its name alone).
+
+``<cache>`` is :func:`lightlab.mitsuba_bridge.variants.cache_dir`: ``$LIGHTLAB_CACHE_DIR``, else
+``$XDG_CACHE_HOME/lightlab``, else ``~/.cache/lightlab``. The user cache, not a folder beside the
+scene (``<scene folder>/.lightlab-refs/``), is the default for a user's scene: the scene's folder may
+be read-only, shared or under the user's version control (a reference beside it would dirty that
+working tree), while the cache is this user's own, always writable and disposable. Nothing is ever
+written into the installed package, and no user scene's reference into the checkout's
+``reference_scenes/``: a fresh clone's ``make report`` leaves ``git status`` clean.
 
 Every file carries the provenance: scene content hash, bridge version, Mitsuba and Dr.Jit versions,
 variant, spp, seeds and wall time. A reference is *stale* when the scene file (or a mesh it uses),
@@ -22,13 +41,14 @@ A reference that cannot be read is an error naming the file (regenerate it with
 The sample budget is chosen to reach a requested standard error (:data:`RELATIVE_ERROR` of the
 pixel value, 95th percentile of lit pixels, from a 256-spp pilot), not hard-coded.
 
-- :func:`refs_dir`, :func:`provenance`, :class:`Reference`, :func:`load_reference`,
-  :func:`make_reference`, :func:`ensure_reference`, :func:`load_probe_reference`,
-  :func:`ensure_probe_reference`.
+- :func:`refs_dir`, :func:`scene_refs_dir`, :func:`is_shipped`, :func:`provenance`,
+  :class:`Reference`, :func:`load_reference`, :func:`make_reference`, :func:`ensure_reference`,
+  :func:`load_probe_reference`, :func:`ensure_probe_reference`.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import time
@@ -47,8 +67,9 @@ from lightlab.mitsuba_bridge.variants import cache_dir
 from lightlab.scene.loader import REFERENCE_SCENES_DIR
 from lightlab.scene.schema import Camera, Scene
 
-__all__ = ["refs_dir", "SHIPPED_REFS_DIR", "provenance", "Reference", "load_reference", "make_reference", "ensure_reference",
-           "load_probe_reference", "ensure_probe_reference", "RELATIVE_ERROR", "MAX_SPP"]
+__all__ = ["refs_dir", "scene_refs_dir", "is_shipped", "SHIPPED_REFS_DIR", "provenance", "Reference", "load_reference",
+           "make_reference", "ensure_reference", "load_probe_reference", "ensure_probe_reference", "RELATIVE_ERROR",
+           "MAX_SPP"]
 
 RELATIVE_ERROR = 0.005
 """Target standard error of a reference pixel, relative to its value."""
@@ -73,48 +94,100 @@ def _shipped_is_writable() -> bool:
     return not _installed(folder) and os.access(folder, os.W_OK)
 
 
-def refs_dir(override: str | Path | None = None) -> Path:
-    """Where references are written, and read first.
+def is_shipped(scene: Scene) -> bool:
+    """Whether ``scene`` is a shipped reference scene: its file lies in :data:`REFERENCE_SCENES_DIR`.
 
-    1. ``override`` (``--refs DIR``), else ``$LIGHTLAB_REFS_DIR``: the one folder references are read
-       from and written to.
-    2. Else, when lightlab runs from a checkout (an editable install: the shipped folder is
-       writable and not inside a site-packages or dist-packages folder), the committed references
-       themselves, :data:`SHIPPED_REFS_DIR` (``reference_scenes/refs``): a stale one is re-rendered
-       in place and ``lightlab reference --all`` regenerates them there, for a commit.
-    3. Else (an installed wheel) the user cache ``$XDG_CACHE_HOME/lightlab/refs`` (default
-       ``~/.cache/lightlab/refs``; ``$LIGHTLAB_CACHE_DIR/refs`` when that is set): references of a
-       user's scene, and re-renders of a shipped scene whose committed reference is stale, go there,
-       never into site-packages.
+    Examples
+    --------
+    >>> from lightlab.scene import load_scene
+    >>> is_shipped(load_scene("inverse_square")), is_shipped(Scene("in_memory"))
+    (True, False)
+    """
+    return scene.path is not None and Path(scene.path).resolve().parent == Path(REFERENCE_SCENES_DIR).resolve()
 
-    In cases 2 and 3 a reference is read from the first of this folder and :data:`SHIPPED_REFS_DIR`
+
+def _chosen(override: str | Path | None) -> Path | None:
+    """The folder chosen with ``--refs`` (``override``) or ``$LIGHTLAB_REFS_DIR``, else None."""
+    if override:
+        return Path(override)
+    if os.environ.get("LIGHTLAB_REFS_DIR"):
+        return Path(os.environ["LIGHTLAB_REFS_DIR"])
+    return None
+
+
+def refs_dir(override: str | Path | None = None, scene: Scene | None = None) -> Path:
+    """The root folder the references of ``scene`` are written to, and read from first.
+
+    1. ``override`` (``--refs DIR``), else ``$LIGHTLAB_REFS_DIR``: the one folder references of every
+       scene are read from and written to.
+    2. Else, for a scene that is not shipped (:func:`is_shipped`; a user's own file), the user cache
+       ``cache_dir()/refs`` (``$LIGHTLAB_CACHE_DIR/refs``, else ``$XDG_CACHE_HOME/lightlab/refs``,
+       else ``~/.cache/lightlab/refs``), whether lightlab runs from a checkout or is installed.
+    3. Else (a shipped scene, or ``scene`` None), when lightlab runs from a checkout (an editable
+       install: the shipped folder is writable and not inside a site-packages or dist-packages
+       folder), the committed references themselves, :data:`SHIPPED_REFS_DIR`
+       (``reference_scenes/refs``): a stale one is re-rendered in place and
+       ``lightlab reference --all`` regenerates them there, for a commit.
+    4. Else (an installed wheel) the user cache, as in 2: never site-packages.
+
+    In cases 3 and 4 a reference is read from the first of this folder and :data:`SHIPPED_REFS_DIR`
     that holds a fresh one (:func:`_read_dirs`), so a shipped scene's committed reference is read from
     the installed package while it is fresh, and a re-rendered one in the cache wins from then on.
+    The folder of one scene inside the root: :func:`scene_refs_dir`.
 
     Examples
     --------
     >>> refs_dir("elsewhere")
     PosixPath('elsewhere')
     """
-    if override:
-        return Path(override)
-    if os.environ.get("LIGHTLAB_REFS_DIR"):
-        return Path(os.environ["LIGHTLAB_REFS_DIR"])
+    chosen = _chosen(override)
+    if chosen is not None:
+        return chosen
+    if scene is not None and not is_shipped(scene):
+        return cache_dir() / "refs"
     if _shipped_is_writable():
         return SHIPPED_REFS_DIR
     return cache_dir() / "refs"
 
 
-def _read_dirs(root: str | Path | None) -> list[Path]:
-    """The folders a reference is read from, in order (the first fresh one wins): :func:`refs_dir`,
-    then the committed references unless a folder was chosen (``--refs``, ``$LIGHTLAB_REFS_DIR``).
-    ``root`` equal to ``refs_dir()`` counts as not chosen (callers pass ``refs_dir(args.refs)``)."""
-    write = refs_dir(root)
-    chosen = bool(os.environ.get("LIGHTLAB_REFS_DIR")) or (
-        bool(root) and os.path.abspath(root) != os.path.abspath(refs_dir()))
-    if chosen or os.path.abspath(write) == os.path.abspath(SHIPPED_REFS_DIR):
+def _key(scene: Scene, override: str | Path | None) -> str:
+    """The name of ``scene``'s folder inside its root: the scene's name, and for a user's scene in
+    the user cache also a short hash of its file's absolute path (two scenes of one name in two
+    folders do not collide)."""
+    if _chosen(override) is not None or is_shipped(scene) or scene.path is None:
+        return scene.name
+    where = hashlib.sha256(str(Path(scene.path).resolve()).encode("utf-8")).hexdigest()[:8]
+    return f"{scene.name}-{where}"
+
+
+def scene_refs_dir(scene: Scene, override: str | Path | None = None) -> Path:
+    """The folder the references of ``scene`` are written to: ``refs_dir(override, scene)/<key>``,
+    ``<key>`` the scene's name, or for a user's scene in the user cache ``<name>-<8 hex digits of
+    the SHA-256 of the scene file's absolute path>`` (the rule: the module's docstring).
+
+    Examples
+    --------
+    >>> scene_refs_dir(Scene("mine"), "elsewhere")
+    PosixPath('elsewhere/mine')
+    """
+    return refs_dir(override, scene) / _key(scene, override)
+
+
+def _read_dirs(scene: Scene, root: str | Path | None) -> list[Path]:
+    """The folders of ``scene``'s references, in the order they are read (the first fresh one
+    wins): :func:`scene_refs_dir`, then, for a shipped scene whose references are written elsewhere
+    (an installed package) and no folder chosen (``--refs``, ``$LIGHTLAB_REFS_DIR``), its
+    committed ones."""
+    write = scene_refs_dir(scene, root)
+    committed = SHIPPED_REFS_DIR / scene.name
+    if _chosen(root) is not None or not is_shipped(scene) or os.path.abspath(write) == os.path.abspath(committed):
         return [write]
-    return [write, SHIPPED_REFS_DIR]
+    return [write, committed]
+
+
+def _regenerate(scene: Scene) -> str:
+    """The command that regenerates ``scene``'s references (a user's scene by its file)."""
+    return f"lightlab reference {scene.name if is_shipped(scene) or scene.path is None else scene.path}"
 
 
 def provenance(scene: Scene) -> dict:
@@ -163,15 +236,15 @@ def load_reference(scene: Scene, camera: Camera, root: Path | None = None) -> tu
     LightlabError
         A reference file exists but cannot be read (corrupted, truncated, wrong size).
     """
-    dirs = _read_dirs(root)
+    dirs = _read_dirs(scene, root)
     if len(dirs) == 1:
-        return _load_from(scene, camera, dirs[0] / scene.name)
+        return _load_from(scene, camera, dirs[0])
     found, _ = _lookup(scene, camera, root, None)
     if found is not None:
         return found[0], found[1]
     for folder in dirs:
         try:
-            loaded = _load_from(scene, camera, folder / scene.name)
+            loaded = _load_from(scene, camera, folder)
         except _Stale:
             continue
         if loaded is not None:
@@ -185,9 +258,9 @@ def _lookup(scene: Scene, camera: Camera, root: Path | None, spp: int | None
     stale one's reason and metadata (None when none was found)."""
     stale: tuple[str, dict | None] | None = None
     want = provenance(scene)
-    for folder in _read_dirs(root):
+    for folder in _read_dirs(scene, root):
         try:
-            loaded = _load_from(scene, camera, folder / scene.name)
+            loaded = _load_from(scene, camera, folder)
         except _Stale as why:
             stale = stale or (str(why), None)
             continue
@@ -202,7 +275,7 @@ def _lookup(scene: Scene, camera: Camera, root: Path | None, spp: int | None
 
 
 def _load_from(scene: Scene, camera: Camera, folder: Path) -> tuple[MitsubaImage, dict] | None:
-    """The reference of ``camera`` in ``folder`` (refs/<scene>), or None."""
+    """The reference of ``camera`` in ``folder`` (one of :func:`_read_dirs`), or None."""
     files = _files(folder, camera)
     if not all(p.exists() for p in files.values()):
         return None
@@ -215,9 +288,9 @@ def _load_from(scene: Scene, camera: Camera, folder: Path) -> tuple[MitsubaImage
                 # the scene changed (e.g. its camera's resolution): stale, not corrupted
                 raise _Stale(f"resolution changed ({rgb.shape[1]}x{rgb.shape[0]} -> {camera.width}x{camera.height})")
             raise LightlabError(f"{path}: reference is {rgb.shape[1]}x{rgb.shape[0]}, the camera is "
-                                f"{camera.width}x{camera.height}; regenerate it with 'lightlab reference {scene.name}'")
+                                f"{camera.width}x{camera.height}; regenerate it with '{_regenerate(scene)}'")
         if not np.all(np.isfinite(rgb)):
-            raise LightlabError(f"{path}: reference holds NaN or Inf; regenerate it with 'lightlab reference {scene.name}'")
+            raise LightlabError(f"{path}: reference holds NaN or Inf; regenerate it with '{_regenerate(scene)}'")
         arrays[key] = rgb.astype(np.float64)
         meta = m if key == "mean" else meta
     try:
@@ -227,7 +300,7 @@ def _load_from(scene: Scene, camera: Camera, folder: Path) -> tuple[MitsubaImage
                              str(meta.get("variant", "")), int(meta.get("threads", 0)))
     except (KeyError, ValueError, TypeError) as exc:
         raise LightlabError(f"{files['mean']}: reference metadata is incomplete ({exc}); regenerate it with "
-                            f"'lightlab reference {scene.name}'") from None
+                            f"'{_regenerate(scene)}'") from None
     return image, meta
 
 
@@ -247,7 +320,7 @@ def make_reference(scene: Scene, camera: Camera, spp: int | None = None, root: P
                                 "first_pass_seconds": image.first_pass_seconds, "wall_seconds": wall,
                                 "variant": image.variant, "threads": image.threads,
                                 "units": "radiance W/(m^2 sr)"}
-    folder = refs_dir(root) / scene.name
+    folder = scene_refs_dir(scene, root)
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -262,12 +335,12 @@ def make_reference(scene: Scene, camera: Camera, spp: int | None = None, root: P
 def ensure_reference(scene: Scene, camera: Camera, spp: int | None = None, refresh: bool = False,
                      root: Path | None = None, variant: str | None = None) -> Reference:
     """A fresh reference: a cached one whose provenance matches (the first of :func:`_read_dirs`),
-    else a new one, written to :func:`refs_dir`."""
+    else a new one, written to :func:`scene_refs_dir`."""
     if not refresh:
         found, stale = _lookup(scene, camera, root, spp)
         if found is not None:
             image, meta, folder = found
-            return Reference(image, meta, _files(folder / scene.name, camera)["mean"], "cached")
+            return Reference(image, meta, _files(folder, camera)["mean"], "cached")
         if stale is not None:
             reason, meta = stale
             budget = spp or (int(meta.get("spp", 0)) if meta else 0) or None
@@ -278,7 +351,7 @@ def ensure_reference(scene: Scene, camera: Camera, spp: int | None = None, refre
 
 def _probe_path(scene: Scene, root: Path | None) -> Path:
     """Where a new probe reference is written."""
-    return refs_dir(root) / scene.name / "probes.json"
+    return scene_refs_dir(scene, root) / "probes.json"
 
 
 def load_probe_reference(scene: Scene, root: Path | None = None, spp: int | None = None
@@ -286,9 +359,10 @@ def load_probe_reference(scene: Scene, root: Path | None = None, spp: int | None
     """Cached Mitsuba probe values and provenance, or None: the first fresh one of the folders of
     :func:`_read_dirs`, else the first one found (stale: the caller judges)."""
     first = None
-    want = provenance(scene) if len(_read_dirs(root)) > 1 else None
-    for folder in _read_dirs(root):
-        loaded = _load_probes_from(scene, folder / scene.name / "probes.json")
+    dirs = _read_dirs(scene, root)
+    want = provenance(scene) if len(dirs) > 1 else None
+    for folder in dirs:
+        loaded = _load_probes_from(scene, folder / "probes.json")
         if loaded is not None:
             if want is None or _stale_reason(loaded[1], want, spp) is None:
                 return loaded
@@ -304,7 +378,7 @@ def _load_probes_from(scene: Scene, path: Path) -> tuple[list[dict], dict] | Non
         return doc["probes"], doc["provenance"]
     except (ValueError, KeyError, OSError) as exc:
         raise LightlabError(f"{path}: unreadable probe reference ({exc}); regenerate it with "
-                            f"'lightlab reference {scene.name}'") from None
+                            f"'{_regenerate(scene)}'") from None
 
 
 def ensure_probe_reference(scene: Scene, refresh: bool = False, root: Path | None = None,
