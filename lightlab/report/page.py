@@ -17,6 +17,7 @@ file before anything in the folder changes.
 
 from __future__ import annotations
 
+import datetime as _dt
 import math
 from pathlib import Path
 from urllib.parse import quote
@@ -25,6 +26,7 @@ from lightlab.errors import LightlabError
 from lightlab.io import replace_atomically
 from lightlab.report import images as previews
 from lightlab.report import sections
+from lightlab.report.overview import overview
 
 __all__ = ["build_page", "render_html", "image_section", "default_zoom", "ZOOMS"]
 
@@ -46,18 +48,39 @@ def _seconds(x) -> str:
     Examples
     --------
     >>> [_seconds(v) for v in (None, 2e-5, 0.0123, 4.5, 125.0)]
-    ['—', '20 µs', '12.3 ms', '4.50 s', '2 min 5 s']
+    ['—', '20.0 µs', '12.3 ms', '4.50 s', '2 min 5 s']
+    >>> _seconds(28.2861), _seconds(13356.3)
+    ('28.3 s', '222 min 36 s')
     """
     v = sections.as_float(x)
     if v is None or not math.isfinite(v):
         return "—"
     if v < 1e-3:
-        return f"{v * 1e6:.3g} µs"
+        return f"{sections.fmt(v * 1e6)} µs"
     if v < 1:
-        return f"{v * 1e3:.3g} ms"
+        return f"{sections.fmt(v * 1e3)} ms"
     if v < 60:
-        return f"{v:.2f} s"
+        return f"{sections.fmt(v)} s"
     return f"{int(v // 60)} min {v - 60 * (v // 60):.0f} s"
+
+
+def _created(stamp) -> str:
+    """The run's time for people: ``2026-12-18 17:06 UTC`` from an ISO 8601 stamp (as it is when
+    it does not parse).
+
+    >>> _created("2026-12-18T17:06:57+00:00"), _created(None)
+    ('2026-12-18 17:06 UTC', '')
+    """
+    if not stamp:
+        return ""
+    try:
+        t = _dt.datetime.fromisoformat(str(stamp))
+    except ValueError:
+        return str(stamp)
+    if t.utcoffset() is not None:
+        t = t.astimezone(_dt.timezone.utc)
+        return t.strftime("%Y-%m-%d %H:%M UTC")
+    return t.strftime("%Y-%m-%d %H:%M")
 
 
 def default_zoom(width: int) -> int:
@@ -114,6 +137,7 @@ def _environment():
     env = Environment(loader=FileSystemLoader(str(TEMPLATES)), autoescape=True, undefined=StrictUndefined,
                       trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
     env.filters["num"] = sections.fmt
+    env.filters["level"] = sections.fmt_level
     env.filters["secs"] = _seconds
     return env
 
@@ -172,12 +196,14 @@ def build_page(doc: dict, folder: Path) -> Path:
         "environment": sections.environment(doc),
     }
     context["toc"] = [(sid, title) for sid, title, key in (
-        ("summary", "Summary", "summary"), ("laws", "Inverse square and cosine law", "laws"),
+        ("summary", "Overview", "summary"), ("laws", "Inverse square and cosine law", "laws"),
         ("energy", "Energy conservation", "energy"), ("images", "Image comparisons", "images"),
         ("colour", "Colour & photometry", "colour"), ("shading", "Shading models", "shading"),
         ("error-vs-time", "Error against run time", "error_vs_time"), ("stability", "Numerical stability", "stability"),
         ("sensitivity", "Sensitivity", "sensitivity"),
         ("environment", "Environment", "environment")) if context[key]]
+    context["overview"] = overview(context)
+    context["created"] = _created(doc.get("created"))
     html = render_html(context)
     previews.write_previews(folder, pending)
     out = folder / "index.html"

@@ -13,7 +13,7 @@ blue circles, Mitsuba vermilion crosses, closed forms black lines.
 
 - :func:`to_svg`, :func:`power_label`; :func:`falloff`, :func:`cosine_law`, :func:`residuals`, :func:`radiance_invariance`,
   :func:`albedo_curves`, :func:`normalisations`, :func:`max_albedo`, :func:`shading`,
-  :func:`error_vs_time`, :func:`chromaticity` (the CIE 1931 xy diagram); :data:`ZERO_FLOOR`.
+  :func:`error_vs_time`, :func:`error_vs_time_panels` (small multiples), :func:`chromaticity` (the CIE 1931 xy diagram); :data:`ZERO_FLOOR`.
 
 References
 ----------
@@ -26,7 +26,7 @@ import contextlib
 import io
 import math
 import re
-from typing import Iterator, Sequence
+from typing import Any, Iterator, Sequence
 
 import matplotlib
 import numpy as np
@@ -325,6 +325,42 @@ def error_vs_time(series: dict[str, tuple[Sequence[float], Sequence[float]]], th
         _log(ax, "x")
         _log(ax, "y")
         _finish(ax, "run time (s)", metric, title)
+        return to_svg(fig)
+
+
+def error_vs_time_panels(panels: Sequence[dict], thresholds: Sequence[float], columns: int = 4) -> str:
+    """Small multiples of error against run time: one log-log panel per measurement (``{"title",
+    "metric", "series": {label: (seconds, errors)}, "marks": [(seconds, error, label)]}``), a shared
+    legend, the thresholds as dotted lines, the times read off at the thresholds as markers."""
+    n = len(panels)
+    cols = max(1, min(columns, n))
+    rows = math.ceil(n / cols)
+    with _figure(3.1 * cols, 2.6 * rows + 0.35) as fig:
+        axes = fig.subplots(rows, cols, squeeze=False)
+        colours = {"lightlab": LIGHTLAB, "mitsuba": MITSUBA, "Mitsuba": MITSUBA}
+        handles: dict[str, Any] = {}
+        for k, panel in enumerate(panels):
+            ax = axes[k // cols][k % cols]
+            for j, (label, (t, e)) in enumerate(panel["series"].items()):
+                (line,) = ax.plot(t, _floor(e), "o-", ms=3.5, mfc="none", color=colours.get(label, PALETTE[(j + 2) % 8]),
+                                  label=label)
+                handles.setdefault(label, line)
+            for thr in thresholds:
+                ax.axhline(thr, color="#888888", lw=0.7, ls=":")
+            for t, e, how in panel.get("marks") or []:
+                if how == "extrapolated":
+                    (m,) = ax.plot([t], [e], marker="x", ls="none", color=MITSUBA, ms=6, label="Mitsuba, extrapolated")
+                    handles.setdefault("Mitsuba, extrapolated", m)
+            _log(ax, "x")
+            _log(ax, "y")
+            ax.set_title(panel["title"], fontsize=9)
+            ax.set_xlabel("run time (s)", fontsize=8)
+            ax.set_ylabel(panel["metric"], fontsize=8)
+            ax.tick_params(labelsize=7)
+        for k in range(n, rows * cols):
+            axes[k // cols][k % cols].set_visible(False)
+        if handles:
+            fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncols=len(handles), fontsize=8)
         return to_svg(fig)
 
 

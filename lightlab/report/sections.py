@@ -32,7 +32,7 @@ from typing import Any
 from lightlab.report import plots
 
 __all__ = ["sensitivity", "summary", "laws", "energy", "shading_models", "error_vs_time", "stability", "colour", "environment", "fmt",
-           "as_float", "scene_notes", "spectral_info", "THRESHOLDS"]
+           "as_float", "fmt_level", "SIGNIFICANT", "scene_notes", "spectral_info", "THRESHOLDS"]
 
 THRESHOLDS = (1e-2, 1e-3, 1e-4)
 """Error levels at which the error-against-time section compares the renderers."""
@@ -59,19 +59,27 @@ def as_float(x: Any) -> float | None:
     return None
 
 
-def fmt(x: Any, digits: int = 4) -> str:
-    """The page's number format: ``digits`` significant digits, scientific outside [1e-3, 1e5),
-    integers as they are, None as a dash; a value capped at the largest float64 or float32 (within
-    a relative 1e-7: lightlab writes no inf) as capped.
+SIGNIFICANT = 3
+"""Significant digits of every number on the page."""
+SCIENTIFIC_BELOW, SCIENTIFIC_FROM = 1e-3, 1e5
+"""Magnitudes written in scientific notation: below 1e-3 and from 1e5 up."""
+
+
+def fmt(x: Any, digits: int = SIGNIFICANT) -> str:
+    """The page's one number format: :data:`SIGNIFICANT` significant digits (trailing zeros kept,
+    so that a column reads at one precision), scientific below 1e-3 and from 1e5 up (``1.23e-4``),
+    integers and exactly whole floats below 1e5 as they are, None as a dash; a value capped at the largest float64 or float32 (within
+    a relative 1e-7: lightlab writes no inf) as capped. A figure whose interest lies in its distance
+    from a round value (a slope of -2, an albedo of 1) is shown by that distance, not by more digits.
 
     Examples
     --------
-    >>> [fmt(v) for v in (None, 3, 0.0, 1.23456, 2.5e-12, -2.0, 1e308, "nan", True, [0.5, 1])]
-    ['—', '3', '0', '1.235', '2.500e-12', '-2', '1.000e+308', 'NaN', 'yes', '[0.5, 1]']
+    >>> [fmt(v) for v in (None, 3, 0.0, 1.23456, 2.5e-12, -2.0, -2.0000000000000004, 1e308, "nan", True, [0.5, 1])]
+    ['—', '3', '0', '1.23', '2.50e-12', '-2', '-2.00', '1.00e308', 'NaN', 'yes', '[0.500, 1]']
+    >>> fmt(0.001), fmt(0.00099949), fmt(0.0009996), fmt(4938.05), fmt(99999.0), fmt(-1.99999999871)
+    ('0.00100', '9.99e-4', '0.00100', '4940', '1.00e5', '-2.00')
     >>> fmt(1.7976931348623157e308), fmt(-3.4028234663852886e38)
     ('> 1.8e308 (capped)', '< −3.4e38 (capped at float32 max)')
-    >>> fmt(-1.99999999871, 10)
-    '-1.999999999'
     """
     if x is None:
         return "—"
@@ -93,9 +101,28 @@ def fmt(x: Any, digits: int = 4) -> str:
             return f"> {text}" if v > 0 else f"< −{text}"
     if v == 0:
         return "0"
-    if 1e-3 <= abs(v) < 1e5:
-        return f"{v:.{digits}g}"
-    return f"{v:.{max(digits - 1, 0)}e}"
+    if v.is_integer() and abs(v) < SCIENTIFIC_FROM:
+        return str(int(v))  # an exact whole number (a count, a parameter) has no digits to round
+    fixed = f"{v:#.{digits}g}"
+    if SCIENTIFIC_BELOW <= abs(float(fixed)) < SCIENTIFIC_FROM:
+        if "e" not in fixed:
+            return fixed.rstrip(".")
+        return f"{round(v, digits - 1 - math.floor(math.log10(abs(v)))):.0f}"  # 4938 -> 4940
+    mantissa, exponent = f"{v:.{max(digits - 1, 0)}e}".split("e")
+    return f"{mantissa}e{int(exponent)}"
+
+
+def fmt_level(x: Any) -> str:
+    """An error level or threshold as it is named, not measured: ``1e-4``.
+
+    >>> fmt_level(1e-4), fmt_level(0.01), fmt_level(2.5e-3), fmt_level(None)
+    ('1e-4', '1e-2', '2.5e-3', '—')
+    """
+    v = as_float(x)
+    if v is None or not math.isfinite(v) or v == 0:
+        return fmt(x)
+    mantissa, exponent = f"{v:e}".split("e")
+    return f"{float(mantissa):g}e{int(exponent)}"
 
 
 def _scalar(a: Any) -> float | None:
@@ -446,6 +473,22 @@ def _gains(entry: dict) -> bool:
     return excess is not None and excess > 0
 
 
+def _used_by(users: Any) -> str:
+    """Which scenes' surfaces use an energy row's BRDF (a report of given scenes analyses their own):
+    ``floor (my_lamp), sphere (my_lamp)``; empty for the built-in table.
+
+    >>> _used_by([{"scene": "lamp", "surface": "floor"}, "other"]), _used_by(None)
+    ('floor (lamp), other', '')
+    """
+    out = []
+    for u in users or []:
+        if isinstance(u, dict):
+            out.append(f"{u.get('surface', '?')} ({u.get('scene', '?')})" if u.get("surface") else str(u.get("scene", "?")))
+        else:
+            out.append(str(u))
+    return ", ".join(out)
+
+
 def _seed_closed_form(m: float) -> float:
     """Normal-incidence albedo of the seed's (m+8)/(8 pi) Blinn-Phong, ks = 1 (see
     :mod:`lightlab.physics.brdfs.blinn_phong`)."""
@@ -514,34 +557,32 @@ def energy(doc: dict) -> dict | None:
                       "argmax_deg": e.get("argmax_deg"), "excess": e.get("excess"),
                       "hemispherical_albedo": e.get("hemispherical_albedo"), "reciprocity_error": e.get("reciprocity_error"),
                       "min_value": e.get("min_value"), "error_estimate": err_max, "seconds": e.get("seconds"),
-                      "n_angles": len(e.get("angles_deg") or [])})
+                      "n_angles": len(e.get("angles_deg") or []), "used_by": _used_by(e.get("used_by"))})
     return {"families": family_plots, "normalisation_plot": norm_plot, "normalisation_rows": norm_rows,
             "max_plot": max_plot, "table": table, "gaining": sum(1 for r in table if r["gains"]),
             "furnace": furnace}
 
 
 def _white_furnace(doc: dict, entries: list[dict]) -> dict | None:
-    """White-furnace results, where the document has them: a top-level ``white_furnace`` list, or
-    ``white_furnace`` dictionaries inside the energy entries; shown as a table of their fields."""
-    rows = []
+    """White-furnace results, where the document has them (a top-level ``white_furnace`` list of
+    :meth:`lightlab.mitsuba_bridge.furnace.FurnaceRow.to_dict` rows with ``brdf`` and ``params``):
+    one row per BRDF and incidence, failures first, with labelled values."""
     top = doc.get("white_furnace")
-    if isinstance(top, list):
-        rows += [r for r in top if isinstance(r, dict)]
-    elif isinstance(top, dict):
-        rows.append(top)
+    raw = [r for r in (top if isinstance(top, list) else [top] if isinstance(top, dict) else []) if isinstance(r, dict)]
     for e in entries:
-        wf = e.get("white_furnace")
-        if isinstance(wf, dict):
-            rows.append({"brdf": e.get("brdf"), "params": _param_label(e.get("params") or {})} | wf)
-    if not rows:
+        if isinstance(e.get("white_furnace"), dict):
+            raw.append({"brdf": e.get("brdf"), "params": e.get("params")} | e["white_furnace"])
+    if not raw:
         return None
-    columns: list[str] = []
-    for r in rows:
-        for k, v in r.items():
-            if k not in columns and not isinstance(v, (dict,)) and not (isinstance(v, list) and len(v) > 3):
-                columns.append(k)
-    return {"columns": columns, "rows": [[r.get(k) for k in columns] for r in rows],
-            "failed": [not r.get("passed", True) for r in rows]}
+    rows = []
+    for k, r in enumerate(raw):
+        params = r.get("params")
+        rows.append({"brdf": r.get("brdf", "?"), "params": _param_label(params) if isinstance(params, dict) else str(params or ""),
+                     "theta_deg": r.get("theta_deg"), "mitsuba": r.get("mitsuba"), "standard_error": r.get("standard_error"),
+                     "lightlab": r.get("lightlab"), "z": r.get("z"), "spp": r.get("spp"),
+                     "passed": r.get("passed"), "order": (0 if r.get("passed") is False else 1, k)})
+    rows.sort(key=lambda r: r["order"])
+    return {"rows": rows, "failed": [r["passed"] is False for r in rows]}
 
 
 # --- shading -------------------------------------------------------------------------------------
@@ -619,15 +660,44 @@ def _slope(curve) -> float | None:
     return sum((x - mx) * (y - my) for x, y in pts) / sxx if sxx > 0 else None
 
 
+def _time_to(derived: dict | None, renderer: str, level: float, curve) -> tuple[float | None, str | None]:
+    """(seconds, how) to reach ``level``: the bench's own figure where the document has it
+    (``derived[renderer]["time_to"]``, the one its target verdicts use: interpolated, first point or
+    extrapolated), else read off the curve by :func:`time_to_reach` (interpolated)."""
+    entry = (((derived or {}).get(renderer) or {}).get("time_to") or {}).get(f"{level:g}")
+    if isinstance(entry, dict):
+        return as_float(entry.get("seconds")), entry.get("how")
+    t = time_to_reach(curve, level)
+    return t, ("interpolated" if t is not None else None)
+
+
+def _target(t: Any) -> dict | None:
+    """A speed target of the bench (``{"name", "threshold", "factor", "met", "speedup", ...}``) for
+    the page: its name, the speed-up against the factor, how Mitsuba's time was obtained, the
+    second model's speed-up where there is one."""
+    if not isinstance(t, dict) or not t.get("name"):
+        return None
+    how = t.get("mitsuba_how") or ("extrapolated" if t.get("mitsuba_extrapolated") else "measured")
+    second = as_float(t.get("speedup_spp_model", t.get("speedup_variance_model")))
+    model = "spp model" if "speedup_spp_model" in t else "variance model"
+    return {"name": t["name"], "met": t.get("met"), "speedup": as_float(t.get("speedup")),
+            "factor": as_float(t.get("factor")), "threshold": as_float(t.get("threshold")), "how": how,
+            "second": second, "second_model": model if second is not None else None,
+            "second_met": t.get("met_spp_model", t.get("met_variance_model")),
+            "reason": None if t.get("met") is not None else t.get("verdict")}
+
+
 def error_vs_time(doc: dict) -> dict | None:
     """Error against run time, per scene that has ``error_vs_time`` (``{"mitsuba": [{"spp",
-    "seconds", "error", "seeds"}], "lightlab": [{"samples", "seconds", "error"}], "metric"}``, and
-    at the top level for the energy table): log-log curves, time to reach each of
-    :data:`THRESHOLDS`, the speed-up, the fitted slopes, and any figures the document derived."""
+    "seconds", "error", "seeds"}], "lightlab": [{"samples", "seconds", "error"}], "metric",
+    "derived", "target"}``, :mod:`lightlab.results.bench`), and at the top level for the energy
+    table: one small-multiples plot of every curve, one table of the time to each of
+    :data:`THRESHOLDS` with the speed-up and how each time was obtained (the bench's figures, so the
+    table and the target verdicts agree), and the speed targets."""
     sources = [(s.get("name", "?"), s, s.get("error_vs_time")) for s in doc.get("scenes", [])]
     if isinstance(doc.get("error_vs_time"), dict):
         sources.append(("energy table", None, doc["error_vs_time"]))
-    out = []
+    out, panels, targets = [], [], []
     for name, s, evt in sources:
         if not isinstance(evt, dict):
             continue
@@ -638,21 +708,41 @@ def error_vs_time(doc: dict) -> dict | None:
                 curves[label] = c
         if not curves:
             continue
-        metric = str(evt.get("metric", "error"))
-        rows = []
-        for level in THRESHOLDS:
-            tl = time_to_reach(curves.get("lightlab"), level)
-            tm = time_to_reach(curves.get("Mitsuba"), level)
-            rows.append({"level": level, "lightlab": tl, "mitsuba": tm,
-                         "speedup": (tm / tl) if tl and tm else None})
-        derived = {k: v for k, v in evt.items() if k not in ("lightlab", "mitsuba", "metric")
-                   and (isinstance(v, (int, float, str, bool)) or v is None or
-                        (isinstance(v, list) and len(v) <= 6 and all(not isinstance(x, (dict, list)) for x in v)))}
-        nested = {k: v for k, v in evt.items() if k not in ("lightlab", "mitsuba", "metric") and isinstance(v, dict)}
-        out.append({"name": name, "scene": scene_notes(s) if s else None, "metric": metric, "rows": rows,
-                    "slopes": {label: _slope(c) for label, c in curves.items()}, "derived": derived, "nested": nested,
-                    "plot": plots.error_vs_time(curves, THRESHOLDS, metric, f"{name}: {metric} against run time")})
-    return {"entries": out, "thresholds": THRESHOLDS} if out else None
+        metric = {"rel_l2": "relative L2 error"}.get(str(evt.get("metric")), str(evt.get("metric", "error")))
+        derived = evt.get("derived") if isinstance(evt.get("derived"), dict) else None
+        target = _target(evt.get("target"))
+        levels = list(THRESHOLDS)
+        if target and target["threshold"] is not None and target["threshold"] not in levels:
+            levels.append(target["threshold"])
+        rows, marks = [], []
+        for level in levels:
+            tl, hl = _time_to(derived, "lightlab", level, curves.get("lightlab"))
+            tm, hm = _time_to(derived, "mitsuba", level, curves.get("Mitsuba"))
+            if level == (target or {}).get("threshold") and tm is None:
+                tm, hm = as_float((evt.get("target") or {}).get("mitsuba_seconds")), target["how"]
+            if level == (target or {}).get("threshold") and tl is None:
+                tl = as_float((evt.get("target") or {}).get("lightlab_seconds"))
+                hl = "measured" if tl is not None else None
+            speedup = (tm / tl) if tl and tm else None
+            rows.append({"level": level, "lightlab": tl, "lightlab_how": hl, "mitsuba": tm, "mitsuba_how": hm,
+                         "speedup": speedup})
+            if tm is not None and hm == "extrapolated":
+                marks.append((tm, level, hm))
+        title = name + (f" · {evt['camera']}" if evt.get("camera") else "")
+        basis = ((derived or {}).get("lightlab") or {}).get("basis")
+        truth = (evt.get("truth") or {}).get("kind") if isinstance(evt.get("truth"), dict) else None
+        if target:
+            target["scene"] = title
+            targets.append(target)
+        panels.append({"title": title, "metric": metric, "series": curves, "marks": marks})
+        out.append({"name": title, "scene": scene_notes(s) if s else None, "metric": metric, "rows": rows,
+                    "slopes": {label: _slope(c) for label, c in curves.items()}, "target": target,
+                    "targets": [target] if target else [], "basis": basis, "truth": truth,
+                    "case": evt.get("case"), "notes": [n for n in evt.get("notes") or [] if isinstance(n, str)]})
+    if not out:
+        return None
+    return {"entries": out, "thresholds": THRESHOLDS, "targets": targets,
+            "plot": plots.error_vs_time_panels(panels, THRESHOLDS)}
 
 
 # --- environment ---------------------------------------------------------------------------------
@@ -713,31 +803,53 @@ def environment(doc: dict) -> dict:
         add("warning", w)
     if env.get("ok") is False:
         add("problem", env.get("fix"))
-    phases = [(k[:-2] if k.endswith("_s") else k, v) for k, v in (doc.get("phases") or {}).items()]
-    timings = [{"scene": s.get("name", "?"), **(s.get("timings") or {})} for s in doc.get("scenes", []) if s.get("timings")]
-    timing_keys: list[str] = []
-    for t in timings:
-        for k in t:
-            if k != "scene" and k not in timing_keys:
-                timing_keys.append(k)
-    return {"rows": rows, "phases": phases, "options": [(k, _option_text(v)) for k, v in opts.items()],
-            "created": doc.get("created"),
-            "version": doc.get("version"), "timings": timings, "timing_keys": timing_keys}
+    phases = [(_PHASES.get(k, k.removesuffix("_s").replace("_", " ")), v) for k, v in (doc.get("phases") or {}).items()]
+    timings = []
+    for sc in doc.get("scenes", []):
+        t = sc.get("timings") or {}
+        if not t:
+            continue
+        compared = any(isinstance(e, dict) and e.get("mitsuba") for e in sc.get("images") or []) or bool(sc.get("probes"))
+        mitsuba = as_float(t.get("mitsuba_s"))
+        timings.append({"scene": sc.get("name", "?"), "lightlab": t.get("lightlab_s"), "wall": t.get("wall_s"),
+                        "mitsuba": mitsuba if not sc.get("analytic_only") else None,
+                        "mitsuba_note": "analytic only" if sc.get("analytic_only") else
+                        ("cached reference" if compared and not mitsuba else None)})
+    return {"rows": rows, "phases": phases,
+            "options": [(_OPTIONS.get(k, k.replace("_", " ")), _option_text(v)) for k, v in opts.items()
+                        if k != "left_out"],
+            "created": doc.get("created"), "version": doc.get("version"), "timings": timings}
+
+
+_PHASES = {"scenes_s": "scenes (checks, renders, references)", "energy_s": "energy and white furnace",
+           "stability_s": "numerical stability", "colour_s": "colour and photometry",
+           "error_vs_time_s": "error against run time", "selftest_s": "self-test (planted faults)", "total_s": "total"}
+"""Labels of the document's phases (``phases``)."""
+_OPTIONS = {"quick": "quick run", "refresh": "references re-rendered", "variant": "Mitsuba variant asked for",
+            "variant_used": "Mitsuba variant used", "scenes": "scenes", "sections": "sections run",
+            "threads": "Dr.Jit threads asked for"}
+"""Labels of the document's options (``options``)."""
 
 
 # --- numerical stability ---------------------------------------------------------------------------
 
+FLOAT32_GROUP = "float32"
+"""The stability group of lightlab's own float32 mode: its findings are about lightlab, not Mitsuba."""
+
+
 def stability(doc: dict) -> dict | None:
     """The extreme-case suite (``doc["stability"]``, :func:`lightlab.checks.stability.run_stability`):
-    failures first, then Mitsuba's findings (data), then the passing cases, grouped.
+    a summary per group, the findings reported as data (about Mitsuba, and about lightlab's float32
+    mode, apart), and every case, failures first, then the findings, then the passing cases.
 
     Examples
     --------
     >>> stability({}) is None
     True
-    >>> r = stability({"stability": {"cases": [{"group": "g", "name": "n", "verdict": "ok"}], "summary": {}}})
-    >>> r["counts"]
-    {'ok': 1, 'fail': 0, 'data': 0}
+    >>> r = stability({"stability": {"cases": [{"group": "g", "name": "n", "verdict": "ok"},
+    ...     {"group": "float32", "name": "m", "verdict": "data", "finding": "rounds"}], "summary": {}}})
+    >>> r["counts"], r["mitsuba_findings"], r["float32_findings"], r["groups"][0]["cases"]
+    ({'ok': 1, 'fail': 0, 'data': 1}, 0, 1, 1)
     """
     st = doc.get("stability")
     if not isinstance(st, dict) or not isinstance(st.get("cases"), list):
@@ -751,8 +863,24 @@ def stability(doc: dict) -> dict | None:
              "lightlab_rel_error": c.get("lightlab_rel_error"), "mitsuba_rel_error": c.get("mitsuba_rel_error"),
              "tolerance": c.get("tolerance"), "verdict": c.get("verdict"), "overflow": c.get("overflow"),
              "finding": c.get("finding")} for c in cases]
-    findings = (st.get("summary") or {}).get("findings") or []
-    return {"rows": rows, "counts": counts, "findings": findings, "mitsuba": (st.get("summary") or {}).get("mitsuba")}
+    groups: dict[str, dict] = {}
+    for r in rows:
+        g = groups.setdefault(str(r["group"]), {"group": str(r["group"]), "cases": 0, "ok": 0, "fail": 0, "data": 0,
+                                                 "worst": None, "worst_case": None, "mitsuba": 0})
+        g["cases"] += 1
+        g[r["verdict"] if r["verdict"] in ("ok", "fail", "data") else "fail"] += 1
+        g["mitsuba"] += r["mitsuba"] is not None
+        e, tol = as_float(r["lightlab_rel_error"]), as_float(r["tolerance"])
+        if e is not None and tol and math.isfinite(e):
+            ratio = e / tol
+            if g["worst"] is None or ratio > g["worst"]:
+                g["worst"], g["worst_case"] = ratio, r["name"]
+    findings = [r for r in rows if r["verdict"] == "data" and r["finding"]]
+    about_float32 = [f"{r['name']}: {r['finding']}" for r in findings if r["group"] == FLOAT32_GROUP]
+    about_mitsuba = [f"{r['name']}: {r['finding']}" for r in findings if r["group"] != FLOAT32_GROUP]
+    return {"rows": rows, "counts": counts, "groups": list(groups.values()), "findings_mitsuba": about_mitsuba,
+            "findings_float32": about_float32, "mitsuba_findings": len(about_mitsuba),
+            "float32_findings": len(about_float32), "mitsuba": (st.get("summary") or {}).get("mitsuba")}
 
 
 # --- colour and photometry -------------------------------------------------------------------------

@@ -316,19 +316,26 @@ class TestSections:
         evt = html.split('id="error-vs-time"')[1].split("</section>")[0]
         assert evt.count("<svg") == 1
         # lightlab reaches 1e-3 at 2 ms; Mitsuba's error halves per 4x time and stops at 1.6e-3
-        assert "2 ms" in evt and "not reached" in evt
-        assert "rel_l2" in evt
+        assert "2.00 ms" in evt and "not reached" in evt
+        assert "relative L2 error" in evt and "rel_l2" not in evt  # a label, not the document's key
 
 
     def test_white_furnace_results_are_tabled_when_present(self, tmp_path):
         doc = only(load_fixture(), "ambient_phong")
         doc["energy"] = doc["energy"][:1]
-        doc["energy"][0]["white_furnace"] = {"mitsuba_radiance": 0.99987, "lightlab_albedo": 1.0, "z": 0.8,
-                                             "passed": True}
+        doc["white_furnace"] = [  # the rows of lightlab.results.measure: FurnaceRow.to_dict() with brdf and params
+            {"brdf": "lambert", "params": {"kd": 1.0}, "theta_deg": 30.0, "mitsuba": 0.99987, "standard_error": 4e-4,
+             "lightlab": 1.0, "z": -0.325, "passed": True, "spp": 4096},
+            {"brdf": "beckmann", "params": {"alpha": 0.5}, "theta_deg": 80.0, "mitsuba": 0.9, "standard_error": 1e-3,
+             "lightlab": 0.95, "z": -50.0, "passed": False, "spp": 4096}]
         html = build(tmp_path, doc)
         table = html.split('id="furnace-table"')[1].split("</table>")[0]
-        for text in ("mitsuba_radiance", "0.99987", "lambert", "kd = 1"):
-            assert text in table, text
+        header, *rows = table.split("<tr")[1:]
+        for label in ("Mitsuba albedo", "standard error", "lightlab albedo", "θi (°)", "samples"):
+            assert label in header, label
+        assert "mitsuba_radiance" not in table and "theta_deg" not in table and "standard_error" not in table
+        assert "beckmann" in rows[0] and "badge fail" in rows[0] and "α = 0.5" in rows[0]  # the failure first
+        assert "lambert" in rows[1] and "kd = 1" in rows[1] and "-0.325" in rows[1] and "4.00e-4" in rows[1]
 
 
 class TestSummary:
@@ -353,8 +360,8 @@ class TestSummary:
         html, _ = page
         assert "2 of 17 checks fail in 2 scenes" in html
         assert "9 &gt; 0" in html  # rejected pixel-channels against the allowed count
-        assert "3.100e-12 &gt; 1.000e-12" in html  # the failing attenuation check
-        assert "0.029 ≤ 1" in html  # Mitsuba's probes: error over the allowed error
+        assert "3.10e-12 &gt; 1.00e-12" in html  # the failing attenuation check (3 significant digits)
+        assert "0.0290 ≤ 1" in html  # Mitsuba's probes: error over the allowed error
         # the fitted slope's record is judged as |slope + 2| <= tolerance (lightlab.checks.probes): no
         # special "within -2" form any more; the slope itself is shown in the laws section (below)
         assert "lightlab vs mitsuba" in html
@@ -375,7 +382,7 @@ class TestSummary:
         left = html.split('id="left-out"')[1].split("</ul>")[0]
         assert "<b>blinn_phong_exponents</b>: --quick leaves out the slowest scenes" in left
         env = html.split('id="options-table"')[1].split("</table>")[0]
-        assert "blinn_phong_exponents: --quick leaves out" in env and "{" not in env
+        assert "left_out" not in env and "{" not in env  # said once, in the summary's list, not as a raw option
 
     def test_text_from_the_document_is_escaped(self, tmp_path):
         doc = only(load_fixture(), "ambient_phong")
@@ -401,7 +408,8 @@ class TestFigures:
         html, _ = page
         laws = html.split('id="laws"')[1].split("</section>")[0]
         assert "(expected <b>−2</b>)" in laws
-        assert "-1.99999998 ± 4.0e-09" in laws
+        # the slope at 3 significant digits and its distance from -2, which carries the precision
+        assert "Mitsuba <b>-2.00</b>, |slope + 2| = <b>2.00e-8</b>" in laws
         assert "I = 1 W/sr" in laws
 
     def test_energy_table_highlights_the_gaining_rows(self, page):
@@ -410,9 +418,9 @@ class TestFigures:
         gaining = [r for r in table.split("<tr")[1:] if 'class="gain"' in r]
         assert len(gaining) == 3
         assert all("normalized-blinn-phong" in r for r in gaining)
-        assert any("1.075" in r and "0.075" in r for r in gaining)  # max albedo and excess at m = 8
+        assert any("m = 8" in r and "0.0750" in r for r in gaining)  # albedo excess 1.075 - 1 at m = 8
         norm = html.split('id="normalisation-table"')[1].split("</table>")[0]
-        assert "1.024264" in norm  # (m+8)(2^(-m/2)+m)/((m+2)(m+4)) at m = 1
+        assert "0.0243" in norm  # (m+8)(2^(-m/2)+m)/((m+2)(m+4)) - 1 at m = 1: 1.0242640687 - 1
 
     def test_shading_table_lists_every_mesh(self, page):
         html, _ = page
@@ -432,7 +440,8 @@ class TestImages:
     def test_pngs_are_written_next_to_the_exrs_and_linked_relatively(self, page):
         html, folder = page
         srcs = re.findall(r'<img [^>]*src="([^"]+)"', html)
-        assert len(srcs) == 3 * 5 + 1  # three comparisons (swipe pair + 3 panels), one lightlab-only render
+        # three comparisons (swipe pair + 3 panels, and the folded row's 3 thumbnails), one lightlab-only render
+        assert len(srcs) == 3 * (5 + 3) + 1
         for src in srcs:
             assert not src.startswith(("/", "http", "file:")), src
             path = folder / src.replace("%3D", "=")
@@ -542,11 +551,15 @@ class TestFailures:
 
 
 class TestNumberFormat:
-    @pytest.mark.parametrize("value, text", [(None, "—"), (0.0, "0"), (12, "12"), (0.5, "0.5"), (1e-12, "1.000e-12"),
-                                             (1e308, "1.000e+308"), (1.7976931348623157e308, "> 1.8e308 (capped)"),
+    # the page's one rule (issue 15): 3 significant digits, trailing zeros kept, scientific below 1e-3 and
+    # from 1e5 up with a bare exponent; integers as they are
+    @pytest.mark.parametrize("value, text", [(None, "—"), (0.0, "0"), (12, "12"), (0.5, "0.500"), (1e-12, "1.00e-12"),
+                                             (1e308, "1.00e308"), (1.7976931348623157e308, "> 1.8e308 (capped)"),
                                              (-1.7976931348623157e308, "< −1.8e308 (capped)"),
                                              (3.4028234663852886e38, "> 3.4e38 (capped at float32 max)"),
-                                             ("inf", "∞"), ("nan", "NaN"), (123456.0, "1.235e+05")])
+                                             ("inf", "∞"), ("nan", "NaN"), (123456.0, "1.23e5"), (0.00123, "0.00123"),
+                                             (0.000999, "9.99e-4"), (4938.1, "4940"), (-2.0, "-2"), (-2.0000000000000004, "-2.00"),
+                                             (12.0, "12"), (12.5, "12.5"), (9.0, "9")])
     def test_fmt(self, value, text):
         assert sections.fmt(value) == text
 
@@ -682,7 +695,7 @@ class TestColour:
         X, Y, Z = line_700_XYZ()
         x, y = X / (X + Y + Z), Y / (X + Y + Z)
         assert (round(x, 4), round(y, 4)) == (0.7347, 0.2653)  # the published chromaticity of 700 nm
-        assert "[0.7347, 0.2653]" in rows[2]
+        assert "[0.735, 0.265]" in rows[2]  # 3 significant digits
         item = colour_part()["items"][2]
         assert 0.05 < item["distance_xy"] < 0.2 and item["min_rgb"] < 0  # outside: beyond the red corner
         assert f"{item['distance_xy']:.3g}" in rows[2] and f"{item['min_rgb']:.3g}" in rows[2]
@@ -737,9 +750,9 @@ class TestColour:
         rows = body_rows(table(html, "photometry-table"))
         assert len(rows) == 3
         assert "inverse_square" in rows[0] and "inverse_square" not in rows[1] and "radiance_invariance" in rows[2]
-        assert "1 W/sr" in rows[0] and "203.1 cd" in rows[0]
-        assert f"{4 * math.pi:.5g} W" in rows[1] and f"{4 * math.pi * 203.1:.5g} lm" in rows[1]
-        assert f"{K_M * CMF_700[1]:.5g} cd" in rows[2]  # 683 lm/W x V(700 nm)
+        assert "1 W/sr" in rows[0] and "203 cd" in rows[0]  # 3 significant digits (203.1 cd)
+        assert f"{4 * math.pi:#.3g} W" in rows[1] and f"{4 * math.pi * 203.1:.0f}"[:3] + "0 lm" in rows[1]
+        assert f"{K_M * CMF_700[1]:#.3g} cd" in rows[2]  # 683 lm/W x V(700 nm)
         assert [("badge assumed" in r) for r in rows] == [True, True, False]
         assert "RGB, assumed D65 white" in rows[0] and "spectrum 700 nm line" in rows[2]
 
@@ -754,12 +767,15 @@ class TestColour:
         html, _ = colour_page
         rows = body_rows(table(html, "colour-checks-table"))
         assert len(rows) == 3
-        assert [("badge pass" in r, "badge fail" in r) for r in rows] == [(True, False), (True, False), (False, True)]
-        assert 'class="fail"' in rows[2] and "V(700 nm)" in rows[2] and "0.004102" in rows[2]
-        assert "683" in rows[0] and "CIE: K_m = 683 lm/W" in rows[0]
+        # failures first
+        assert [("badge pass" in r, "badge fail" in r) for r in rows] == [(False, True), (True, False), (True, False)]
+        assert 'class="fail"' in rows[0] and "V(700 nm)" in rows[0] and "0.00410" in rows[0]
+        assert "683" in rows[1] and "CIE: K_m = 683 lm/W" in rows[1]
         summary = part(html, "summary")
-        assert re.search(r"<b>1</b>of 3 published colour values missed", summary)
-        assert re.search(r"<b>1</b>of 4 colours outside sRGB", summary)
+        attention = table(summary, "attention-table")
+        assert "(colour)" in attention and "published value" in attention  # the miss is on the first screen
+        verdicts = table(summary, "section-table")
+        assert "4 colours, 1 outside sRGB" in verdicts and "2 of 3 published values reproduced" in verdicts
 
     def test_spectral_scenes_carry_a_badge_beside_the_rgb_ones(self, colour_page):
         html, _ = colour_page
@@ -769,7 +785,7 @@ class TestColour:
         assert "95 wavelength nodes, 5 nm step, Mitsuba llvm_ad_spectral" in spectral[0]
         assert "RGB inputs are sent to Mitsuba as spectra (no upsampling)" in spectral[0]
         images = part(html, "images")
-        headings = re.findall(r"<h3>.*?</h3>", images.split("lightlab renders without a Mitsuba comparison")[0])
+        headings = re.findall(r'<span class="cmp-title">.*?</span>\n', images.split("lightlab renders without a Mitsuba comparison")[0])
         assert len(headings) == 3  # the failing RGB comparison, then the two spectral cameras
         assert ["badge spectral" in h for h in headings] == [False, True, True]
         assert "shading_models" in headings[0]

@@ -121,7 +121,7 @@ def test_every_section_renders(session):
 def test_every_image_loads(session):
     states = session.driver.execute_script(
         "return Array.from(document.images).map(i => [i.getAttribute('src'), i.complete, i.naturalWidth])")
-    assert len(states) == 16
+    assert len(states) == 25  # 3 comparisons x (swipe pair, 3 panels, 3 thumbnails of the folded row) + 1 render
     assert [s for s in states if not (s[1] and s[2] > 0)] == []
 
 
@@ -220,7 +220,7 @@ def test_the_spectral_scene_carries_its_badge(session):
     assert len(badges) == 1 and badges[0].is_displayed() and badges[0].text == "spectral"
     row = badges[0].find_element(By.XPATH, "./ancestor::tr")
     assert "radiance_invariance" in row.text and "95 wavelength nodes, 5 nm step" in row.text
-    assert len(d.find_elements(By.CSS_SELECTOR, "#images figure.cmp h3 .badge.spectral")) == 2
+    assert len(d.find_elements(By.CSS_SELECTOR, "#images details.cmp-row > summary .badge.spectral")) == 2
 
 
 def test_a_screenshot_is_kept(session):
@@ -240,3 +240,106 @@ def test_the_request_check_sees_a_leaking_page(session):
     d.get(leak.as_uri())
     urls = _requested_urls(d.get_log("performance"))
     assert "http://127.0.0.1:9/leak.png" in urls
+
+
+# --- the page at 1280 x 800, as a reviewer opens it (issue 15) ---------------------------------------
+
+VIEWPORT = (1280, 800)
+FOLDED_HEIGHT_LIMIT = 15_000
+"""CSS pixels: the folded page of a run three times the fixture's size (21 scenes; the full report of
+the 16 reference scenes measured 13,700 px) stays under this, so the whole page scrolls in a few
+screens; the long tables open on demand."""
+
+
+def _bigger(doc: dict, copies: int = 3) -> dict:
+    """The fixture's scenes ``copies`` times (renamed; the same artefacts), for the page's height."""
+    out = json.loads(json.dumps(doc))
+    out["scenes"] = [dict(json.loads(json.dumps(s)), name=f"{s['name']}_{k}") for k in range(copies) for s in doc["scenes"]]
+    return out
+
+
+@pytest.fixture(scope="module")
+def reviewer(tmp_path_factory):
+    """The page of :func:`_bigger` in a 1280 x 800 window (no resizing), with its console log."""
+    folder = tmp_path_factory.mktemp("report_1280")
+    build(folder, _bigger(with_colour(load_fixture())))
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for a in ARGUMENTS[:-1] + (f"--window-size={VIEWPORT[0]},{VIEWPORT[1]}",):
+        options.add_argument(a)
+    options.add_argument(f"--user-data-dir={tempfile.mkdtemp(prefix='lightlab-chromium-', dir=folder)}")
+    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+    try:
+        driver.set_page_load_timeout(30)
+        driver.get((folder / "index.html").as_uri())
+        first = folder / "first_screen_1280.png"
+        driver.save_screenshot(str(first))
+        if os.environ.get("LIGHTLAB_ARTEFACTS"):
+            target = Path(os.environ["LIGHTLAB_ARTEFACTS"])
+            target.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(first, target / first.name)
+        yield driver, folder
+    finally:
+        driver.quit()
+
+
+def test_the_page_is_no_wider_than_the_window(reviewer):
+    d, _ = reviewer
+    for opened in (False, True):  # folded, and with every fold open
+        if opened:
+            d.execute_script("document.querySelectorAll('details').forEach(x => { x.open = true; })")
+        widths = d.execute_script("""var vw = document.documentElement.clientWidth;
+            return [document.documentElement.scrollWidth, vw, Array.from(document.querySelectorAll('main table, main figure, main svg'))
+              .filter(e => e.getBoundingClientRect().right > vw + 0.5 || e.scrollWidth > e.clientWidth + 1)
+              .map(e => e.tagName + '#' + e.id)]""")
+        assert widths[0] <= widths[1] and widths[2] == [], (opened, widths)
+    d.execute_script("document.querySelectorAll('details').forEach(x => { x.open = false; })")
+
+
+def test_the_folded_page_is_under_its_height_limit(reviewer):
+    d, _ = reviewer
+    d.execute_script("document.querySelectorAll('details:not(.cmp-row.failed)').forEach(x => { x.open = false; })")
+    height = d.execute_script("return document.documentElement.scrollHeight")
+    assert height <= FOLDED_HEIGHT_LIMIT, height
+
+
+def test_every_navigation_link_lands_with_its_heading_in_view(reviewer):
+    d, _ = reviewer
+    links = d.find_elements(By.CSS_SELECTOR, "header.top nav a")
+    assert len(links) >= 6  # the fixture's sections
+    for link in links:
+        sid = link.get_attribute("href").split("#")[1]
+        d.execute_script("window.scrollTo(0, document.documentElement.scrollHeight)")  # come from below too
+        link.click()
+        d.execute_script("return new Promise(r => setTimeout(r, 700))")  # smooth scrolling
+        top, bottom, header = d.execute_script(
+            f"var h = document.getElementById('{sid}').querySelector('h2').getBoundingClientRect();"
+            "return [h.top, h.bottom, document.querySelector('header.top').getBoundingClientRect().bottom]")
+        assert header <= top and bottom <= VIEWPORT[1] * 0.5, (sid, top, header)
+
+
+def test_the_first_screen_answers_what_failed(reviewer):
+    d, folder = reviewer
+    d.execute_script("window.scrollTo(0, 0)")
+    box = d.find_element(By.ID, "attention")
+    assert box.is_displayed() and box.rect["y"] < VIEWPORT[1]
+    rows = d.find_elements(By.CSS_SELECTOR, "#attention-table tbody tr")
+    doc = _bigger(with_colour(load_fixture()))
+    bad = [c["status"] for s in doc["scenes"] for c in s["checks"] if c["status"] != "pass"] + \
+        [c["status"] for c in doc["colour"]["checks"] if c["status"] != "pass"]
+    assert len(bad) == 10 and bad.count("fail") == 7  # what the document holds: 7 failures, 3 not evaluated
+    shown = [r.find_element(By.CSS_SELECTOR, ".badge").text for r in rows]
+    assert shown == ["FAIL"] * 7 + ["N/E"] * 3  # every one of them, failures first
+    cards = d.find_elements(By.CSS_SELECTOR, ".cards.headlines .card")
+    labels = [c.find_element(By.CSS_SELECTOR, ".label").text for c in cards]
+    assert "checks" in labels and "inverse-square slope, lightlab" in labels and "worst albedo excess" in labels
+    assert all(c.rect["y"] + c.rect["height"] <= VIEWPORT[1] for c in cards[:4])  # the first row of figures in view
+    text = d.find_element(By.TAG_NAME, "body").text
+    for raw in ("_s\n", "{'", "None", "rel_l2", "theta_deg", "standard_error"):
+        assert raw not in text, raw
+
+
+def test_no_console_errors_at_1280(reviewer):
+    d, _ = reviewer
+    assert [e for e in d.get_log("browser") if e["level"] == "SEVERE"] == []

@@ -34,3 +34,20 @@
     });
   }
 })();
+/* anchors land below the sticky header, whatever its height (the navigation may wrap) */
+(function () {
+  "use strict";
+  var header = document.querySelector("header.top");
+  if (!header) { return; }
+  var set = function () {
+    document.documentElement.style.setProperty("--header-h", (header.getBoundingClientRect().height + 8) + "px");
+  };
+  set();
+  window.addEventListener("resize", set);
+  /* a link to something inside a folded table opens the fold */
+  window.addEventListener("hashchange", function () {
+    var target = document.getElementById(location.hash.slice(1));
+    var fold = target && target.closest("details");
+    if (fold && !fold.open) { fold.open = true; target.scrollIntoView(); }
+  });
+})();
