@@ -11,8 +11,28 @@ from lightlab.cli.options import dtype_name, json_option, mitsuba_options, mitsu
 from lightlab.errors import LightlabError
 
 
+USER_BRDF_HELP = """\
+your own BRDF: a Python class, named path/to/file.py:ClassName (or package.module:ClassName),
+built with the --param values as keyword arguments; only eval is required:
+
+  class MyBRDF:
+      def __init__(self, alpha=0.3): ...
+      def eval(self, wi, wo):        # (N, 3) unit directions, local frame (z = normal), both away
+          ...                        # from the surface -> f in 1/sr, (N,) or (N, 3) RGB; no cosine
+      def sample(self, u1, u2, wi):  # optional: (N,) uniforms -> wo (N, 3); helps find sharp lobes
+      def pdf(self, wi, wo):         # optional: solid-angle pdf in 1/sr, (N,)
+
+example: lightlab energy my_brdfs.py:GGX --param alpha=0.3 --html ggx.html
+"""
+"""The ``--help`` epilog: the user BRDF interface of :mod:`lightlab.physics.brdfs.user` in a few lines."""
+
+
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("energy", help="energy conservation of a BRDF (built-in or your own)")
+    p = subparsers.add_parser("energy", help="energy conservation of a BRDF (built-in or your own)",
+                              description="Energy conservation of a BRDF: its directional albedo at each incidence "
+                              "by deterministic quadrature, reciprocity and positivity; exit 0 when it conserves "
+                              "energy, 1 when it gains, 2 for bad input.",
+                              epilog=USER_BRDF_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("brdf", help="a built-in name (lambert, phong, modified-phong, blinn-phong, normalized-blinn-phong, "
                    "blinn-phong-exact, beckmann) or path/to/file.py:ClassName or package.module:ClassName")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="a BRDF parameter (repeatable)")

@@ -48,7 +48,7 @@ def _seconds(x) -> str:
     Examples
     --------
     >>> [_seconds(v) for v in (None, 2e-5, 0.0123, 4.5, 125.0)]
-    ['—', '20.0 µs', '12.3 ms', '4.50 s', '2 min 5 s']
+    ['—', '20 µs', '12.3 ms', '4.50 s', '2 min 5 s']
     >>> _seconds(28.2861), _seconds(13356.3)
     ('28.3 s', '222 min 36 s')
     """

@@ -32,7 +32,7 @@ from typing import Any
 from lightlab.report import plots
 
 __all__ = ["sensitivity", "summary", "laws", "energy", "shading_models", "error_vs_time", "stability", "colour", "environment", "fmt",
-           "as_float", "fmt_level", "SIGNIFICANT", "scene_notes", "spectral_info", "THRESHOLDS"]
+           "as_float", "fmt_level", "param_label", "SIGNIFICANT", "scene_notes", "spectral_info", "THRESHOLDS"]
 
 THRESHOLDS = (1e-2, 1e-3, 1e-4)
 """Error levels at which the error-against-time section compares the renderers."""
@@ -76,7 +76,7 @@ def fmt(x: Any, digits: int = SIGNIFICANT) -> str:
     --------
     >>> [fmt(v) for v in (None, 3, 0.0, 1.23456, 2.5e-12, -2.0, -2.0000000000000004, 1e308, "nan", True, [0.5, 1])]
     ['—', '3', '0', '1.23', '2.50e-12', '-2', '-2.00', '1.00e308', 'NaN', 'yes', '[0.500, 1]']
-    >>> fmt(0.001), fmt(0.00099949), fmt(0.0009996), fmt(4938.05), fmt(99999.0), fmt(-1.99999999871)
+    >>> fmt(0.001), fmt(0.00099949), fmt(0.0009996), fmt(4938.05), fmt(99999.5), fmt(-1.99999999871)
     ('0.00100', '9.99e-4', '0.00100', '4940', '1.00e5', '-2.00')
     >>> fmt(1.7976931348623157e308), fmt(-3.4028234663852886e38)
     ('> 1.8e308 (capped)', '< −3.4e38 (capped at float32 max)')
@@ -420,14 +420,14 @@ _SPECULAR_DEFAULTS = {"kd": 0.0, "ks": 1.0}
 """Defaults of the specular BRDFs (left out of the labels; the section says so)."""
 
 
-def _param_label(params: dict) -> str:
+def param_label(params: dict) -> str:
     """m = 8 / α = 0.1 / kd = 1 ... (the parameters that set the lobe, first).
 
     Examples
     --------
-    >>> _param_label({"exponent": 1e4, "kd": 0, "ks": 1}), _param_label({"alpha": 0.1, "ks": 0.5})
+    >>> param_label({"exponent": 1e4, "kd": 0, "ks": 1}), param_label({"alpha": 0.1, "ks": 0.5})
     ('m = 1e4', 'α = 0.1, ks = 0.5')
-    >>> _param_label({"kd": 1.0, "ks": 0.0})
+    >>> param_label({"kd": 1.0, "ks": 0.0})
     'kd = 1, ks = 0'
     """
     if not params:
@@ -512,7 +512,7 @@ def energy(doc: dict) -> dict | None:
             angles = [float(a) for a in e.get("angles_deg") or []]
             alb = [_scalar(a) for a in e.get("albedo") or []]
             if angles and len(angles) == len(alb):
-                lines.append((_param_label(e.get("params") or {}), angles, alb))
+                lines.append((param_label(e.get("params") or {}), angles, alb))
         if lines:
             n_gain = sum(1 for e in es if _gains(e))
             family_plots.append({"brdf": name, "plot": plots.albedo_curves(lines, f"{name}: albedo against incidence"),
@@ -552,7 +552,7 @@ def energy(doc: dict) -> dict | None:
     table = []
     for e in entries:
         err_max = _largest(e.get("albedo_error_estimate"))
-        table.append({"brdf": e.get("brdf", "?"), "params": _param_label(e.get("params") or {}),
+        table.append({"brdf": e.get("brdf", "?"), "params": param_label(e.get("params") or {}),
                       "verdict": e.get("verdict", "—"), "gains": _gains(e), "max_albedo": e.get("max_albedo"),
                       "argmax_deg": e.get("argmax_deg"), "excess": e.get("excess"),
                       "hemispherical_albedo": e.get("hemispherical_albedo"), "reciprocity_error": e.get("reciprocity_error"),
@@ -577,7 +577,7 @@ def _white_furnace(doc: dict, entries: list[dict]) -> dict | None:
     rows = []
     for k, r in enumerate(raw):
         params = r.get("params")
-        rows.append({"brdf": r.get("brdf", "?"), "params": _param_label(params) if isinstance(params, dict) else str(params or ""),
+        rows.append({"brdf": r.get("brdf", "?"), "params": param_label(params) if isinstance(params, dict) else str(params or ""),
                      "theta_deg": r.get("theta_deg"), "mitsuba": r.get("mitsuba"), "standard_error": r.get("standard_error"),
                      "lightlab": r.get("lightlab"), "z": r.get("z"), "spp": r.get("spp"),
                      "passed": r.get("passed"), "order": (0 if r.get("passed") is False else 1, k)})

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import json
 import math
 import os
@@ -84,3 +85,24 @@ def test_html_page_written_offline(tmp_path):
     text = out.read_text()
     assert "<svg" in text and "conserving" in text
     assert 'src="http' not in text and "href=\"http" not in text and "@import" not in text
+
+
+def test_html_page_reads_like_the_report(tmp_path):
+    """Issue 15: labels and units, the report's number format, no Python reprs."""
+    out = tmp_path / "e.html"
+    res = run("energy", "blinn-phong", "--param", "exponent=1", "--html", str(out))
+    assert res.returncode == 1, res.stderr  # unnormalised Blinn-Phong at m = 1 gains energy
+    text = out.read_text()
+    body = re.sub(r"<style>.*?</style>|<svg.*?</svg>", "", text, flags=re.S)
+    assert "{'" not in body and "exponent':" not in body
+    assert not re.search(r"\d\.\d{6,}", body)  # 3 significant digits, never a raw float
+    assert "blinn-phong, m = 1" in body and ">GAINS<" in body
+    for label in ("max albedo − 1", "hemispherical albedo", "reciprocity error", "1/sr", "quadrature error"):
+        assert label in body, label
+
+
+def test_help_describes_the_user_brdf_interface():
+    res = run("energy", "--help")
+    assert res.returncode == 0
+    for text in ("path/to/file.py:ClassName", "def eval(self, wi, wo)", "1/sr", "no cosine", "--param"):
+        assert text in res.stdout, text
