@@ -57,9 +57,17 @@ and just inside (and outside) its cutoff against :class:`~lightlab.physics.light
 area lights of radius 1e-20 .. 1e20 against the closed form, and a Lambert plane under a
 ``directional`` light at grazing cosines down to 1e-8 (axis-aligned and tilted).
 
+A report of given scenes runs only the cases of their features: :func:`scene_features` reads
+them from the scenes (BRDF families, light kinds, meshes, Mitsuba images, far geometry, fog),
+:data:`FEATURE_CASES` maps each feature to named case sets (:data:`CASE_SETS`, which together are
+the full suite), and ``run_stability(features=...)`` runs those sets and says which feature selected
+each (the result's ``selection``; each case's ``extra["case_set"]``).
+
 Public names: :func:`run_stability`, :func:`lightlab_cases`, :func:`float32_cases`,
 :func:`mitsuba_cases`, :func:`summary_lines`, :func:`rel_error`, :data:`MP_DIGITS`, :data:`EPS`,
-:data:`EPS32` and the float32 tolerances.
+:data:`EPS32` and the float32 tolerances; the selection: :func:`scene_features`,
+:data:`FEATURE_CASES`, :data:`CASE_SETS`, :class:`CaseSet`, :func:`brdf_feature`,
+:data:`FAR_GEOMETRY_M`.
 
 References
 ----------
@@ -86,17 +94,18 @@ import numpy as np
 from lightlab.checks.energy.engine import directional_albedo
 from lightlab.mitsuba_bridge.cpu import cpu_features
 from lightlab.mitsuba_bridge.render import PASS_SPP, render_image
-from lightlab.physics.brdfs import make_brdf
+from lightlab.physics.brdfs import BRDFS, make_brdf
 from lightlab.physics.brdfs.base import pow_cosine
 from lightlab.physics.brdfs.beckmann import beckmann_D, smith_g1_walter
 from lightlab.physics.brdfs.blinn_phong import normalisation_exact, normalisation_rtr
 from lightlab.physics.illumination import phong_illumination
-from lightlab.physics.lights import DirectionalLight, MitsubaProfile, PointLight, SpotLight
+from lightlab.physics.lights import AmbientLight, DirectionalLight, MitsubaProfile, PointLight, SpotLight
 from lightlab.physics.radiometry import irradiance_disk, irradiance_point
 from lightlab.physics.arrays import FLOAT64_MAX
 from lightlab.mitsuba_bridge import meters
 from lightlab.render.renderer import Renderer
 from lightlab.scene.loader import load_scene
+from lightlab.scene.schema import AreaLight, Disk, Mesh, Rectangle, Sphere
 
 __all__ = [
     "MP_DIGITS",
@@ -116,6 +125,12 @@ __all__ = [
     "mitsuba_cases",
     "run_stability",
     "summary_lines",
+    "CaseSet",
+    "CASE_SETS",
+    "FEATURE_CASES",
+    "FAR_GEOMETRY_M",
+    "brdf_feature",
+    "scene_features",
 ]
 
 MP_DIGITS = 50
@@ -402,6 +417,13 @@ def _direction_at(t: float) -> tuple[float, float, float]:
 
 
 def _exponent_cases() -> list[dict]:
+    """The ``exponents`` group: the Phong family's lobes and normalisations, then Beckmann's D and G1."""
+    return _phong_exponent_cases() + _beckmann_cases()
+
+
+def _phong_exponent_cases() -> list[dict]:
+    """pow of a cosine near 1, Phong and Blinn-Phong lobes via eval at m = 0 .. 1e8, the Blinn-Phong
+    normalisations up to m = 1e300 (group ``exponents``)."""
     out = []
     g = "exponents"
     for m in EXPONENTS:
@@ -427,6 +449,14 @@ def _exponent_cases() -> list[dict]:
         out.append(_case(g, f"normalisation_exact m={m:g}", "(m+2)(m+4)/(8 pi (2^(-m/2)+m))",
                          normalisation_exact(m), truth_normalisation_exact(m), TOL_ULP,
                          finding="2^(-m/2) underflows to 0 harmlessly; no overflow of (m+2)(m+4)" if m > 1e150 else ""))
+    return out
+
+
+def _beckmann_cases() -> list[dict]:
+    """Beckmann D near its peak, in its tail and at a grazing half vector, and Walter's G1, for
+    alpha = 1e-4 .. 1 (group ``exponents``)."""
+    out = []
+    g = "exponents"
     for alpha in (1e-4, 1e-3, 1.0):
         for label, x in (("near peak tan=alpha/2", 0.25), ("tail tan^2=20 alpha^2", 20.0)):
             tan2 = x * alpha * alpha
@@ -472,6 +502,20 @@ TOL_RADIOMETRY = 1e-13
 
 
 def _geometry_cases() -> list[dict]:
+    """The ``geometry`` group: grazing BRDFs, tiny normals, point lights near and far, the spot
+    cutoff, disk lights of radius -> 0 and -> infinity."""
+    return (_brdf_grazing_cases() + _normal_cases() + _point_distance_cases() + _spot_cutoff_cases()
+            + _disk_light_cases())
+
+
+def _grazing_brdfs(families: tuple[str, ...] | None) -> tuple[tuple[str, dict], ...]:
+    """The rows of :data:`_GRAZING_BRDFS` of the given families (None: all)."""
+    return tuple(row for row in _GRAZING_BRDFS if families is None or row[0] in families)
+
+
+def _brdf_grazing_cases(families: tuple[str, ...] | None = None) -> list[dict]:
+    """Each BRDF of :data:`_GRAZING_BRDFS` (of ``families``; None: all) at grazing, horizon, mirror
+    and retro-reflection configurations against its mpmath value."""
     g = "geometry"
     out = []
     c = 1e-8
@@ -485,13 +529,20 @@ def _geometry_cases() -> list[dict]:
         "l=v": ((0.6, 0.0, 0.8), (0.6, 0.0, 0.8)),
         "l=v at cos=1e-8": ((s, 0.0, c), (s, 0.0, c)),
     }
-    for name, params in _GRAZING_BRDFS:
+    for name, params in _grazing_brdfs(families):
         brdf = make_brdf(name, **params)
         for label, (wi, wo) in configs.items():
             v = float(brdf.eval_grey(wi, wo))
             tr = truth_brdf(brdf, wi, wo)
             lim = "documented limit: 0 at/below the horizon" if tr == 0 else ""
             out.append(_case(g, f"{name} {label}", "f (1/sr)", v, tr, TOL_GEOMETRY, finding=lim))
+    return out
+
+
+def _normal_cases() -> list[dict]:
+    """Tiny and zero normals in phong_illumination: a Lambert plane under a point light."""
+    g = "geometry"
+    out = []
     # tiny and zero normals in phong_illumination: a Lambert plane under a point light 2 m up
     light = PointLight((0.0, 0.0, 2.0), intensity=4.0 * math.pi)
     for label, n in (("1e-30", (0.0, 0.0, 1e-30)), ("1e-200", (0.0, 0.0, 1e-200)), ("0", (0.0, 0.0, 0.0))):
@@ -501,6 +552,13 @@ def _geometry_cases() -> list[dict]:
         out.append(_case(g, f"phong_illumination normal length {label}", "L (W/m^2/sr)", L, tr, TOL_RADIOMETRY,
                          finding="documented limit: a zero normal (< N_MIN = 1e-300) gets no direct light"
                          if label == "0" else "normal rescaled before normalising: no underflow"))
+    return out
+
+
+def _point_distance_cases() -> list[dict]:
+    """A point light 1e-8 m and 1e8 m away: E_perp = I / d^2 and the oblique E = I cos / d^2."""
+    g = "geometry"
+    out = []
     for d in (1e-8, 1e8):
         pos = (0.0, 0.0, d)
         v = float(PointLight(pos, intensity=1.0).illuminate([0.0, 0.0, 0.0]).E_perp[1])
@@ -510,6 +568,13 @@ def _geometry_cases() -> list[dict]:
         with mpmath.workdps(MP_DIGITS):
             tr = _mp(1.2 * d) / mpmath.sqrt(_mp(0.3 * d) ** 2 + _mp(0.4 * d) ** 2 + _mp(1.2 * d) ** 2) ** 3
         out.append(_case(g, f"irradiance_point oblique d={1.3 * d:g}", "E = I cos / d^2", v, tr, TOL_RADIOMETRY))
+    return out
+
+
+def _spot_cutoff_cases() -> list[dict]:
+    """Mitsuba's spot profile at, and 1e-6 / 1e-3 rad inside, its cutoff."""
+    g = "geometry"
+    out = []
     # spot light at the cutoff (Mitsuba profile, c = 20 deg, b = 15 deg)
     prof = MitsubaProfile(20.0)
     c_rad = math.radians(20.0)
@@ -525,6 +590,13 @@ def _geometry_cases() -> list[dict]:
         # theta and c are rounded to float64: an absolute ulp(c) error in c - theta, 4 eps c / delta relative
         out.append(_case(g, f"spot mitsuba profile {delta:g} rad inside cutoff", "falloff factor (linear ramp)",
                          float(prof.factor_at_angle(theta)), tr, max(TOL_ULP, 4 * EPS * c_rad / delta)))
+    return out
+
+
+def _disk_light_cases() -> list[dict]:
+    """Disk lights of radius 1e-100 .. 1e200 m on their axis, 1 m away, against the closed form."""
+    g = "geometry"
+    out = []
     # disk lights of radius -> 0 (-> a point light of intensity pi R^2 Le) and -> infinity (-> pi Le)
     Le, h = 2.0, 1.0
     for R in (1e-3, 1e-8, 1e-77, DISK_NAN_RADIUS, 1e3, 1e8, 1e100, 1e200):
@@ -668,12 +740,18 @@ def _f32_blinn_cases() -> list[dict]:
 
 
 def _f32_grazing_cases() -> list[dict]:
+    """Grazing BRDFs in float32, then the cosine law on a Lambert plane at grazing light."""
+    return _f32_brdf_grazing_cases() + _f32_cosine_law_cases()
+
+
+def _f32_brdf_grazing_cases(families: tuple[str, ...] | None = None) -> list[dict]:
+    """Each BRDF of :data:`_GRAZING_BRDFS` (of ``families``; None: all) at cos = 1e-8 in float32."""
     out = []
     c = 1e-8
     s = math.sqrt(1.0 - c * c)
     configs = {"wi cos=1e-8, wo normal": ((s, 0.0, c), (0.0, 0.0, 1.0)),
                "both cos=1e-8 mirror": ((s, 0.0, c), (-s, 0.0, c))}
-    for name, params in _GRAZING_BRDFS:
+    for name, params in _grazing_brdfs(families):
         brdf = make_brdf(name, **params)
         for label, (wi, wo) in configs.items():
             v32 = float(brdf.eval_grey(wi, wo, dtype=np.float32))
@@ -681,6 +759,13 @@ def _f32_grazing_cases() -> list[dict]:
             tr = truth_brdf(brdf, wi, wo)
             out.append(_f32_case(f"{name} {label}", "f (1/sr), float32 directions", v32, v64, tr, TOL32_BRDF,
                                  finding="survives float32: the cosine is a coordinate of the local frame"))
+    return out
+
+
+def _f32_cosine_law_cases() -> list[dict]:
+    """L = E cos / pi on a Lambert plane under a directional light at cos = 1e-4, 1e-8 in float32
+    (axis-aligned and tilted normal), and the cosine below which the tilted plane errs by 1 %."""
+    out = []
     # the cosine law on a Lambert plane (kd = 1) under a directional light of 1 W/m^2 at cos = c:
     # axis-aligned normal (the cosine is a coordinate) and tilted by 36.87 deg (a dot product)
     brdf = make_brdf("lambert", kd=1.0)
@@ -837,7 +922,8 @@ def _f32_image_cases(scenes: tuple[str, ...] = _F32_SCENES) -> list[dict]:
     return out
 
 
-def _f32_albedo_cases() -> list[dict]:
+def _f32_albedo_cases(families: tuple[str, ...] | None = None) -> list[dict]:
+    """Directional albedo in float32 against closed forms (of ``families``; None: all)."""
     out = []
     with mpmath.workdps(MP_DIGITS):
         def exact_blinn(m, t):  # (m cos^2 + 2 sin^2) / (m + 2^(-m/2)) while the horizon does not cut the lobe
@@ -857,6 +943,8 @@ def _f32_albedo_cases() -> list[dict]:
             ("beckmann", {"kd": 0.0, "alpha": 0.05}, 30.0, mpmath.mpf(1), "1 (int D (wi.h) d omega_h = cos theta_i)"),
         ]
     for name, params, deg, tr, formula in table:
+        if families is not None and name not in families:
+            continue
         brdf = make_brdf(name, **params)
         theta = np.radians([deg])
         r32, e32 = directional_albedo(brdf, theta, dtype=np.float32)
@@ -866,6 +954,8 @@ def _f32_albedo_cases() -> list[dict]:
                              float(r32[0]), float(r64[0]), tr, TOL32_ALBEDO,
                              finding=f"float32 quadrature (dtype {r32.dtype}); its error estimate {float(e32[0]):.1e}",
                              extra={"error_estimate_float32": float(e32[0])}))
+    if families is not None and "blinn-phong-exact" not in families:
+        return out
     # a lobe 2e-5 rad wide (m = 1e10) at 60 deg: the directions' float32 rounding (6e-8) is no longer
     # small against the lobe, the closed form still holds
     m = 1e10
@@ -1260,9 +1350,262 @@ def mitsuba_cases(spp_list: tuple[int, ...] = ACCUMULATION_SPP,
     return cases
 
 
+# -- a selection by scene features ---------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class CaseSet:
+    """A named set of stability cases that a scene feature can select (:data:`CASE_SETS`).
+
+    Attributes
+    ----------
+    description
+        What the cases measure, in a line (for the page).
+    kind
+        ``"float64"`` (lightlab), ``"float32"`` (lightlab's float32 mode; left out with
+        ``with_float32=False``) or ``"mitsuba"`` (needs Mitsuba; left out with ``with_mitsuba=False``).
+    build
+        ``build(families, spp_list)`` -> the cases: ``families`` are the BRDF families whose features
+        selected the set (read only where ``per_brdf``), ``spp_list`` the samples per pixel of the
+        float32 film cases.
+    per_brdf
+        The set runs only the rows of the BRDF families that selected it (one row per family).
+    """
+
+    description: str
+    kind: str
+    build: Callable[[tuple[str, ...], tuple[int, ...]], list[dict]]
+    per_brdf: bool = False
+
+
+CASE_SETS: dict[str, CaseSet] = {
+    # float64 (lightlab_cases)
+    "Phong exponents": CaseSet("pow of a cosine near 1, the Phong and Blinn-Phong lobes at m = 0 .. 1e8, the "
+                               "Blinn-Phong normalisations up to m = 1e300", "float64",
+                               lambda fam, spp: _phong_exponent_cases()),
+    "Beckmann D and G1": CaseSet("Beckmann D near its peak, in its tail and at a grazing half vector, Walter's G1, "
+                                 "alpha = 1e-4 .. 1", "float64", lambda fam, spp: _beckmann_cases()),
+    "grazing BRDFs": CaseSet("each BRDF family at grazing, horizon, mirror and retro-reflection directions", "float64",
+                             lambda fam, spp: _brdf_grazing_cases(fam), per_brdf=True),
+    "tiny normals": CaseSet("normals of length 1e-30, 1e-200 and 0 in the illumination model", "float64",
+                            lambda fam, spp: _normal_cases()),
+    "point light distances": CaseSet("a point light 1e-8 m and 1e8 m away (E = I / d^2, oblique E = I cos / d^2)",
+                                     "float64", lambda fam, spp: _point_distance_cases()),
+    "spot cutoff": CaseSet("Mitsuba's spot profile at and just inside its cutoff", "float64",
+                           lambda fam, spp: _spot_cutoff_cases()),
+    "disk lights": CaseSet("disk lights of radius 1e-100 .. 1e200 m on their axis", "float64",
+                           lambda fam, spp: _disk_light_cases()),
+    "point light magnitudes": CaseSet("point-light intensities 1e-310 .. 1e300 W/sr at 1e-8 .. 1e8 m (underflow, "
+                                      "subnormals, the cap at the largest float)", "float64",
+                                      lambda fam, spp: _magnitude_cases()),
+    # float32 (float32_cases)
+    "float32 pow_cosine": CaseSet("pow of a cosine near 1 in float32, and the naive power it avoids", "float32",
+                                  lambda fam, spp: _f32_pow_cases()),
+    "float32 Blinn-Phong lobes": CaseSet("Blinn-Phong lobes at m = 1e3 .. 1e6 from float32 directions", "float32",
+                                         lambda fam, spp: _f32_blinn_cases()),
+    "float32 grazing BRDFs": CaseSet("each BRDF family at cos = 1e-8 in float32", "float32",
+                                     lambda fam, spp: _f32_brdf_grazing_cases(fam), per_brdf=True),
+    "float32 cosine law": CaseSet("the cosine law on a Lambert plane under a directional light at cos = 1e-4, 1e-8 "
+                                  "in float32, and where a tilted plane errs by 1 %", "float32",
+                                  lambda fam, spp: _f32_cosine_law_cases()),
+    "float32 point lights": CaseSet("point lights in float32: E = I / d^2 over and under float32's range", "float32",
+                                    lambda fam, spp: _f32_point_light_cases()),
+    "float32 normals": CaseSet("normals of length 1e-30, 1e-40 and 0 in float32", "float32",
+                               lambda fam, spp: _f32_normal_cases()),
+    "float32 disk lights": CaseSet("disk lights of radius 1e-20 .. 1e20 m in float32", "float32",
+                                   lambda fam, spp: _f32_disk_cases()),
+    "float32 albedo": CaseSet("directional albedo in float32 against closed forms", "float32",
+                              lambda fam, spp: _f32_albedo_cases(fam), per_brdf=True),
+    "float32 images": CaseSet("two reference scenes rendered in float32 against float64", "float32",
+                              lambda fam, spp: _f32_image_cases()),
+    # Mitsuba (mitsuba_cases)
+    "Mitsuba point lights": CaseSet("Mitsuba's point light at intensities 1e-310 .. 1e39 W/sr and 1e-8 .. 1e8 m "
+                                    "(its float32 overflow and flush to 0)", "mitsuba",
+                                    lambda fam, spp: _mitsuba_magnitudes()),
+    "Mitsuba float32 film": CaseSet("Mitsuba's float32 film accumulating many samples in one pass", "mitsuba",
+                                    lambda fam, spp: _accumulation_cases(spp)),
+    "Mitsuba huge planes": CaseSet("float32 hit points on a 1e4 m plane at grazing angles", "mitsuba",
+                                   lambda fam, spp: _grazing_plane_cases((1e-1, 1e-2, 1e-3, 1e-4))),
+    "Mitsuba vertex normals": CaseSet("Mitsuba's mesh vertex normals of length 1 .. 0", "mitsuba",
+                                      lambda fam, spp: _mitsuba_normal_cases(16)),
+    "Mitsuba spot cutoff": CaseSet("Mitsuba's spot at and near its cutoff", "mitsuba",
+                                   lambda fam, spp: _mitsuba_spot_cases(16)),
+    "Mitsuba disk lights": CaseSet("Mitsuba's disk emitters of radius 1e-20 .. 1e20 m", "mitsuba",
+                                   lambda fam, spp: _mitsuba_disk_cases(16)),
+    "Mitsuba grazing directional light": CaseSet("a Lambert plane under Mitsuba's directional light at cos down to "
+                                                 "1e-8", "mitsuba", lambda fam, spp: _mitsuba_grazing_cases(16)),
+}
+"""Every case of the full suite (:func:`run_stability` without ``features``), in sets a scene feature
+can select, in the full suite's order. ``"float32 images"`` (reference scenes, not the user's) is
+selected by no feature: only the full suite runs it."""
+
+
+def brdf_feature(family: str) -> str:
+    """The feature of a scene surface with the BRDF family ``family`` (``"beckmann BRDF"``)."""
+    return f"{family} BRDF"
+
+
+_PHONG_FLOAT64 = ("Phong exponents", "grazing BRDFs")
+_PHONG_FLOAT32 = ("float32 pow_cosine", "float32 grazing BRDFs")
+
+FEATURE_CASES: dict[str, tuple[str, ...]] = {
+    brdf_feature("lambert"): ("grazing BRDFs", "float32 grazing BRDFs", "float32 albedo"),
+    brdf_feature("phong"): _PHONG_FLOAT64 + _PHONG_FLOAT32,
+    brdf_feature("modified-phong"): _PHONG_FLOAT64 + _PHONG_FLOAT32 + ("float32 albedo",),
+    brdf_feature("blinn-phong"): _PHONG_FLOAT64 + _PHONG_FLOAT32 + ("float32 Blinn-Phong lobes",),
+    brdf_feature("normalized-blinn-phong"): _PHONG_FLOAT64 + _PHONG_FLOAT32 + ("float32 albedo",),
+    brdf_feature("blinn-phong-exact"): _PHONG_FLOAT64 + _PHONG_FLOAT32 + ("float32 Blinn-Phong lobes",
+                                                                           "float32 albedo"),
+    brdf_feature("beckmann"): ("Beckmann D and G1", "grazing BRDFs", "float32 grazing BRDFs", "float32 albedo"),
+    "point light": ("point light distances", "point light magnitudes", "float32 point lights", "Mitsuba point lights"),
+    "spot light": ("spot cutoff", "Mitsuba spot cutoff"),
+    "directional light": ("float32 cosine law", "Mitsuba grazing directional light"),
+    "disk area light": ("disk lights", "float32 disk lights", "Mitsuba disk lights"),
+    "rectangle area light": (),
+    "sphere area light": (),
+    "ambient light": (),
+    "mesh": ("tiny normals", "float32 normals", "Mitsuba vertex normals"),
+    "Mitsuba images": ("Mitsuba float32 film",),
+    "far geometry": ("Mitsuba huge planes",),
+    "fog": (),
+}
+"""The one map from a scene feature to the stability case sets (:data:`CASE_SETS`) it selects; a
+report of given scenes runs the sets of its features (:func:`scene_features`), the full report
+every set. Features:
+
+- ``"<family> BRDF"`` (:func:`brdf_feature`): a surface with that BRDF. The Phong family (phong,
+  modified-phong and the three Blinn-Phongs) selects the exponent cases, Beckmann its D and G1;
+  every family its own grazing rows (``per_brdf`` sets) and, in float32, its albedo rows.
+- ``"point light"``, ``"spot light"``, ``"directional light"``, ``"disk area light"``,
+  ``"rectangle area light"``, ``"sphere area light"``, ``"ambient light"``: a light of that kind.
+- ``"mesh"``: a triangle mesh (its vertex normals: the tiny-normal cases).
+- ``"Mitsuba images"``: the scene's ``images`` check (Mitsuba renders it: its float32 film).
+- ``"far geometry"``: a shape or light farther than :data:`FAR_GEOMETRY_M` from the origin (or
+  that large): float32 hit points on huge planes.
+- ``"fog"``: linear or exponential fog.
+
+A feature with no sets (an empty tuple) has no stability cases of its own; the document says so."""
+
+FAR_GEOMETRY_M = 1e3
+"""Distance from the origin (m) beyond which a scene's geometry selects the huge-plane cases
+(float32 hit points 1e3 m out carry absolute errors of ~6e-5 m)."""
+
+_BRDF_OF_FEATURE = {brdf_feature(name): name for name in BRDFS}
+
+_undefined = sorted({n for sets in FEATURE_CASES.values() for n in sets} - set(CASE_SETS))
+if _undefined:  # a typo in the map would select nothing, silently
+    raise AssertionError(f"FEATURE_CASES names unknown case sets: {_undefined}")
+
+
+def _extent(scene: Any) -> float:
+    """The largest distance from the origin (m) of a point of the scene's shapes and lights."""
+    far = 0.0
+    for shape in scene.shapes:
+        if isinstance(shape, Rectangle):
+            far = max(far, float(np.linalg.norm(shape.centre)) + 0.5 * math.hypot(*shape.size))
+        elif isinstance(shape, (Disk, Sphere)):
+            far = max(far, float(np.linalg.norm(shape.centre)) + shape.radius)
+        elif isinstance(shape, Mesh) and shape.mesh is not None:
+            far = max(far, float(np.max(np.linalg.norm(shape.mesh.vertices, axis=1), initial=0.0)))
+    for light in scene.lights:
+        if isinstance(light, (PointLight, SpotLight)):
+            far = max(far, float(np.linalg.norm(light.position)))
+    return far
+
+
+def scene_features(scenes: Any) -> dict[str, list[str]]:
+    """The features of :data:`FEATURE_CASES` the scenes have: feature -> the names of the scenes
+    that have it, in the map's order.
+
+    Parameters
+    ----------
+    scenes
+        :class:`lightlab.scene.schema.Scene` objects.
+
+    Examples
+    --------
+    >>> for feature, names in scene_features([load_scene("lambert_sphere"), load_scene("spotlight")]).items():
+    ...     print(f"{feature}: {', '.join(names)}")
+    lambert BRDF: lambert_sphere, spotlight
+    point light: lambert_sphere
+    spot light: spotlight
+    Mitsuba images: lambert_sphere, spotlight
+    """
+    found: dict[str, list[str]] = {}
+
+    def add(feature: str, scene: Any) -> None:
+        names = found.setdefault(feature, [])
+        if scene.name not in names:
+            names.append(scene.name)
+
+    for scene in scenes:
+        shapes = {s.name: s for s in scene.shapes}
+        for shape in scene.shapes:
+            add(brdf_feature(shape.bsdf.name), scene)
+            if isinstance(shape, Mesh):
+                add("mesh", scene)
+        for light in scene.lights:
+            if isinstance(light, SpotLight):
+                add("spot light", scene)
+            elif isinstance(light, PointLight):
+                add("point light", scene)
+            elif isinstance(light, DirectionalLight):
+                add("directional light", scene)
+            elif isinstance(light, AmbientLight):
+                add("ambient light", scene)
+            elif isinstance(light, AreaLight):
+                add(f"{shapes[light.shape].type} area light", scene)
+        if "images" in scene.checks:
+            add("Mitsuba images", scene)
+        if _extent(scene) > FAR_GEOMETRY_M:
+            add("far geometry", scene)
+        if scene.fog is not None:
+            add("fog", scene)
+    unknown = sorted(set(found) - set(FEATURE_CASES))
+    if unknown:
+        raise AssertionError(f"scene features missing from FEATURE_CASES: {unknown}")
+    return {f: found[f] for f in FEATURE_CASES if f in found}
+
+
+def _selected_sets(features: Any) -> dict[str, list[str]]:
+    """Case set -> the features that select it, in :data:`CASE_SETS` order."""
+    by: dict[str, list[str]] = {}
+    for feature in features:
+        if feature not in FEATURE_CASES:
+            raise ValueError(f"unknown scene feature {feature!r} (known: {', '.join(FEATURE_CASES)})")
+        for name in FEATURE_CASES[feature]:
+            by.setdefault(name, []).append(feature)
+    return {name: by[name] for name in CASE_SETS if name in by}
+
+
+def _summary(cases: list[dict], status: str, t0: float) -> dict:
+    verdicts = [c["verdict"] for c in cases]
+    groups: dict[str, int] = {}
+    for c in cases:
+        groups[c["group"]] = groups.get(c["group"], 0) + 1
+    return {
+        "cases": len(cases), "ok": verdicts.count("ok"), "failed": verdicts.count("fail"),
+        "data": verdicts.count("data"), "groups": groups, "mitsuba": status,
+        "findings": [f"{c['name']}: {c['finding']}" for c in cases if _mitsuba_measured(c) or c["verdict"] == "data"],
+        "seconds": time.perf_counter() - t0,
+    }
+
+
+def _interrupted(exc: BaseException | None) -> bool:
+    """Whether ``exc`` is, or comes from, a KeyboardInterrupt: Ctrl-C while Mitsuba is being
+    imported reaches Python as a SystemError ("returned a result with an exception set") whose
+    cause is the interrupt, and must stop the run rather than read as "Mitsuba unusable"."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 def run_stability(with_mitsuba: bool = True, spp_list: tuple[int, ...] = ACCUMULATION_SPP,
-                  with_float32: bool = True) -> dict:
-    """Run the suite: ``{"cases": [...], "summary": {...}}`` (JSON-ready).
+                  with_float32: bool = True, features: Any = None) -> dict:
+    """Run the suite: ``{"cases": [...], "summary": {...}}`` (JSON-ready), and ``"selection"`` when
+    ``features`` chose the cases.
 
     Parameters
     ----------
@@ -1273,14 +1616,35 @@ def run_stability(with_mitsuba: bool = True, spp_list: tuple[int, ...] = ACCUMUL
         Sample counts of the accumulation cases.
     with_float32
         Also run the ``float32`` group (:func:`float32_cases`, about 3 s).
+    features
+        None (default): the full suite. Otherwise a mapping feature -> scene names
+        (:func:`scene_features`): only the case sets those features select (:data:`FEATURE_CASES`),
+        each case tagged ``extra["case_set"]``; ``summary["mitsuba"]`` is ``"not selected"`` when no
+        feature selects a Mitsuba set. The result's ``"selection"`` says why each ran::
+
+            {"features": [{"feature", "scenes": [scene names], "case_sets": [set names]}],
+             "case_sets": [{"name", "description", "kind": "float64"|"float32"|"mitsuba",
+                            "selected_by": [features], "cases": number run}]}
+
+        (``cases`` is 0 for a set left out: Mitsuba skipped or unusable, float32 off).
+
+    Raises
+    ------
+    ValueError
+        A feature :data:`FEATURE_CASES` does not know.
 
     Examples
     --------
     >>> r = run_stability(with_mitsuba=False)
     >>> r["summary"]["failed"], r["summary"]["mitsuba"]
     (0, 'skipped')
+    >>> r = run_stability(with_mitsuba=False, features={"spot light": ["spotlight"]})
+    >>> [s["name"] for s in r["selection"]["case_sets"]], r["summary"]["mitsuba"]
+    (['spot cutoff', 'Mitsuba spot cutoff'], 'skipped')
     """
     t0 = time.perf_counter()
+    if features is not None:
+        return _run_selection(features, with_mitsuba, tuple(spp_list), with_float32, t0)
     cases = lightlab_cases()
     if with_float32:
         cases += float32_cases()
@@ -1290,18 +1654,43 @@ def run_stability(with_mitsuba: bool = True, spp_list: tuple[int, ...] = ACCUMUL
             cases += mitsuba_cases(spp_list)
             status = "ran"
         except Exception as exc:  # Mitsuba missing or unusable: report, keep lightlab's results
+            if _interrupted(exc):
+                raise KeyboardInterrupt from exc
             status = f"unavailable: {type(exc).__name__}: {exc}"
-    verdicts = [c["verdict"] for c in cases]
-    groups: dict[str, int] = {}
-    for c in cases:
-        groups[c["group"]] = groups.get(c["group"], 0) + 1
-    summary = {
-        "cases": len(cases), "ok": verdicts.count("ok"), "failed": verdicts.count("fail"),
-        "data": verdicts.count("data"), "groups": groups, "mitsuba": status,
-        "findings": [f"{c['name']}: {c['finding']}" for c in cases if _mitsuba_measured(c) or c["verdict"] == "data"],
-        "seconds": time.perf_counter() - t0,
-    }
-    return {"cases": cases, "summary": summary}
+    return {"cases": cases, "summary": _summary(cases, status, t0)}
+
+
+def _run_selection(features: Any, with_mitsuba: bool, spp_list: tuple[int, ...], with_float32: bool,
+                   t0: float) -> dict:
+    """:func:`run_stability` on the case sets ``features`` select."""
+    selected = _selected_sets(features)
+    wants_mitsuba = any(CASE_SETS[n].kind == "mitsuba" for n in selected)
+    status = "not selected" if not wants_mitsuba else "ran" if with_mitsuba else "skipped"
+    cases: list[dict] = []
+    rows = []
+    cpu = None
+    for name, by in selected.items():
+        cs = CASE_SETS[name]
+        got: list[dict] = []
+        if cs.kind == "float64" or (cs.kind == "float32" and with_float32):
+            got = cs.build(tuple(_BRDF_OF_FEATURE[f] for f in by if f in _BRDF_OF_FEATURE), spp_list)
+        elif cs.kind == "mitsuba" and status == "ran":
+            try:
+                got = cs.build((), spp_list)
+                cpu = cpu_features() if cpu is None else cpu
+            except Exception as exc:  # Mitsuba missing or unusable: report, keep lightlab's results
+                if _interrupted(exc):
+                    raise KeyboardInterrupt from exc
+                status, got = f"unavailable: {type(exc).__name__}: {exc}", []
+        for c in got:
+            c["extra"] = dict(c["extra"]) | {"case_set": name} | ({"cpu": cpu} if cs.kind == "mitsuba" else {})
+        cases += got
+        rows.append({"name": name, "description": cs.description, "kind": cs.kind, "selected_by": list(by),
+                     "cases": len(got)})
+    selection = {"features": [{"feature": f, "scenes": list(scenes), "case_sets": list(FEATURE_CASES[f])}
+                              for f, scenes in features.items()],
+                 "case_sets": rows}
+    return {"cases": cases, "summary": _summary(cases, status, t0), "selection": selection}
 
 
 def _mitsuba_measured(c: dict) -> bool:

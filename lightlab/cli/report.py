@@ -27,7 +27,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--from", dest="from_results", help="rebuild the page from an existing results.json")
     p.add_argument("--sections", help="with --scenes: the global sections to run as well, comma-separated, of "
                    "energy, furnace, stability, colour-values, bench (a full report runs them all; a report of "
-                   "given scenes only what they need)")
+                   "given scenes only what they need: the energy of their own BRDFs, the stability cases of "
+                   "their features)")
     p.add_argument("--bench", action="store_true", help="measure error against run time also with --quick "
                    "(full runs always do)")
     mitsuba_options(p)

@@ -7,17 +7,27 @@ probes against the cached references, and the scene's analytic checks), and the 
 built-in BRDFs. It writes ``results.json`` and the EXR artefacts it references; publishing the HTML
 is :mod:`lightlab.report`'s job.
 
+A report of given scenes (``--scenes``) runs what those scenes need: their checks, their colours and
+photometry, the energy of their own BRDFs (:func:`scene_energy`: each distinct BRDF once, its rows'
+``used_by`` naming the scenes and surfaces) and the stability cases of their features
+(:func:`lightlab.checks.stability.scene_features`, :data:`lightlab.checks.stability.FEATURE_CASES`).
+The global sections (:data:`GLOBAL_SECTIONS`) run in the full report or when named; ``options.left_out``
+says what was left out, why, and how to add it (:data:`IN_A_REPORT_OF_SCENES`).
+
 Phases (each with its progress on stderr, lightlab.progress): ``scenes`` (lightlab renders, the Mitsuba comparisons
 against the cached references, rendering those missing or stale, and the analytic checks),
-``energy`` (the energy table and Mitsuba's white furnace), and in full runs ``error vs time``
-(:mod:`lightlab.results.bench` on :data:`lightlab.results.bench.DEFAULT_SCENES`).
+``energy`` (the energy table or the scenes' BRDFs, and Mitsuba's white furnace), ``stability``, and in
+full runs ``error vs time`` (:mod:`lightlab.results.bench` on :data:`lightlab.results.bench.DEFAULT_SCENES`).
 
-- :func:`run_suite`, :func:`energy_table`, :data:`ENERGY_CASES`, :data:`QUICK_ENERGY_CASES`.
+- :func:`run_suite`, :func:`energy_table`, :func:`scene_energy`, :data:`ENERGY_CASES`, :data:`QUICK_ENERGY_CASES`,
+  :data:`GLOBAL_SECTIONS`, :data:`IN_A_REPORT_OF_SCENES`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
+import json
 import time
 from pathlib import Path
 from typing import Any
@@ -30,7 +40,7 @@ from lightlab.checks.energy.engine import analyse_brdf
 from lightlab.checks.furnace import white_furnace
 from lightlab.checks.registry import evaluate
 from lightlab.checks.selftest import selftest
-from lightlab.checks.stability import run_stability
+from lightlab.checks.stability import FEATURE_CASES, run_stability, scene_features
 from lightlab.checks.summary import summarise
 from lightlab.checks.validation import spectral_note
 from lightlab.io.exr import write_exr
@@ -46,7 +56,8 @@ from lightlab.scene.checks import mitsuba_counterpart_missing
 from lightlab.scene.schema import Scene
 from lightlab.results.bench import DEFAULT_SCENES, run_bench
 
-__all__ = ["run_suite", "energy_table", "ENERGY_CASES", "QUICK_ENERGY_CASES"]
+__all__ = ["run_suite", "energy_table", "scene_energy", "ENERGY_CASES", "QUICK_ENERGY_CASES", "GLOBAL_SECTIONS",
+           "IN_A_REPORT_OF_SCENES"]
 
 ENERGY_CASES: list[tuple[str, dict]] = (
     [("lambert", {"kd": 1.0})]
@@ -79,12 +90,23 @@ FURNACE_CASES: list[tuple[str, dict]] = [
 GLOBAL_SECTIONS: dict[str, str] = {
     "energy": "the energy table of the built-in BRDFs",
     "furnace": "Mitsuba's white furnace of the built-in BRDFs",
-    "stability": "the numerical-stability suite",
+    "stability": "the full numerical-stability suite",
     "colour-values": "the published colour and photometric values",
     "bench": "error against run time (the benchmark)",
 }
 """The sections that belong to no scene: a full report (every reference scene) runs them all, a
 report of given scenes only those named with ``--sections`` (``bench`` also with ``--bench``)."""
+
+IN_A_REPORT_OF_SCENES: dict[str, str] = {
+    "energy": "a report of given scenes runs the energy of the scenes' own BRDFs",
+    "furnace": "it belongs to no scene (Mitsuba's furnace renders of the built-in BRDFs)",
+    "stability": "a report of given scenes runs the stability cases of its features",
+    "colour-values": "a report of given scenes checks its own colours and photometry; the published values "
+                     "belong to no scene",
+    "bench": "it measures the benchmark's own scenes",
+}
+"""What a report of given scenes runs instead of each global section it leaves out (the start of
+that section's ``options.left_out`` reason)."""
 
 SLOW_SCENES = ("shading_models", "blinn_phong_exponents")
 """Scenes ``--quick`` leaves out unless named (their lightlab renders take tens of seconds: many
@@ -97,6 +119,121 @@ def energy_table(cases: list[tuple[str, dict]], angles: list[float] | None = Non
     for name, params in cases:
         report = analyse_brdf(make_brdf(name, **params), angles_deg=angles)
         out.append(report.to_dict())
+    return out
+
+
+def _brdf_key(name: str, params: dict) -> str:
+    """One string per BRDF family and parameter values (identical BRDFs share it)."""
+    return json.dumps([name, params], sort_keys=True)
+
+
+def _brdf_label(name: str, params: dict) -> str:
+    """``"blinn-phong (kd 0.2, ks 0.5, exponent 32)"``."""
+    def value(v: Any) -> str:
+        return f"{v:g}" if isinstance(v, (int, float)) else "[" + ", ".join(f"{x:g}" for x in v) + "]"
+    return f"{name} ({', '.join(f'{k} {value(v)}' for k, v in params.items())})"
+
+
+def _scene_brdfs(scenes: list[Scene]) -> dict[str, dict]:
+    """The distinct BRDFs of the scenes' surfaces: key -> ``{"brdf", "note", "used_by"}``, in order
+    of first use. A spectral ``kd`` or ``ks`` is analysed at its largest value over the scene's
+    wavelength nodes: the albedo kd + ks rho_lobe grows with both, so that BRDF bounds the albedo at
+    every wavelength (``note`` says so)."""
+    found: dict[str, dict] = {}
+    for scene in scenes:
+        nodes = scene_nodes(scene) if scene.is_spectral else None
+        for index, shape in enumerate(scene.shapes):
+            brdf, notes = shape.bsdf, []
+            for attr in ("kd", "ks"):
+                spectrum = scene.spectrum_of("shapes", index, attr)
+                if spectrum is None:
+                    continue
+                values = np.asarray(spectrum(nodes), dtype=float)
+                k = int(np.argmax(values))
+                brdf = dataclasses.replace(brdf, **{attr: float(values[k])})
+                notes.append(f"{attr} is a spectrum: analysed at its largest value over the scene's wavelength "
+                             f"nodes, {values[k]:.6g} at {nodes[k]:g} nm (an upper bound of the albedo at every "
+                             "wavelength)")
+            note = "; ".join(notes) or None
+            key = _brdf_key(brdf.name, brdf.params) + (note or "")
+            entry = found.setdefault(key, {"brdf": brdf, "note": note, "used_by": []})
+            entry["used_by"].append({"scene": scene.name, "surface": shape.name})
+    return found
+
+
+def scene_energy(scenes: list[Scene], angles: list[float] | None = None, table: list[dict] | None = None,
+                 progress: Any = None) -> tuple[list[dict], list[dict]]:
+    """The energy of the scenes' own BRDFs: each distinct BRDF (family and parameter values) of
+    their surfaces analysed once (:func:`lightlab.checks.energy.engine.analyse_brdf`).
+
+    Parameters
+    ----------
+    scenes
+        The loaded scenes.
+    angles
+        Incidences to report (degrees; None: the engine's default sweep).
+    table
+        Rows of the built-in table already measured in this run (:func:`energy_table`): a scene
+        BRDF equal to one of them is not analysed again, that row gets its ``used_by``.
+    progress
+        ``update(done, total)`` after each BRDF, or None.
+
+    Returns
+    -------
+    rows, left_out
+        ``rows``: :meth:`~lightlab.checks.energy.engine.EnergyReport.to_dict` of each new BRDF, plus
+        ``"used_by": [{"scene", "surface"}]`` (every surface with that BRDF, in file order) and,
+        for a spectral colour, ``"note"`` (how it was analysed). ``left_out``: ``{"scene", "why"}``
+        for a BRDF the engine could not analyse (its error), never dropped silently.
+    """
+    found = _scene_brdfs(scenes)
+    by_key = {_brdf_key(r["brdf"], r["params"]): r for r in table or []}
+    rows, left_out = [], []
+    todo = []
+    for key, entry in found.items():
+        if key in by_key:  # the built-in table's row already holds it (no note: not spectral)
+            by_key[key].setdefault("used_by", []).extend(entry["used_by"])
+        else:
+            todo.append(entry)
+    if progress is not None:
+        progress(0, len(todo))
+    for i, entry in enumerate(todo):
+        brdf = entry["brdf"]
+        try:
+            row = analyse_brdf(brdf, angles_deg=angles).to_dict()
+        except (LightlabError, ValueError, ArithmeticError) as exc:
+            where = ", ".join(f"{u['scene']}/{u['surface']}" for u in entry["used_by"])
+            left_out.append({"scene": f"the energy of {_brdf_label(brdf.name, brdf.params)}",
+                             "why": f"the energy engine cannot analyse it: {exc} (used by {where})"})
+        else:
+            rows.append(row | {"used_by": entry["used_by"]} | ({"note": entry["note"]} if entry["note"] else {}))
+        if progress is not None:
+            progress(i + 1, len(todo))
+    return rows, left_out
+
+
+def _left_out_sections(wanted: set[str], energy: list[dict], features: dict[str, list[str]] | None,
+                       stability_ran: bool) -> list[dict]:
+    """``options.left_out`` entries of the global sections a report of given scenes did not run:
+    what it ran instead (:data:`IN_A_REPORT_OF_SCENES`, with the BRDFs and the features with
+    stability cases it found) and how to add the section."""
+    out = []
+    for key, label in GLOBAL_SECTIONS.items():
+        if key in wanted:
+            continue
+        why = IN_A_REPORT_OF_SCENES[key]
+        if key == "energy":
+            names = [_brdf_label(r["brdf"], r["params"]) for r in energy if r.get("used_by")]
+            why += f" ({len(names)}: {'; '.join(names)})" if names else " (they have none)"
+        elif key == "stability":
+            named = [f for f in features or {} if FEATURE_CASES[f]]
+            why += f" ({', '.join(named)})" if named else " (none of its features has stability cases)"
+            if named and not stability_ran:
+                why += "; none of them ran here (Mitsuba's only, and Mitsuba is not usable)"
+        hint = f"add --sections {key}" + (" for all" if key == "stability" else "")
+        if key == "bench":
+            hint += " (or --bench)"
+        out.append({"scene": label, "why": f"{why}; {hint}"})
     return out
 
 
@@ -239,12 +376,18 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     t_scenes = time.perf_counter() - t0
     t0 = time.perf_counter()
     cases = (QUICK_ENERGY_CASES if quick else ENERGY_CASES) if "energy" in wanted else []
-    energy = []
+    energy: list[dict] = []
     if cases:
         with progress_bar("energy", len(cases), progress) as update:
             for i, case in enumerate(cases):
                 energy += energy_table([case], QUICK_ANGLES if quick else None)
                 update(i + 1, len(cases))
+    energy_left_out: list[dict] = []
+    if scenes:  # a report of given scenes: the energy of their own BRDFs (beside the table where named)
+        with progress_bar("energy of the scenes' BRDFs", len(loaded), progress) as update:
+            rows, energy_left_out = scene_energy(loaded, QUICK_ANGLES if quick else None, table=energy,
+                                                 progress=update)
+        energy += rows
     furnace = []
     if with_mitsuba and "furnace" in wanted:
         cases_wf = FURNACE_CASES[:2] if quick else FURNACE_CASES
@@ -257,11 +400,16 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     t0 = time.perf_counter()
 
     stability_doc = None
-    if "stability" in wanted:
+    # the full suite where named (or in the full report), else the cases of the scenes' features
+    features = None if "stability" in wanted else scene_features(loaded)
+    if features is None or features:
         with progress_bar("stability", 1, progress) as update:
             # quick runs keep Mitsuba's accumulation cases to one pass size (65536 spp)
-            stability_doc = run_stability(with_mitsuba=with_mitsuba, **({"spp_list": (65536,)} if quick else {}))
+            stability_doc = run_stability(with_mitsuba=with_mitsuba, features=features,
+                                          **({"spp_list": (65536,)} if quick else {}))
             update(1, 1)
+        if features is not None and not stability_doc["cases"]:
+            stability_doc = None  # no case of theirs ran: the left-out entry says which features they have
     t_stability = time.perf_counter() - t0
     t0 = time.perf_counter()
 
@@ -293,8 +441,8 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
         "options": {"quick": quick, "refresh": refresh, "variant": variant, "scenes": [s.name for s in loaded],
                     "left_out": [{"scene": Path(p).stem, "why": "--quick leaves out the slowest scenes; run "
                                   "without --quick (or name them with --scenes)"} for p in skipped]
-                    + [{"scene": GLOBAL_SECTIONS[k], "why": "a report of given scenes runs only what they need; "
-                        f"add it with --sections {k}"} for k in GLOBAL_SECTIONS if k not in wanted],
+                    + _left_out_sections(wanted, energy, features, stability_doc is not None)
+                    + energy_left_out,
                     "sections": sorted(wanted)},
         "summary": summarise(results, colour_doc["checks"]),
         "scenes": results,

@@ -58,7 +58,9 @@ class Environment(TypedDict):
 
 
 class LeftOut(TypedDict):
-    """``options.left_out[]``: a scene a quick run left out, and why."""
+    """``options.left_out[]``: what the run left out, and why: a scene ``--quick`` left out, a global
+    section a report of given scenes did not run (``scene`` is the section's label, ``why`` what ran
+    instead and how to add it), or a scene BRDF the energy engine could not analyse."""
 
     scene: str
     why: str
@@ -174,8 +176,18 @@ class Scene(TypedDict):
     error_vs_time: NotRequired[dict[str, Any]]
 
 
+class EnergyUse(TypedDict):
+    """``energy[].used_by[]``: a scene surface with this BRDF."""
+
+    scene: str
+    surface: str
+
+
 class EnergyRow(TypedDict):
-    """``energy[]``: one BRDF of the energy table (albedo values: a number, or RGB lists)."""
+    """``energy[]``: one BRDF of the energy table (albedo values: a number, or RGB lists). A row of a
+    scene's BRDF (a report of given scenes) has ``used_by``, every surface with that BRDF; a row of
+    the built-in table has none (or the surfaces of the run equal to it). ``note``: how a spectral
+    colour was analysed."""
 
     brdf: str
     params: dict[str, Any]
@@ -191,6 +203,8 @@ class EnergyRow(TypedDict):
     verdict: Literal["conserving", "gains energy"]
     excess: float
     seconds: float
+    used_by: NotRequired[list[EnergyUse]]
+    note: NotRequired[str]
 
 
 class StabilityCase(TypedDict):
@@ -224,11 +238,40 @@ class StabilitySummary(TypedDict):
     seconds: float
 
 
+class StabilityFeature(TypedDict):
+    """``stability.selection.features[]``: a feature of the run's scenes and the case sets it selects
+    (empty: it has no stability cases of its own; lightlab.checks.stability.FEATURE_CASES)."""
+
+    feature: str
+    scenes: list[str]
+    case_sets: list[str]
+
+
+class StabilityCaseSet(TypedDict):
+    """``stability.selection.case_sets[]``: a case set that ran, the features that selected it, and
+    how many of its cases ran (0: Mitsuba skipped or unusable)."""
+
+    name: str
+    description: str
+    kind: Literal["float64", "float32", "mitsuba"]
+    selected_by: list[str]
+    cases: int
+
+
+class StabilitySelection(TypedDict):
+    """``stability.selection``: why each case of a report of given scenes ran."""
+
+    features: list[StabilityFeature]
+    case_sets: list[StabilityCaseSet]
+
+
 class Stability(TypedDict):
-    """``stability``: the extreme-case suite."""
+    """``stability``: the extreme-case suite; ``selection`` where the scenes' features chose the
+    cases (absent: the full suite ran)."""
 
     cases: list[StabilityCase]
     summary: StabilitySummary
+    selection: NotRequired[StabilitySelection]
 
 
 class ColourItem(TypedDict):
@@ -368,8 +411,10 @@ class Document(TypedDict):
 DEFINITIONS: dict[str, type] = {
     "Document": Document, "Environment": Environment, "LeftOut": LeftOut, "Options": Options, "Summary": Summary,
     "CheckRecord": CheckRecord, "Image": Image, "Probe": Probe, "Timings": Timings, "Scene": Scene,
-    "EnergyRow": EnergyRow, "StabilityCase": StabilityCase, "StabilitySummary": StabilitySummary,
-    "Stability": Stability, "ColourItem": ColourItem, "PhotometryRow": PhotometryRow, "Photometry": Photometry,
+    "EnergyRow": EnergyRow, "EnergyUse": EnergyUse, "StabilityCase": StabilityCase,
+    "StabilitySummary": StabilitySummary, "Stability": Stability, "StabilityFeature": StabilityFeature,
+    "StabilityCaseSet": StabilityCaseSet, "StabilitySelection": StabilitySelection, "ColourItem": ColourItem,
+    "PhotometryRow": PhotometryRow, "Photometry": Photometry,
     "Quantity": Quantity, "Colour": Colour, "FurnaceRow": FurnaceRow, "CurvePoint": CurvePoint,
     "ErrorVsTime": ErrorVsTime, "Phases": Phases, "SelfTest": SelfTest,
 }

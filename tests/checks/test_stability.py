@@ -331,3 +331,114 @@ def test_bridge_meters_measure_plain_configurations(mitsuba_result):
         pytest.approx(1.0, rel=1e-5)
     m = radiancemeter((0.0, 0.0, 0.5), (0.0, 0.0, -1.0), 4)
     assert m["type"] == "radiancemeter" and m["film"]["width"] == m["film"]["height"] == 1
+
+
+# -- the selection by scene features (a report of given scenes) ----------------------------------------
+LAMP_TOML = """# A user's scene: a {light} over two surfaces.
+name = "{name}"
+description = "a user's lamp"
+checks = []
+
+{light_table}
+
+[[shapes]]
+name = "floor"
+type = "rectangle"
+center = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+size = [{size}, {size}]
+bsdf = {{ type = "lambert", kd = 0.5 }}
+
+[[shapes]]
+name = "vase"
+type = "sphere"
+center = [0.0, 0.0, 0.5]
+radius = 0.5
+bsdf = {bsdf}
+"""
+POINT = '[[lights]]\ntype = "point"\nposition = [0.0, 0.0, 3.0]\nintensity = 10.0'
+DISK = ('[[shapes]]\nname = "lamp"\ntype = "disk"\ncenter = [0.0, 0.0, 3.0]\nnormal = [0.0, 0.0, -1.0]\n'
+        'radius = 0.2\nbsdf = { type = "lambert", kd = 0.0 }\n\n[[lights]]\ntype = "area"\nshape = "lamp"\n'
+        'radiance = 5.0')
+
+
+def lamp(tmp_path, name="lamp", light=POINT, bsdf='{ type = "lambert", kd = 0.8 }', size=4.0):
+    from lightlab.scene import load_scene
+
+    path = tmp_path / f"{name}.toml"
+    path.write_text(LAMP_TOML.format(name=name, light="lamp", light_table=light, bsdf=bsdf, size=size))
+    return load_scene(str(path))
+
+
+def test_case_sets_hold_the_full_suite():
+    """The sets a feature can select are the full suite's cases, each once, in its order (no drift)."""
+    full = stability.lightlab_cases() + F32_CASES
+    parts = [c for name, cs in stability.CASE_SETS.items() if cs.kind != "mitsuba" and name != "float32 images"
+             for c in cs.build(tuple(stability.BRDFS), stability.ACCUMULATION_SPP)]
+    assert [(c["group"], c["name"]) for c in parts] == [(c["group"], c["name"]) for c in full]
+    assert {n for sets in stability.FEATURE_CASES.values() for n in sets} <= set(stability.CASE_SETS)
+
+
+def test_scene_features_follow_the_file(tmp_path):
+    assert stability.scene_features([lamp(tmp_path)]) == {"lambert BRDF": ["lamp"], "point light": ["lamp"]}
+    far = lamp(tmp_path, "far", light=DISK, bsdf='{ type = "beckmann", kd = 0.1, ks = 0.5, alpha = 0.2 }',
+               size=1e4)  # a floor 10 km wide: float32 hit points far out
+    assert stability.scene_features([far]) == {"lambert BRDF": ["far"], "beckmann BRDF": ["far"],
+                                               "disk area light": ["far"], "far geometry": ["far"]}
+
+
+def test_a_lambert_point_scene_runs_no_beckmann_case(tmp_path):
+    r = stability.run_stability(with_mitsuba=False, features=stability.scene_features([lamp(tmp_path)]))
+    names = [c["name"] for c in r["cases"]]
+    assert not [n for n in names if "beckmann" in n.lower() or "smith G1" in n]
+    assert not [n for n in names if n.startswith(("phong", "blinn", "pow_cosine", "disk light", "spot"))]
+    # the point light's and Lambert's own cases
+    assert {"point light at d=1e-08", "point light I=1e+30 d=1", "lambert l=v at cos=1e-8"} <= set(names)
+    sets = {s["name"]: s for s in r["selection"]["case_sets"]}
+    assert sets["point light magnitudes"]["selected_by"] == ["point light"]
+    assert sets["grazing BRDFs"]["selected_by"] == ["lambert BRDF"]
+    assert "Beckmann D and G1" not in sets and "Mitsuba point lights" in sets
+    assert sets["Mitsuba point lights"]["cases"] == 0 and r["summary"]["mitsuba"] == "skipped"
+    assert all(c["extra"]["case_set"] in sets for c in r["cases"])
+    assert sum(s["cases"] for s in sets.values()) == len(r["cases"]) == r["summary"]["cases"]
+    assert r["summary"]["failed"] == 0
+
+
+def test_a_beckmann_scene_runs_the_beckmann_cases(tmp_path):
+    scene = lamp(tmp_path, bsdf='{ type = "beckmann", kd = 0.1, ks = 0.5, alpha = 0.2 }')
+    r = stability.run_stability(with_mitsuba=False, features=stability.scene_features([scene]))
+    names = {c["name"] for c in r["cases"]}
+    assert "beckmann D alpha=0.001 near peak tan=alpha/2" in names and "smith G1 alpha=1 cos=1e-08" in names
+    assert "beckmann l=v at cos=1e-8" in names and "albedo beckmann alpha=0.05 at 0 deg" in names
+    # the grazing rows are those of the scene's two families only
+    grazing = {c["name"].split(" ")[0] for c in r["cases"] if c["extra"]["case_set"] == "grazing BRDFs"}
+    assert grazing == {"lambert", "beckmann"}
+    assert {f["feature"] for f in r["selection"]["features"]} == {"lambert BRDF", "beckmann BRDF", "point light"}
+
+
+def test_an_unknown_feature_is_refused():
+    with pytest.raises(ValueError, match="unknown scene feature 'laser'"):
+        stability.run_stability(with_mitsuba=False, features={"laser": ["x"]})
+
+
+def test_mitsuba_unusable_is_reported_and_ctrl_c_stops_the_run(monkeypatch):
+    """A Mitsuba set that raises reads as "unavailable" (lightlab's cases kept); Ctrl-C while Mitsuba
+    is imported (a SystemError caused by the KeyboardInterrupt) stops the run instead."""
+    import dataclasses
+
+    def broken(fam, spp):
+        raise RuntimeError("no variant")
+
+    def interrupted(fam, spp):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError("<built-in function __import__> returned a result with an exception set") from exc
+
+    cs = stability.CASE_SETS["Mitsuba point lights"]
+    monkeypatch.setitem(stability.CASE_SETS, "Mitsuba point lights", dataclasses.replace(cs, build=broken))
+    r = stability.run_stability(features={"point light": ["lamp"]})
+    assert r["summary"]["mitsuba"] == "unavailable: RuntimeError: no variant" and r["summary"]["cases"] > 0
+    monkeypatch.setitem(stability.CASE_SETS, "Mitsuba point lights", dataclasses.replace(cs, build=interrupted))
+    with pytest.raises(KeyboardInterrupt):
+        stability.run_stability(features={"point light": ["lamp"]})

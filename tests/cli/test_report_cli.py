@@ -138,18 +138,24 @@ def test_a_measured_report_has_ordinary_permissions(first):
 
 
 def test_a_report_of_given_scenes_runs_only_what_they_need(tmp_path):
-    """No global section unless named: no stability suite, no energy table, no published colour
-    values among the checks; the document and the page say what was left out and how to add it."""
+    """No global section unless named: the energy of the scene's own BRDF (cosine_law: Lambert kd 0.8 on
+    its ten disks) instead of the table, the stability cases of its features (a directional light,
+    Lambert surfaces) instead of the suite, no published colour values among the checks; the document
+    and the page say what was left out and how to add it."""
     out = tmp_path / "one"
     res = run("--scenes", "cosine_law", "--out", str(out))
     assert res.returncode == 0, res.stderr
     doc = json.loads((out / "results.json").read_text())
-    assert "stability" not in doc and doc["energy"] == [] and doc["colour"]["checks"] == []
+    assert [(r["brdf"], r["params"]["kd"], len(r["used_by"])) for r in doc["energy"]] == [("lambert", 0.8, 10)]
+    assert [f["feature"] for f in doc["stability"]["selection"]["features"]] == ["lambert BRDF", "directional light"]
+    assert not [c for c in doc["stability"]["cases"] if "point light" in c["name"] or "beckmann" in c["name"]]
+    assert doc["colour"]["checks"] == []
     assert doc["options"]["sections"] == [] and doc["summary"]["checks"] == 3  # cosine_law's own records
     left = {r["scene"]: r["why"] for r in doc["options"]["left_out"]}
-    assert "the numerical-stability suite" in left and "--sections stability" in left["the numerical-stability suite"]
+    assert "--sections stability for all" in left["the full numerical-stability suite"]
+    assert "--sections energy" in left["the energy table of the built-in BRDFs"]
     page = (out / "index.html").read_text()
-    assert 'id="stability"' not in page and "the numerical-stability suite" in page
+    assert "the full numerical-stability suite" in page
 
 
 def test_an_unknown_section_is_one_line_and_writes_nothing(tmp_path):
