@@ -63,5 +63,5 @@ def summary_line(summary: dict) -> str:
     head = "PASS" if summary.get("verdict") == "pass" else "FAIL"
     return (f"{head}: {summary.get('passed', 0)} of {summary.get('checks', 0)} checks passed, "
             f"{summary.get('failed', 0)} failed, {summary.get('not_evaluated', 0)} not evaluated, "
-            f"{summary.get('error', 0)} errors ({summary.get('scenes', 0)} scenes, "
+            f"{summary.get('error', 0)} errors ({summary.get('scenes', 0)} scene{'' if summary.get('scenes', 0) == 1 else 's'}, "
             f"{summary.get('analytic_only', 0)} analytic only)")

@@ -194,7 +194,8 @@ def section_verdicts(parts: dict) -> dict[str, Verdict]:
         wf_bad = sum(1 for f in furnace.get("failed") or [] if f)
         bits = []
         if n:
-            bits.append(f"{_plural(n, 'BRDF parameter set')} analysed: {n - gaining} conserve energy, {gaining} gain")
+            bits.append(f"{_plural(n, 'BRDF parameter set')} analysed: {n - gaining} "
+                        f"{'conserves' if n - gaining == 1 else 'conserve'} energy, {gaining} {'gains' if gaining == 1 else 'gain'}")
             worst = _worst_excess(energy)
             if worst and _largest(worst["excess"]) > 0:
                 bits[-1] += f" (worst: {worst['brdf']}, {worst['params']}, albedo excess {fmt(_largest(worst['excess']))})"
@@ -207,7 +208,8 @@ def section_verdicts(parts: dict) -> dict[str, Verdict]:
     if images:
         n = len(images["comparisons"])
         bad = images["failed"]
-        text = (f"{bad} of {_plural(n, 'image comparison')} fail" if bad else f"all {_plural(n, 'image comparison')} pass") \
+        text = (f"{bad} of {_plural(n, 'image comparison')} fail" if bad else
+                f"all {_plural(n, 'image comparison')} pass" if n > 1 else "the image comparison passes") \
             if n else "no image was compared with Mitsuba"
         if images["renders"]:
             text += f"; {_plural(len(images['renders']), 'lightlab render')} without a Mitsuba counterpart"
@@ -249,7 +251,8 @@ def section_verdicts(parts: dict) -> dict[str, Verdict]:
         out["stability"] = Verdict("fail" if c["fail"] else "pass", text)
     sens = parts.get("sensitivity")
     if sens:
-        out["sensitivity"] = Verdict("fail" if sens["failed"] else "pass", sens["verdict"])
+        planted = bool(sens.get("faults"))
+        out["sensitivity"] = Verdict("fail" if sens["failed"] else ("pass" if planted else "info"), sens["verdict"])
     return out
 
 

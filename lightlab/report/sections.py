@@ -557,7 +557,8 @@ def energy(doc: dict) -> dict | None:
                       "argmax_deg": e.get("argmax_deg"), "excess": e.get("excess"),
                       "hemispherical_albedo": e.get("hemispherical_albedo"), "reciprocity_error": e.get("reciprocity_error"),
                       "min_value": e.get("min_value"), "error_estimate": err_max, "seconds": e.get("seconds"),
-                      "n_angles": len(e.get("angles_deg") or []), "used_by": _used_by(e.get("used_by"))})
+                      "n_angles": len(e.get("angles_deg") or []), "used_by": _used_by(e.get("used_by")),
+                      "note": e.get("note") or ""})
     return {"families": family_plots, "normalisation_plot": norm_plot, "normalisation_rows": norm_rows,
             "max_plot": max_plot, "table": table, "gaining": sum(1 for r in table if r["gains"]),
             "furnace": furnace}
@@ -880,7 +881,23 @@ def stability(doc: dict) -> dict | None:
     about_mitsuba = [f"{r['name']}: {r['finding']}" for r in findings if r["group"] != FLOAT32_GROUP]
     return {"rows": rows, "counts": counts, "groups": list(groups.values()), "findings_mitsuba": about_mitsuba,
             "findings_float32": about_float32, "mitsuba_findings": len(about_mitsuba),
-            "float32_findings": len(about_float32), "mitsuba": (st.get("summary") or {}).get("mitsuba")}
+            "float32_findings": len(about_float32), "mitsuba": (st.get("summary") or {}).get("mitsuba"),
+            "selection": _selection(st.get("selection"))}
+
+
+def _selection(sel: Any) -> list[dict] | None:
+    """The features of the run's scenes that chose the stability cases (a report of given scenes;
+    ``stability.selection`` of :func:`lightlab.checks.stability.run_stability`), None for the full suite.
+
+    >>> _selection({"features": [{"feature": "point light", "scenes": ["a"], "case_sets": ["inverse square"]},
+    ...                          {"feature": "fog", "scenes": ["a"], "case_sets": []}]})[1]["sets"]
+    'no stability cases of its own'
+    """
+    if not isinstance(sel, dict):
+        return None
+    return [{"feature": f.get("feature", "?"), "scenes": ", ".join(f.get("scenes") or []),
+             "sets": ", ".join(str(c).replace("_", " ") for c in f.get("case_sets") or []) or "no stability cases of its own"}
+            for f in sel.get("features") or [] if isinstance(f, dict)]
 
 
 # --- colour and photometry -------------------------------------------------------------------------

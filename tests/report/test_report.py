@@ -812,3 +812,21 @@ class TestColour:
         doc["colour"]["items"][2]["label"] = "<i>700 nm</i>"
         html = build(tmp_path, doc)
         assert "<i>700 nm</i>" not in html and "&lt;i&gt;700 nm&lt;/i&gt;" in html
+
+
+def test_the_stability_section_says_which_features_chose_its_cases(tmp_path):
+    """A report of given scenes runs the stability cases of its features (issue 15); the page says which."""
+    doc = only(load_fixture(), "ambient_phong")
+    doc["energy"] = []
+    doc["stability"] = {"cases": [{"group": "geometry", "name": "inverse square d=1e-3", "quantity": "E", "lightlab": 1.0,
+                                   "truth": 1.0, "lightlab_rel_error": 0.0, "tolerance": 1e-15, "verdict": "ok"}],
+                        "summary": {}, "selection": {"features": [
+                            {"feature": "point light", "scenes": ["my_lamp"], "case_sets": ["point_light"]},
+                            {"feature": "fog", "scenes": ["my_lamp"], "case_sets": []}]}}
+    html = build(tmp_path, doc)
+    line = html.split('id="stability-selection"')[1].split("</p>")[0]
+    assert "<b>point light</b> (my_lamp): point light" in line and "<b>fog</b> (my_lamp): no stability cases of its own" in line
+    assert "--sections stability" in line
+    del doc["stability"]["selection"]  # the full suite: no such line
+    (tmp_path / "full").mkdir()
+    assert 'id="stability-selection"' not in build(tmp_path / "full", doc)

@@ -263,7 +263,7 @@ def test_summary_passes_only_when_every_declared_check_passed():
 @pytest.mark.parametrize("value, text", [
     (F64, "> 1.8e308 (capped)"), (-F64, "< −1.8e308 (capped)"), (F64 * (1 - 5e-8), "> 1.8e308 (capped)"),
     (F32, "> 3.4e38 (capped at float32 max)"), (float(np.float32(F32)) * (1 + 5e-8), "> 3.4e38 (capped at float32 max)"),
-    (-F32, "< −3.4e38 (capped at float32 max)"), (1e308, "1.000e+308"), (3.0e38, "3.000e+38"), (0.5, "0.5"),
+    (-F32, "< −3.4e38 (capped at float32 max)"), (1e308, "1.00e308"), (3.0e38, "3.00e38"), (0.5, "0.500"),
 ])
 def test_capped_values_print_as_capped(value, text):
     assert sections.fmt(value) == text
