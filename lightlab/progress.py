@@ -8,7 +8,7 @@ and otherwise plain lines, so that CI logs and log files show life: one line whe
 seconds (``lightlab: scenes: 7/16 done, 41 s``). Standard output stays for results.
 
 - :func:`progress_bar` a context manager yielding an ``update(done, total)`` callback;
-  :data:`LINE_INTERVAL_S`.
+  :data:`LINE_INTERVAL_S`; :class:`Phases` numbers the phases of a run (``phase 2/7 energy``).
 """
 
 from __future__ import annotations
@@ -19,10 +19,31 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
-__all__ = ["progress_bar", "LINE_INTERVAL_S"]
+__all__ = ["progress_bar", "Phases", "LINE_INTERVAL_S"]
 
 LINE_INTERVAL_S = 15.0
 """Seconds between two plain progress lines of a running phase."""
+
+
+class Phases:
+    """The phases a run will go through, in order, so that each progress label says where the run
+    is: ``phase 2/7 energy``.
+
+    Examples
+    --------
+    >>> plan = Phases(["scenes", "energy", None, "colour"])  # None: a phase this run leaves out
+    >>> plan("energy"), plan("colour"), len(plan)
+    ('phase 2/3 energy', 'phase 3/3 colour', 3)
+    """
+
+    def __init__(self, names):
+        self.names = [n for n in names if n]
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __call__(self, name: str) -> str:
+        return f"phase {self.names.index(name) + 1}/{len(self.names)} {name}"
 
 
 @contextmanager

@@ -47,7 +47,7 @@ from lightlab.io.exr import write_exr
 from lightlab.mitsuba_bridge.runtime import active_variant, choose_variant
 from lightlab.physics.brdfs import make_brdf
 from lightlab.errors import LightlabError
-from lightlab.progress import progress_bar
+from lightlab.progress import Phases, progress_bar
 from lightlab.render.spectral import scene_nodes
 from lightlab.results import SCHEMA_VERSION
 from lightlab.results.environment import inspect_environment
@@ -366,32 +366,40 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     loaded = [load_scene(p) for p in paths]  # every scene validated before anything runs
     env = inspect_environment()
     with_mitsuba = env.ok
+    # what this run will do, decided once: the phases' progress labels count them (phase 2/7 ...)
+    cases = (QUICK_ENERGY_CASES if quick else ENERGY_CASES) if "energy" in wanted else []
+    cases_wf = (FURNACE_CASES[:2] if quick else FURNACE_CASES) if with_mitsuba and "furnace" in wanted else []
+    # the full suite where named (or in the full report), else the cases of the scenes' features
+    features = None if "stability" in wanted else scene_features(loaded)
+    bench_scenes = [s for s in loaded if s.name in DEFAULT_SCENES]  # the Scene objects measured below
+    with_bench = bool((not quick if bench is None else bench) and "bench" in wanted and bench_scenes and with_mitsuba)
+    phase = Phases(["scenes", "energy" if cases else None, "energy of the scenes' BRDFs" if scenes else None,
+                    "white furnace" if cases_wf else None, "stability" if features is None or features else None,
+                    "colour", "self-test", "error vs time" if with_bench else None])
     results = []
     t0 = time.perf_counter()
-    with progress_bar("scenes", len(loaded), progress) as update:
+    with progress_bar(phase("scenes"), len(loaded), progress) as update:
         for i, scene in enumerate(loaded):
             results.append(_scene_result(scene, out, refresh, variant, refs, with_mitsuba,
                                           env.fix or "Mitsuba is not usable here (see 'lightlab doctor')"))
             update(i + 1, len(loaded))
     t_scenes = time.perf_counter() - t0
     t0 = time.perf_counter()
-    cases = (QUICK_ENERGY_CASES if quick else ENERGY_CASES) if "energy" in wanted else []
     energy: list[dict] = []
     if cases:
-        with progress_bar("energy", len(cases), progress) as update:
+        with progress_bar(phase("energy"), len(cases), progress) as update:
             for i, case in enumerate(cases):
                 energy += energy_table([case], QUICK_ANGLES if quick else None)
                 update(i + 1, len(cases))
     energy_left_out: list[dict] = []
     if scenes:  # a report of given scenes: the energy of their own BRDFs (beside the table where named)
-        with progress_bar("energy of the scenes' BRDFs", len(loaded), progress) as update:
+        with progress_bar(phase("energy of the scenes' BRDFs"), len(loaded), progress) as update:
             rows, energy_left_out = scene_energy(loaded, QUICK_ANGLES if quick else None, table=energy,
                                                  progress=update)
         energy += rows
     furnace = []
-    if with_mitsuba and "furnace" in wanted:
-        cases_wf = FURNACE_CASES[:2] if quick else FURNACE_CASES
-        with progress_bar("white furnace", len(cases_wf), progress) as update:
+    if cases_wf:
+        with progress_bar(phase("white furnace"), len(cases_wf), progress) as update:
             for i, (name, params) in enumerate(cases_wf):
                 for row in white_furnace(make_brdf(name, **params), spp=4096 if quick else 65536, variant=variant):
                     furnace.append({"brdf": name, "params": params} | row.to_dict())
@@ -400,10 +408,8 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     t0 = time.perf_counter()
 
     stability_doc = None
-    # the full suite where named (or in the full report), else the cases of the scenes' features
-    features = None if "stability" in wanted else scene_features(loaded)
     if features is None or features:
-        with progress_bar("stability", 1, progress) as update:
+        with progress_bar(phase("stability"), 1, progress) as update:
             # quick runs keep Mitsuba's accumulation cases to one pass size (65536 spp)
             stability_doc = run_stability(with_mitsuba=with_mitsuba, features=features,
                                           **({"spp_list": (65536,)} if quick else {}))
@@ -413,13 +419,13 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     t_stability = time.perf_counter() - t0
     t0 = time.perf_counter()
 
-    with progress_bar("colour", 1, progress) as update:
+    with progress_bar(phase("colour"), 1, progress) as update:
         colour_doc = colour_document(loaded, published="colour-values" in wanted)
         update(1, 1)
     t_colour = time.perf_counter() - t0
     t0 = time.perf_counter()
 
-    with progress_bar("self-test", 1, progress) as update:
+    with progress_bar(phase("self-test"), 1, progress) as update:
         # full runs plant the whole fault matrix; quick runs measure the sensitivity table only
         selftest_doc = selftest(with_mitsuba=with_mitsuba, scenes=[s for s in loaded if not s.is_spectral],
                                 matrix=not quick)
@@ -427,9 +433,8 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     t_selftest = time.perf_counter() - t0
     t0 = time.perf_counter()
     energy_curve = None
-    bench_scenes = [s for s in loaded if s.name in DEFAULT_SCENES]  # the Scene objects measured above
-    if (not quick if bench is None else bench) and "bench" in wanted and bench_scenes and with_mitsuba:
-        with progress_bar("error vs time", 1, progress) as update:
+    if with_bench:
+        with progress_bar(phase("error vs time"), 1, progress) as update:
             measured = run_bench(scenes=bench_scenes, budget_spp=1024, seeds=2, progress=update, variant=variant,
                                  environment=env.to_dict())
         energy_curve = _attach_bench(results, measured)

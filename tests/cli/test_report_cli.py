@@ -156,6 +156,14 @@ def test_a_report_of_given_scenes_runs_only_what_they_need(tmp_path):
     assert "--sections energy" in left["the energy table of the built-in BRDFs"]
     page = (out / "index.html").read_text()
     assert "the full numerical-stability suite" in page
+    # progress off a terminal: one plain line as each phase ends, numbered among this run's phases
+    ends = [line for line in res.stderr.splitlines() if line.startswith("lightlab: phase ")]
+    names = ["scenes", "energy of the scenes' BRDFs", "stability", "colour", "self-test"]
+    finals = {}
+    for line in ends:
+        head, _, rest = line.removeprefix("lightlab: ").partition(": ")
+        finals[head] = rest
+    assert list(finals) == [f"phase {k}/5 {n}" for k, n in enumerate(names, 1)], ends
 
 
 def test_an_unknown_section_is_one_line_and_writes_nothing(tmp_path):
