@@ -258,11 +258,23 @@ def _bigger(doc: dict, copies: int = 3) -> dict:
     return out
 
 
-@pytest.fixture(scope="module")
-def reviewer(tmp_path_factory):
-    """The page of :func:`_bigger` in a 1280 x 800 window (no resizing), with its console log."""
+REPORT_PAGE = os.environ.get("LIGHTLAB_REPORT_PAGE")
+"""A real report's ``index.html`` to check as well (e.g. ``reports/latest/index.html`` after ``make
+report``): the checks below that hold for every page run on it too."""
+
+
+@pytest.fixture(scope="module", params=["fixture", "given page"])
+def reviewer(request, tmp_path_factory):
+    """A page in a 1280 x 800 window (no resizing): the page of :func:`_bigger`, and the page named
+    by ``$LIGHTLAB_REPORT_PAGE`` where that is set."""
     folder = tmp_path_factory.mktemp("report_1280")
-    build(folder, _bigger(with_colour(load_fixture())))
+    if request.param == "fixture":
+        build(folder, _bigger(with_colour(load_fixture())))
+        page = folder / "index.html"
+    elif REPORT_PAGE:
+        page = Path(REPORT_PAGE).resolve()
+    else:
+        pytest.skip("no real report to check: set LIGHTLAB_REPORT_PAGE=reports/latest/index.html after 'make report'")
     options = webdriver.ChromeOptions()
     options.binary_location = CHROMIUM
     for a in ARGUMENTS[:-1] + (f"--window-size={VIEWPORT[0]},{VIEWPORT[1]}",):
@@ -272,14 +284,14 @@ def reviewer(tmp_path_factory):
     driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
     try:
         driver.set_page_load_timeout(30)
-        driver.get((folder / "index.html").as_uri())
-        first = folder / "first_screen_1280.png"
+        driver.get(page.as_uri())
+        first = folder / f"first_screen_1280_{request.param.replace(' ', '_')}.png"
         driver.save_screenshot(str(first))
         if os.environ.get("LIGHTLAB_ARTEFACTS"):
             target = Path(os.environ["LIGHTLAB_ARTEFACTS"])
             target.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(first, target / first.name)
-        yield driver, folder
+        yield driver, request.param
     finally:
         driver.quit()
 
@@ -307,7 +319,7 @@ def test_the_folded_page_is_under_its_height_limit(reviewer):
 def test_every_navigation_link_lands_with_its_heading_in_view(reviewer):
     d, _ = reviewer
     links = d.find_elements(By.CSS_SELECTOR, "header.top nav a")
-    assert len(links) >= 6  # the fixture's sections
+    assert len(links) >= 6  # the fixture's sections (a full report has 10)
     for link in links:
         sid = link.get_attribute("href").split("#")[1]
         d.execute_script("window.scrollTo(0, document.documentElement.scrollHeight)")  # come from below too
@@ -320,7 +332,9 @@ def test_every_navigation_link_lands_with_its_heading_in_view(reviewer):
 
 
 def test_the_first_screen_answers_what_failed(reviewer):
-    d, folder = reviewer
+    d, which = reviewer
+    if which != "fixture":
+        pytest.skip("the expected failures are the fixture's")
     d.execute_script("window.scrollTo(0, 0)")
     box = d.find_element(By.ID, "attention")
     assert box.is_displayed() and box.rect["y"] < VIEWPORT[1]
