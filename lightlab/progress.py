@@ -19,6 +19,8 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
+from lightlab import interrupt
+
 __all__ = ["progress_bar", "Phases", "LINE_INTERVAL_S"]
 
 LINE_INTERVAL_S = 15.0
@@ -68,6 +70,12 @@ def progress_bar(description: str, total: int, enabled: bool | None = None,
     >>> with progress_bar("render", 4, enabled=False) as update:
     ...     update(4, 4)
     """
+    interrupt.check()  # an interrupt swallowed by the phase before stops the run here
+    yield from _progress(description, total, enabled, interval_s)
+    interrupt.check()  # ... or one swallowed by this phase
+
+
+def _progress(description: str, total: int, enabled: bool | None, interval_s: float) -> Iterator[Callable[[int, int], None]]:
     if enabled is False:
         yield lambda done, total: None
         return

@@ -38,7 +38,7 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 
-from lightlab import __version__
+from lightlab import __version__, interrupt
 from lightlab.cli import (
     audit_mitsuba,
     bench,
@@ -88,6 +88,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     parser = build_parser()
+    interrupt.install()
     try:
         args = parser.parse_args(argv)
         func: Callable[[argparse.Namespace], int] | None = getattr(args, "func", None)

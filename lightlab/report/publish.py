@@ -30,6 +30,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
+from lightlab import interrupt
 from lightlab.errors import LightlabError
 from lightlab.report.page import build_page
 from lightlab.results import write_results
@@ -123,6 +124,7 @@ def publish(build: Callable[[Path], T], out: Path, *, shown: str | None = None, 
         raise LightlabError(f"{option} {out}: cannot write in {parent}: {exc.strerror}") from None
     try:
         result = build(work)
+        interrupt.check()  # an interrupt that some measurement swallowed: publish nothing
         _ordinary_permissions(work)
         if out.exists():
             previous = previous_path(out)

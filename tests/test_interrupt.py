@@ -1,0 +1,40 @@
+"""lightlab.interrupt: an interrupt whose exception some code swallowed still stops the run at the
+next phase boundary (in a child process: the test sends itself SIGINT)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+SWALLOWED = """
+import os, signal, time
+from lightlab import interrupt
+from lightlab.progress import progress_bar
+interrupt.install()
+try:
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(0.5)
+except Exception as exc:  # noqa
+    raise SystemExit("KeyboardInterrupt is not an Exception")
+except BaseException:
+    pass  # what a caller that tolerates a failing Mitsuba call does to an interrupt converted into an error
+print("swallowed", interrupt.interrupted(), flush=True)
+try:
+    with progress_bar("next phase", 1, enabled=False):
+        print("the next phase ran", flush=True)
+except KeyboardInterrupt:
+    print("stopped before the next phase", flush=True)
+"""
+
+
+def test_a_swallowed_interrupt_stops_the_next_phase():
+    res = subprocess.run([sys.executable, "-c", SWALLOWED], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.splitlines() == ["swallowed True", "stopped before the next phase"]
+
+
+def test_without_an_interrupt_phases_run():
+    res = subprocess.run([sys.executable, "-c", "from lightlab import interrupt\nfrom lightlab.progress import progress_bar\n"
+                          "interrupt.install()\nwith progress_bar('p', 1, enabled=False):\n    print('ran')"],
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0 and res.stdout.strip() == "ran", res.stderr
