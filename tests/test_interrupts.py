@@ -1,8 +1,9 @@
-"""lightlab.interrupt: an interrupt whose exception some code swallowed still stops the run at the
+"""lightlab.interrupt (tests/cli/test_interrupt.py: the report's interruption end to end): an interrupt whose exception some code swallowed still stops the run at the
 next phase boundary (in a child process: the test sends itself SIGINT)."""
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 
@@ -27,8 +28,15 @@ except KeyboardInterrupt:
 """
 
 
+def _default_sigint() -> None:
+    """A child started from a background job inherits SIGINT ignored (POSIX); a terminal's Ctrl-C
+    finds the default disposition, which Python turns into KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_a_swallowed_interrupt_stops_the_next_phase():
-    res = subprocess.run([sys.executable, "-c", SWALLOWED], capture_output=True, text=True, timeout=60)
+    res = subprocess.run([sys.executable, "-c", SWALLOWED], capture_output=True, text=True, timeout=60,
+                         preexec_fn=_default_sigint)
     assert res.returncode == 0, res.stderr
     assert res.stdout.splitlines() == ["swallowed True", "stopped before the next phase"]
 

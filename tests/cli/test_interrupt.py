@@ -34,6 +34,10 @@ def cli(*args: str, **kw) -> subprocess.CompletedProcess:
                           env=dict(os.environ), **kw)
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def snapshot(folder: Path) -> dict[str, bytes]:
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
@@ -65,9 +69,11 @@ def report_dir(first_report, tmp_path) -> Path:
 @needs_mitsuba
 def test_sigint_while_measuring_keeps_the_previous_report(report_dir):
     before = snapshot(report_dir)
+    # a child started from a background job inherits SIGINT ignored (POSIX): give it the default, as a
+    # terminal's Ctrl-C finds it
     proc = subprocess.Popen([sys.executable, "-m", "lightlab", "report", "--quick", "--scenes", SCENES,
                              "--out", str(report_dir)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ))
+                            env=dict(os.environ), preexec_fn=_default_sigint)
     try:
         # wait until the run has made its temporary folder (it is measuring), then interrupt
         deadline = time.monotonic() + 20
