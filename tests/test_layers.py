@@ -149,6 +149,9 @@ without loading numpy (~40 ms against ~800 ms for a command that measures)."""
 LOCAL_IMPORTS_ALLOWED: dict[tuple[str, str], str] = {
     ("lightlab.report.images", "lightlab.checks.compare"):
         "defers colour-science: checks.compare imports lightlab.physics.colour, the report needs one z quantile",
+    ("lightlab.testing", "lightlab.checks.validation"):
+        "defers colour-science (checks.validation -> checks.compare -> physics.colour): a user's BRDF tests "
+        "that never call assert_matches_mitsuba do not pay ~700 ms per pytest run",
     ("lightlab.scene.loader", "lightlab.physics.photometry"):
         "defers colour-science: photometry imports lightlab.physics.colour; only scenes with photometric units need it",
 }
@@ -224,6 +227,7 @@ HOMES: dict[str, tuple[str, ...]] = {
     "jsonschema": ("lightlab.results.schema",),
     "mpmath": ("lightlab.checks.stability",),  # ~30 ms, imported at its home's top, deferred nowhere
     "selenium": (),  # the tests' browser driver only
+    "pytest": ("lightlab.testing.plugin",),  # the plugin users' pytest loads (entry point pytest11)
 }
 """The one home (a module, or for Dr.Jit the bridge package) of each heavy third-party dependency."""
 
