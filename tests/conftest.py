@@ -31,6 +31,7 @@ TESTS = Path(__file__).resolve().parent
 
 MITSUBA_TIER: dict[str, str] = {
     "mitsuba_bridge/test_mitsuba_bridge.py": "Mitsuba renders and BSDF queries",
+    "mitsuba_bridge/test_user_brdf_mitsuba.py": "a user BRDF in Mitsuba: compare, the white furnace",
     "checks/test_faults.py": "the planted-fault matrix against the committed Mitsuba references",
     "checks/test_furnace.py": "Mitsuba's white furnace",
     "checks/test_highlights.py": "the highlights' Mitsuba records on the committed references",

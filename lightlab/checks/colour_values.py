@@ -12,9 +12,11 @@ lightlab reproduces.
 - Surface colours: a reflectance spectrum R under D65, ``XYZ = int R S x dl / int S y dl`` (S the D65
   SPD), so a perfect white is the D65 white point, like RGB (1, 1, 1).
 - Out-of-gamut colours are reported with their distance to the sRGB triangle, never clipped.
+- A surface with a user BRDF has no reflectance colour (no ``kd``: its ``eval`` is the whole BRDF);
+  :func:`colourless_surfaces` says so, where the colour items cannot.
 
-- :func:`colour_items`, :func:`photometry_rows`, :func:`published_checks`, :func:`colour_document`,
-  :func:`shape_area`, :data:`PUBLISHED`.
+- :func:`colour_items`, :func:`colourless_surfaces`, :func:`photometry_rows`, :func:`published_checks`,
+  :func:`colour_document`, :func:`shape_area`, :data:`PUBLISHED`.
 
 References
 ----------
@@ -31,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from lightlab.physics import photometry
+from lightlab.physics.brdfs.user import UserBRDF
 from lightlab.physics.colour import (
     Spectrum,
     XYZ_to_xy,
@@ -41,7 +44,8 @@ from lightlab.physics.colour import (
 from lightlab.physics.colour import D65_XY
 from lightlab.scene.schema import LIGHT_COLOUR_FIELDS, AreaLight, Disk, Rectangle, Scene, Sphere
 
-__all__ = ["colour_items", "photometry_rows", "published_checks", "colour_document", "shape_area", "PUBLISHED"]
+__all__ = ["colour_items", "colourless_surfaces", "photometry_rows", "published_checks", "colour_document", "shape_area",
+           "PUBLISHED"]
 
 
 
@@ -103,7 +107,8 @@ def _item(scene: Scene, element: str, kind: str, value: Any, spectrum: Spectrum 
 def colour_items(scene: Scene) -> list[dict]:
     """One item per light colour and per surface colour (BRDF ``kd``; ``ks`` too when it is a spectrum).
 
-    Black colours (an emitter's ``kd = 0``) are left out: they have no chromaticity.
+    Black colours (an emitter's ``kd = 0``) are left out: they have no chromaticity. So are surfaces
+    with a user BRDF, which have no ``kd`` (:func:`colourless_surfaces` lists them with the reason).
     """
     out = []
     for k, light, attr, spectrum in _lights(scene):
@@ -112,6 +117,8 @@ def colour_items(scene: Scene) -> list[dict]:
             continue
         out.append(_item(scene, f"lights[{k}].{attr} ({light.kind})", "light", value, spectrum))
     for k, shape in enumerate(scene.shapes):
+        if isinstance(shape.bsdf, UserBRDF):
+            continue
         for attr in ("kd", "ks"):
             spectrum = scene.spectrum_of("shapes", k, attr)
             value = getattr(shape.bsdf, attr)
@@ -119,6 +126,22 @@ def colour_items(scene: Scene) -> list[dict]:
                 continue
             out.append(_item(scene, f"{shape.name}.{attr}", "surface", value, spectrum))
     return out
+
+
+def colourless_surfaces(scene: Scene) -> list[dict]:
+    """``{"scene", "why"}`` for each surface whose colour the colour section cannot show: a user BRDF
+    has no ``kd`` (the shape of ``options.left_out`` entries, so the report's page lists them).
+
+    Examples
+    --------
+    >>> from lightlab.scene import load_scene
+    >>> colourless_surfaces(load_scene("lambert_sphere"))
+    []
+    """
+    return [{"scene": f"the colour of {scene.name}/{shape.name}",
+             "why": f"shapes[{k}].bsdf is user BRDF {shape.bsdf.name}, which has no kd colour (its eval is the "
+                    "whole BRDF, so there is no reflectance to place on the xy diagram)"}
+            for k, shape in enumerate(scene.shapes) if isinstance(shape.bsdf, UserBRDF)]
 
 
 def photometry_rows(scene: Scene) -> list[dict]:

@@ -98,6 +98,7 @@ from lightlab.physics.brdfs import BRDFS, make_brdf
 from lightlab.physics.brdfs.base import pow_cosine
 from lightlab.physics.brdfs.beckmann import beckmann_D, smith_g1_walter
 from lightlab.physics.brdfs.blinn_phong import normalisation_exact, normalisation_rtr
+from lightlab.physics.brdfs.user import UserBRDF
 from lightlab.physics.illumination import phong_illumination
 from lightlab.physics.lights import AmbientLight, DirectionalLight, MitsubaProfile, PointLight, SpotLight
 from lightlab.physics.radiometry import irradiance_disk, irradiance_point
@@ -1462,6 +1463,7 @@ FEATURE_CASES: dict[str, tuple[str, ...]] = {
     "rectangle area light": (),
     "sphere area light": (),
     "ambient light": (),
+    brdf_feature("user"): (),  # a user BRDF: its own code, no built-in family's cases
     "mesh": ("tiny normals", "float32 normals", "Mitsuba vertex normals"),
     "Mitsuba images": ("Mitsuba float32 film",),
     "far geometry": ("Mitsuba huge planes",),
@@ -1539,7 +1541,7 @@ def scene_features(scenes: Any) -> dict[str, list[str]]:
     for scene in scenes:
         shapes = {s.name: s for s in scene.shapes}
         for shape in scene.shapes:
-            add(brdf_feature(shape.bsdf.name), scene)
+            add(brdf_feature("user" if isinstance(shape.bsdf, UserBRDF) else shape.bsdf.name), scene)
             if isinstance(shape, Mesh):
                 add("mesh", scene)
         for light in scene.lights:

@@ -22,9 +22,20 @@ built with the --param values as keyword arguments; only eval is required:
       def sample(self, u1, u2, wi):  # optional: (N,) uniforms -> wo (N, 3); helps find sharp lobes
       def pdf(self, wi, wo):         # optional: solid-angle pdf in 1/sr, (N,)
 
+portable (runs in Mitsuba too, so --furnace works): every method takes the array namespace xp and
+directions as lightlab.physics.arrays.Vec3 (components .x, .y, .z), using only xp's functions:
+
+      def eval(self, wi, wo, xp=NUMPY):        # -> f: one array (grey) or (R, G, B)
+      def sample(self, u1, u2, wi, xp=NUMPY):  # optional, with pdf: -> wo as a Vec3
+      def pdf(self, wi, wo, xp=NUMPY):         # optional, with sample: solid-angle pdf (1/sr)
+
 example: lightlab energy my_brdfs.py:GGX --param alpha=0.3 --html ggx.html
 """
 """The ``--help`` epilog: the user BRDF interface of :mod:`lightlab.physics.brdfs.user` in a few lines."""
+
+
+FURNACE_ANGLES = (0.0, 30.0, 60.0, 80.0)
+"""Viewing angles (degrees) of ``--furnace`` without ``--angles``."""
 
 
 def add_parser(subparsers) -> None:
@@ -39,7 +50,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--angles", help="incidence angles in degrees, comma-separated (default: a dense sweep)")
     json_option(p)
     p.add_argument("--html", help="also write a small HTML page with the albedo curve")
-    p.add_argument("--furnace", action="store_true", help="also render the BRDF in Mitsuba's white furnace")
+    p.add_argument("--furnace", action="store_true", help="also render the BRDF in Mitsuba's white furnace (at "
+                   f"the --angles, default {', '.join(f'{a:g}' for a in FURNACE_ANGLES)} degrees)")
     p.add_argument("--furnace-spp", type=positive_int, default=65536, help="white-furnace samples per angle")
     p.add_argument("--dtype", type=dtype_name, default="float64", metavar="float64|float32",
                    help="precision of the quadrature (default float64)")
@@ -80,16 +92,22 @@ def _parse_angles(text: str | None) -> list[float] | None:
 def run(args: argparse.Namespace) -> int:
     """Energy conservation of a BRDF: albedo per angle, reciprocity, positivity, verdict."""
     from lightlab.checks.energy.engine import analyse_brdf
-    from lightlab.physics.brdfs.user import load_brdf
+    from lightlab.physics.brdfs.user import UserBRDF, load_brdf
 
     brdf = load_brdf(args.brdf, _parse_params(args.param))
-    report = analyse_brdf(brdf, angles_deg=_parse_angles(args.angles), dtype=args.dtype)
+    angles = _parse_angles(args.angles)
+    if args.furnace and isinstance(brdf, UserBRDF) and brdf.numpy_only:
+        raise LightlabError(f"--furnace: {brdf.numpy_only} (write eval(self, wi, wo, xp) against the array "
+                            "namespace: see lightlab energy --help)")
+    report = analyse_brdf(brdf, angles_deg=angles, dtype=args.dtype)
     doc = report.to_dict()
     if args.furnace:
         from lightlab.checks.furnace import white_furnace
 
         mitsuba_setup(args)
-        doc["white_furnace"] = [r.to_dict() for r in white_furnace(brdf, spp=args.furnace_spp, variant=args.variant)]
+        rows = white_furnace(brdf, FURNACE_ANGLES if angles is None else angles, spp=args.furnace_spp,
+                             variant=args.variant)
+        doc["white_furnace"] = [r.to_dict() for r in rows]
     if args.html:
         from lightlab.report import build_energy_page
 
@@ -100,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
         print(report.summary())
         for r in doc.get("white_furnace", []):
             print(f"  white furnace (Mitsuba path tracer, {r['spp']} spp) at {r['theta_deg']:g} deg: "
-                  f"{r['mitsuba']:.5f} +- {r['standard_error']:.1e} vs lightlab {r['lightlab']:.5f} "
+                  f"{r['mitsuba']:.5f} +- {r['standard_error']:.1e} vs lightlab's quadrature {r['lightlab']:.5f} "
                   f"(z {r['z']:+.2f}: {'agrees' if r['passed'] else 'DISAGREES'})")
     furnace_ok = all(r["passed"] for r in doc.get("white_furnace", []))
     if not furnace_ok:

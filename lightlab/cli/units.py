@@ -99,14 +99,16 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _units_scene(args: argparse.Namespace) -> int:
-    from lightlab.checks.colour_values import colour_items, photometry_rows
+    from lightlab.checks.colour_values import colour_items, colourless_surfaces, photometry_rows
     from lightlab.scene import load_scene
 
     scene = load_scene(args.what[0])
     rows = photometry_rows(scene)
     items = colour_items(scene)
     if args.json:
-        print(json.dumps({"scene": scene.name, "photometry": rows, "colours": items}, indent=2))
+        colourless = colourless_surfaces(scene)  # surfaces with a user BRDF: no kd colour
+        print(json.dumps({"scene": scene.name, "photometry": rows, "colours": items}
+                         | ({"no_colour": [e["why"] for e in colourless]} if colourless else {}), indent=2))
         return 0
     if not rows:
         print(f"{scene.name}: no lights")
@@ -119,4 +121,6 @@ def _units_scene(args: argparse.Namespace) -> int:
         where = "inside sRGB" if it["inside_srgb"] else f"OUTSIDE sRGB by {it['distance_xy']:.3g} in xy (not clipped)"
         xy = "black" if it["xy"] is None else f"xy ({it['xy'][0]:.4f}, {it['xy'][1]:.4f})"
         print(f"  colour {it['element']}: {it['label']}: {xy}, {where}")
+    for entry in colourless_surfaces(scene):
+        print(f"  no colour: {entry['why']}")
     return 0

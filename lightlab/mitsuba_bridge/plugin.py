@@ -12,7 +12,11 @@ so the same code is traced into Mitsuba's JIT kernels (float32).
 - ``sample`` draws cosine-weighted directions (pdf cos(theta_o)/pi) and returns f cos/pdf: exact for
   the diffuse part; noisier for sharp lobes, but unbiased. Delta lights are sampled by the
   integrator itself, so images lit by them do not depend on this sampling.
-- A user BRDF without ``lobe`` (numpy-only code) runs through ``eval_numpy`` in scalar variants.
+- A portable user BRDF (:class:`lightlab.physics.brdfs.user.UserBRDF` whose ``eval`` takes ``xp``)
+  runs through the same mechanism: its ``eval(wi, wo, xp)`` is traced with the Dr.Jit namespace
+  (:class:`DrJitNamespace`), and its own ``sample(u1, u2, wi, xp)`` and ``pdf(wi, wo, xp)``, when it has both, replace
+  the cosine-weighted sampling (``pdf`` then also serves Mitsuba's multiple importance sampling).
+  A numpy-only user BRDF cannot run here (:attr:`UserBRDF.numpy_only`; the translation refuses it).
 
 References: Mitsuba 3 documentation, "Custom plugins in Python" (mi.register_bsdf); the facts file of
 this project (eval must include cos theta_o; m_flags and m_components must be set).
@@ -25,7 +29,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
 from lightlab.physics.arrays import Vec3
+from lightlab.physics.brdfs.user import UserBRDF
 
 __all__ = ["register", "bsdf_object", "DrJitNamespace", "DRJIT", "PLUGIN_NAME"]
 
@@ -50,6 +57,8 @@ class DrJitNamespace:
         self.abs = dr.abs
         self.clip = dr.clip
         self.erf = dr.erf
+        self.sin = dr.sin
+        self.cos = dr.cos
         self._dr = dr
 
     def where(self, c: Any, a: Any, b: Any) -> Any:
@@ -64,7 +73,8 @@ class DrJitNamespace:
         return dr.select(u == 1.0, x, dr.log(u) * x / (u - 1.0))
 
 
-_NAMESPACE: dict[str, DrJitNamespace] = {}
+_NAMESPACE: dict[str, Any] = {}
+"""The Dr.Jit namespace, the plugin class of each variant, and the user BRDFs already checked under it."""
 
 
 def _drjit() -> DrJitNamespace:
@@ -88,6 +98,11 @@ def register(mi: Any) -> None:
 
         def _f(self, si: Any, wi: Any, wo: Any) -> Any:
             b = self.brdf
+            if isinstance(b, UserBRDF):  # the user's portable eval is the whole BRDF
+                f = b.formula(Vec3(wi.x, wi.y, wi.z), Vec3(wo.x, wo.y, wo.z), _drjit())
+                if isinstance(f, (tuple, list)):
+                    return mi.Color3f(*f)
+                return mi.Spectrum(f)
             tex = self.textures
             if tex:  # spectral variants: kd and ks are spectra, evaluated at the ray's wavelengths
                 f = tex["kd"].eval(si) / math.pi
@@ -100,17 +115,33 @@ def register(mi: Any) -> None:
                 f = f + mi.Color3f(*b.ks) * lobe
             return f
 
+        def _user_sampling(self) -> bool:
+            return isinstance(self.brdf, UserBRDF) and self.brdf.samples_with_xp
+
+        def _pdf(self, si: Any, wo: Any) -> Any:
+            """The solid-angle pdf of wo: the user's own, else cosine-weighted."""
+            if self._user_sampling():
+                wi = si.wi
+                return self.brdf.pdf_formula(Vec3(wi.x, wi.y, wi.z), Vec3(wo.x, wo.y, wo.z), _drjit())
+            return mi.warp.square_to_cosine_hemisphere_pdf(wo)
+
         def sample(self, ctx: Any, si: Any, sample1: Any, sample2: Any, active: Any = True) -> Any:
             cos_i = mi.Frame3f.cos_theta(si.wi)
             bs = dr.zeros(mi.BSDFSample3f)
-            bs.wo = mi.warp.square_to_cosine_hemisphere(sample2)
-            bs.pdf = mi.warp.square_to_cosine_hemisphere_pdf(bs.wo)
+            if self._user_sampling():  # the user's sample(u1, u2, wi, xp), its pdf(wi, wo, xp)
+                wi = si.wi
+                wo = self.brdf.sample_formula(sample2.x, sample2.y, Vec3(wi.x, wi.y, wi.z), _drjit())
+                bs.wo = dr.normalize(mi.Vector3f(wo.x, wo.y, wo.z))
+            else:
+                bs.wo = mi.warp.square_to_cosine_hemisphere(sample2)
+            bs.pdf = self._pdf(si, bs.wo)
             bs.eta = 1.0
             bs.sampled_type = mi.UInt32(+mi.BSDFFlags.DiffuseReflection)
             bs.sampled_component = mi.UInt32(0)
             ok = (cos_i > 0) & (bs.pdf > 0) & (mi.Frame3f.cos_theta(bs.wo) > 0)
             value = self._f(si, si.wi, bs.wo) * mi.Frame3f.cos_theta(bs.wo) / dr.maximum(bs.pdf, 1e-30)
             bs.pdf = dr.select(ok, bs.pdf, 0.0)
+            bs.wo = dr.select(ok, bs.wo, mi.Vector3f(0.0, 0.0, 1.0))  # a failed sample: no NaN direction
             return bs, dr.select(ok, value, 0.0)
 
         def eval(self, ctx: Any, si: Any, wo: Any, active: Any = True) -> Any:
@@ -121,7 +152,7 @@ def register(mi: Any) -> None:
         def pdf(self, ctx: Any, si: Any, wo: Any, active: Any = True) -> Any:
             cos_i = mi.Frame3f.cos_theta(si.wi)
             cos_o = mi.Frame3f.cos_theta(wo)
-            return dr.select((cos_i > 0) & (cos_o > 0), mi.warp.square_to_cosine_hemisphere_pdf(wo), 0.0)
+            return dr.select((cos_i > 0) & (cos_o > 0), self._pdf(si, wo), 0.0)
 
         def eval_pdf(self, ctx: Any, si: Any, wo: Any, active: Any = True) -> Any:
             return self.eval(ctx, si, wo, active), self.pdf(ctx, si, wo, active)
@@ -140,10 +171,18 @@ def bsdf_object(mi: Any, brdf: Any, textures: dict[str, Any] | None = None) -> A
     """A Mitsuba BSDF instance evaluating ``brdf`` (register first: :func:`register`).
 
     ``textures``: in spectral variants, Mitsuba spectrum objects for ``kd`` and ``ks`` (evaluated at
-    the sampled wavelengths in place of the BRDF's RGB values)."""
+    the sampled wavelengths in place of the BRDF's RGB values). A portable user BRDF is first run once
+    with the Dr.Jit namespace and compared with numpy (:meth:`UserBRDF.check_namespace`): a mistake
+    is one line (:class:`lightlab.errors.LightlabError`), not an exception from inside a render."""
     key = f"class:{mi.variant()}"
     if key not in _NAMESPACE:  # the variant changed since registration (a class per variant)
         register(mi)
+    if isinstance(brdf, UserBRDF):
+        checked = f"checked:{mi.variant()}:{id(brdf)}"
+        if _NAMESPACE.get(checked) is not brdf:
+            brdf.check_namespace(_drjit(), mi.Float, lambda v: np.asarray(v, dtype=float),
+                                 f"in Mitsuba ({mi.variant()}, the Dr.Jit namespace)")
+            _NAMESPACE[checked] = brdf
     cls = _NAMESPACE[key]
     obj = cls(mi.Properties(PLUGIN_NAME))
     obj.brdf = brdf

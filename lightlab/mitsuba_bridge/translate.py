@@ -48,10 +48,12 @@ from typing import Any
 
 import numpy as np
 
+from lightlab.errors import LightlabError
 from lightlab.mitsuba_bridge.plugin import bsdf_object
 from lightlab.physics.brdfs import BRDF
 from lightlab.physics.brdfs.beckmann import Beckmann
 from lightlab.physics.brdfs.lambert import Lambert
+from lightlab.physics.brdfs.user import UserBRDF
 from lightlab.physics.fog import ExponentialFog, LinearFog
 from lightlab.physics.lights import AmbientLight, CosineProfile, DirectionalLight, MitsubaProfile, PointLight, SpotLight
 from lightlab.render.renderer import Renderer
@@ -111,7 +113,18 @@ def _matrix(columns: tuple[np.ndarray, np.ndarray, np.ndarray], origin: Any) -> 
 def mitsuba_bsdf(mi: Any, brdf: BRDF, scene: Scene | None = None, index: int = -1) -> Any:
     """The Mitsuba BSDF of a lightlab BRDF: ``diffuse`` for Lambert, ``roughconductor`` for Beckmann with
     kd = 0, lightlab's plugin (:mod:`lightlab.mitsuba_bridge.plugin`) for the rest; the colours of a
-    scene's shape ``index`` as that scene gives them (spectra in spectral scenes)."""
+    scene's shape ``index`` as that scene gives them (spectra in spectral scenes). A portable user BRDF
+    runs in the plugin too; a numpy-only one raises :class:`Untranslatable` with the reason."""
+    if isinstance(brdf, UserBRDF):  # no kd or ks: the user's eval is the whole BRDF
+        if brdf.numpy_only:
+            raise Untranslatable(brdf.numpy_only)
+        try:
+            return bsdf_object(mi, brdf)
+        except LightlabError as exc:  # its formula fails under Dr.Jit: name the scene and the shape
+            if scene is None:
+                raise
+            raise LightlabError(f"{scene.path or scene.name}: shapes[{index}].bsdf: {exc}") from None
+
     def colour(attr: str) -> dict:
         value = getattr(brdf, attr)
         return _rgb(value) if scene is None else _colour(scene, "shapes", index, attr, value)

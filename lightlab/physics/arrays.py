@@ -22,8 +22,9 @@ scalar or a float64 array would silently promote the whole expression to float64
 beyond float32's range enters as the largest float32 (:func:`as_float_array`), and results are
 capped there: never Inf, never NaN.
 
-A namespace offers ``sqrt, exp, log1p, power, maximum, minimum, where, abs, clip, erf, pi``; nothing
-else may be assumed by a formula that must also run in Mitsuba.
+A namespace offers ``sqrt, exp, log1p, power, maximum, minimum, where, abs, clip, erf, sin, cos, pi``;
+nothing else may be assumed by a formula that must also run in Mitsuba (built-in lobes and portable
+user BRDFs, :mod:`lightlab.physics.brdfs.user`).
 """
 
 from __future__ import annotations
@@ -149,6 +150,8 @@ class NumpyNamespace:
     abs = staticmethod(np.abs)
     clip = staticmethod(np.clip)
     log1p = staticmethod(np.log1p)
+    sin = staticmethod(np.sin)
+    cos = staticmethod(np.cos)
 
     @staticmethod
     def erf(x: Any) -> np.ndarray:

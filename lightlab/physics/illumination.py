@@ -227,7 +227,8 @@ def phong_illumination(
     Raises
     ------
     ValueError
-        ``visibility`` of the wrong length, ``clamp`` negative or NaN, a bad ``c_amb``.
+        ``visibility`` of the wrong length, ``clamp`` negative or NaN, a bad ``c_amb``; an ambient
+        light without ``c_amb`` on a BRDF that has no ``kd`` (a user BRDF).
 
     Examples
     --------
@@ -260,7 +261,7 @@ def phong_illumination(
         clamp = float(clamp)
         if not clamp >= 0.0:
             raise ValueError(f"clamp must be >= 0 or None, got {clamp!r}")
-    c_amb_rgb = np.asarray(brdf.kd if c_amb is None else as_colour(c_amb, "c_amb"))
+    c_amb_rgb = None if c_amb is None else np.asarray(as_colour(c_amb, "c_amb"))
 
     big = _FLOAT_MAX if wide else float_max(dt)
     frame = shading_frame(n, dt)
@@ -290,6 +291,10 @@ def phong_illumination(
             # a sum beyond the largest float (a point at a light) stays at the largest float
             L = np.minimum(L + np.where((weight[..., None] > 0) & (f > 0), term, 0.0), big)
     for amb, vis in ambients:
+        if c_amb_rgb is None:
+            if getattr(brdf, "kd", None) is None:
+                raise ValueError("an ambient term needs c_amb: this BRDF has no kd (a user BRDF's eval is the whole BRDF)")
+            c_amb_rgb = np.asarray(brdf.kd)
         if wide:
             term = amb.reflected_radiance(tuple(c_amb_rgb)) * np.ones(x.shape)
         else:

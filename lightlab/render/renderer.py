@@ -54,6 +54,7 @@ import numpy as np
 
 from lightlab.physics.arrays import as_float_array, float_dtype, float_max
 from lightlab.physics.brdfs.lambert import Lambert
+from lightlab.physics.brdfs.user import UserBRDF
 from lightlab.physics.illumination import phong_illumination, shading_frame
 from lightlab.physics.radiometry import irradiance_disk, irradiance_polygon, irradiance_sphere
 from lightlab.render import intersect as ix
@@ -466,7 +467,8 @@ class Renderer:
 
     def _area(self, light: AreaLight, shape, p, n_shade, n_geo, wo) -> np.ndarray:
         """Radiance reflected from an area light (closed form or quadrature)."""
-        lambertian = isinstance(shape.bsdf, Lambert) or not shape.bsdf.has_lobe or not any(shape.bsdf.ks)
+        lambertian = not isinstance(shape.bsdf, UserBRDF) and (  # a user BRDF: its eval, by quadrature
+            isinstance(shape.bsdf, Lambert) or not shape.bsdf.has_lobe or not any(shape.bsdf.ks))
         dt = self.dtype
         if lambertian and not self.any_occluder:
             E = self._area_closed_form(light, p, n_shade)

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from lightlab.checks.colour_values import colour_document
+from lightlab.checks.colour_values import colour_document, colourless_surfaces
 from lightlab.checks.context import SceneRun
 from lightlab.checks.energy.engine import analyse_brdf
 from lightlab.checks.furnace import white_furnace
@@ -447,7 +447,8 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
                     "left_out": [{"scene": Path(p).stem, "why": "--quick leaves out the slowest scenes; run "
                                   "without --quick (or name them with --scenes)"} for p in skipped]
                     + _left_out_sections(wanted, energy, features, stability_doc is not None)
-                    + energy_left_out,
+                    + energy_left_out
+                    + [entry for scene in loaded for entry in colourless_surfaces(scene)],
                     "sections": sorted(wanted)},
         "summary": summarise(results, colour_doc["checks"]),
         "scenes": results,

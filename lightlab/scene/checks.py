@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from lightlab.physics.brdfs.user import UserBRDF
 from lightlab.physics.fog import ExponentialFog, LinearFog
 from lightlab.physics.lights import PointLight, SpotLight
 from lightlab.scene.schema import AreaLight, Mesh
@@ -66,10 +67,14 @@ def mitsuba_counterpart_missing(scene: "Scene") -> str | None:
 
     The features of the seed's lecture models that have no physical counterpart in Mitsuba 3:
     linear fog, a fog colour, the lecture's attenuation with kc or kl, ambient light where anything
-    occludes the sky or reflects it specularly, area lights on meshes, exponential fog with meshes.
-    The Mitsuba bridge refuses exactly these (one home for the rule), and the loader refuses the
-    checks that need Mitsuba (``images``, ``probes``) on such a scene.
+    occludes the sky or reflects it specularly, area lights on meshes, exponential fog with meshes;
+    and a numpy-only user BRDF (its ``eval`` does not take the array namespace ``xp``, so Mitsuba's
+    plugin cannot run it). The Mitsuba bridge refuses exactly these (one home for the rule), and the
+    loader refuses the checks that need Mitsuba (``images``, ``probes``) on such a scene.
     """
+    for k, s in enumerate(scene.shapes):
+        if isinstance(s.bsdf, UserBRDF) and s.bsdf.numpy_only:
+            return f"shapes[{k}].bsdf: {s.bsdf.numpy_only}"
     if isinstance(scene.fog, LinearFog):
         return "linear fog has no Mitsuba counterpart (the fog check is analytic only)"
     if isinstance(scene.fog, ExponentialFog) and any(scene.fog.colour):
@@ -91,7 +96,7 @@ def mitsuba_counterpart_missing(scene: "Scene") -> str | None:
             return ("ambient light: Mitsuba's constant environment equals lightlab's ambient term only where "
                     "nothing occludes the sky (one convex shape); this scene has several shapes")
         for s in scene.shapes:
-            if s.bsdf.has_lobe and any(s.bsdf.ks):
+            if isinstance(s.bsdf, UserBRDF) or (s.bsdf.has_lobe and any(s.bsdf.ks)):
                 return (f"ambient light: shape {s.name!r} is not Lambertian, and a constant environment is reflected "
                         "by its specular lobe too, unlike the seed's ambient term kd E_amb / pi")
     return None

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from lightlab.physics.brdfs import BRDFS, make_brdf, parameter_names
+from lightlab.physics.brdfs.user import UserBRDF, load_brdf
 from lightlab.errors import LightlabError
 from lightlab.physics.fog import ExponentialFog, LinearFog
 from lightlab.physics.lights import (
@@ -419,8 +420,60 @@ def _camera(r: _Reader, index: int | None) -> Camera:
     return Camera(origin, target, up, fov, width, height, spp, name)
 
 
-def _bsdf(r: _Reader) -> Any:
-    name = r.string("type", "lambert", allowed=tuple(BRDFS))
+USER_BRDF = "user"
+"""The ``bsdf`` type of a user BRDF: ``{ type = "user", spec = "brdfs/ggx.py:GGX", params = { alpha = 0.3 } }``
+(:mod:`lightlab.physics.brdfs.user`; a file spec is relative to the scene file's folder)."""
+
+
+def _user_bsdf(r: _Reader, base: Path, hashes: list[bytes]) -> Any:
+    """A user BRDF, loaded and validated by :func:`lightlab.physics.brdfs.user.load_brdf` (the class,
+    its parameters, ``eval`` on its validation probe); the bytes of its class's source file enter the
+    content hash, so its references go stale when its code changes."""
+    spec = r.string("spec")
+    table = r.raw("params", {})
+    if not isinstance(table, dict):
+        r.fail(f"must be a table of the class's keyword parameters ({{ alpha = 0.3 }}), got {_kind(table)}", "params")
+    params: dict[str, Any] = {}
+    for key, value in table.items():
+        if isinstance(value, list):
+            value = tuple(_number(r, f"params.{key}[{i}]", v, -math.inf, math.inf, False) for i, v in enumerate(value))
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            value = _number(r, f"params.{key}", value, -math.inf, math.inf, False)
+        elif not isinstance(value, (str, bool)):
+            r.fail(f"must be a number, a list of numbers, a string or true/false, got {_kind(value)}", f"params.{key}")
+        params[key] = value
+    r.finish()
+    try:
+        brdf = load_brdf(spec, params, base=base)
+    except LightlabError as exc:
+        r.fail(str(exc))
+    if not isinstance(brdf, UserBRDF):
+        r.fail(f"{spec!r} is a built-in BRDF: write bsdf = {{ type = \"{spec}\", ... }}", "spec")
+    if not brdf.files or not Path(brdf.files[0]).is_file():
+        r.fail(f"{spec}: the source file of its class cannot be found (it enters the scene's content hash)", "spec")
+    hashes.append(Path(brdf.files[0]).read_bytes())
+    return brdf
+
+
+def _check_user_brdfs(top: _Reader, shapes: list, lights: list, spectral: bool) -> None:
+    """What a user BRDF (no kd, no ks: its eval is the whole BRDF) cannot take part in: a spectral
+    scene (its eval gives RGB values) and the seed's ambient term kd E_amb / pi (it needs a kd)."""
+    for i, shape in enumerate(shapes):
+        if not isinstance(shape.bsdf, UserBRDF):
+            continue
+        if spectral:
+            top.fail(f"user BRDF {shape.bsdf.name} in a spectral scene: its eval gives RGB values, not a spectrum "
+                     "(give the scene's colours as RGB)", f"shapes[{i}].bsdf")
+        if any(isinstance(light, AmbientLight) for light in lights):
+            top.fail(f"user BRDF {shape.bsdf.name} under ambient light: the seed's ambient term kd E_amb / pi needs a "
+                     "kd, and a user BRDF has none (remove the ambient light, or use a built-in BRDF)",
+                     f"shapes[{i}].bsdf")
+
+
+def _bsdf(r: _Reader, base: Path | None = None, hashes: list[bytes] | None = None) -> Any:
+    name = r.string("type", "lambert", allowed=tuple(BRDFS) + (USER_BRDF,))
+    if name == USER_BRDF:
+        return _user_bsdf(r, base if base is not None else Path.cwd(), hashes if hashes is not None else [])
     allowed = parameter_names(name)
     params: dict[str, Any] = {}
     for key in allowed:
@@ -447,7 +500,7 @@ def _shape(r: _Reader, index: int, base: Path, hashes: list[bytes]) -> Any:
     kind = r.string("type", allowed=("rectangle", "disk", "sphere", "mesh"))
     name = r.string("name", f"{kind}{index}")
     bsdf_table = r.raw("bsdf", {"type": "lambert", "kd": 0.5})
-    bsdf = _bsdf(_Reader(r.file, r.where("bsdf"), bsdf_table))
+    bsdf = _bsdf(_Reader(r.file, r.where("bsdf"), bsdf_table), base, hashes)
     if kind == "rectangle":
         centre = r.vector("center", [0.0, 0.0, 0.0])
         normal = r.vector("normal", [0.0, 0.0, 1.0], unit=True)
@@ -728,6 +781,7 @@ def _load(file: str, path: Path, data: dict, data_bytes: bytes, colours: list) -
         top.fail("the scene has no lights: nothing would be lit", "lights")
 
     spectra = _spectral_colours(lights, list(shapes.values()))
+    _check_user_brdfs(top, list(shapes.values()), lights, bool(spectra))
     step = 5.0 if step_given is None else step_given
     if spectra:
         _check_spectral(top, colours, checks_raw, clamp)
@@ -772,7 +826,8 @@ def content_hash(files: list[bytes], derived: bool, derivation_version: int | No
 
     Recipe (canonical inputs only, never floats computed at run time, so the same scene has the same
     hash on every CPU): SHA-256 over the SHA-256 digests of ``files`` in order (the scene file's
-    :func:`canonical_render_text`, then the bytes of each mesh file it references, in the order of ``[[shapes]]``), followed,
+    :func:`canonical_render_text`, then the bytes of each user BRDF's source file and each mesh file it
+    references, in the order of ``[[shapes]]``), followed,
     only when the scene has a ``derived`` colour (a spectrum table or a photometric value), by the
     ASCII bytes ``b"lightlab-derivation-version:<N>"`` with N = ``derivation_version`` (default
     :data:`DERIVATION_VERSION`). A scene of literal RGB colours without mesh files thus hashes to

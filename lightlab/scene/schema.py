@@ -342,7 +342,8 @@ class Scene:
     path
         The file it was loaded from.
     content_hash
-        SHA-256 of the file and every mesh file it references (identifies references).
+        SHA-256 of the file and every mesh file and user BRDF source file it references (identifies
+        references).
     """
 
     name: str

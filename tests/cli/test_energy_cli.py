@@ -106,3 +106,17 @@ def test_help_describes_the_user_brdf_interface():
     assert res.returncode == 0
     for text in ("path/to/file.py:ClassName", "def eval(self, wi, wo)", "1/sr", "no cosine", "--param"):
         assert text in res.stdout, text
+    for text in ("portable", "def eval(self, wi, wo, xp=NUMPY)", "def sample(self, u1, u2, wi, xp=NUMPY)"):
+        assert text in res.stdout, text
+
+
+def test_furnace_of_a_numpy_only_brdf_is_one_line_exit_2(tmp_path):
+    """Mitsuba cannot run an eval that does not take xp: said before anything is measured, nothing written."""
+    res = run("energy", f"{LOBES}:ScaledModifiedPhong", "--furnace", "--angles", "0,45", "--html",
+              str(tmp_path / "page.html"), cwd=tmp_path)
+    assert res.returncode == 2 and res.stdout == "" and "Traceback" not in res.stderr, res.stderr
+    (line,) = res.stderr.splitlines()
+    assert line == (f"lightlab: error: --furnace: user BRDF {LOBES}:ScaledModifiedPhong is numpy-only (its eval does "
+                    "not take the array namespace xp), so Mitsuba cannot run it (write eval(self, wi, wo, xp) against "
+                    "the array namespace: see lightlab energy --help)")
+    assert list(tmp_path.iterdir()) == []

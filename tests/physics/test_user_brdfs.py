@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from lightlab.physics.brdfs import make_brdf
+from lightlab.physics.arrays import NUMPY, vec3
 from lightlab.physics.brdfs.blinn_phong import BlinnPhong
 from lightlab.physics.brdfs.user import UserBRDF, load_brdf, parse_params, parse_value, wrap_brdf
 from lightlab.checks.energy.engine import analyse_brdf, directional_albedo
@@ -245,3 +246,122 @@ class TestTestingHelpers:
         msg = str(exc.value)
         assert msg.startswith(f"{LOBES}:NegativeDip is negative: f = -0.157912 1/sr at wi = (theta ")
         assert "wo = (theta 89.88" in msg
+
+
+# ---------------------------------------------------------------------------------------------
+# The portable protocol: methods written against the array namespace xp (tests/user_brdfs/ggx.py)
+# ---------------------------------------------------------------------------------------------
+GGX_FILE = HERE / "user_brdfs" / "ggx.py"
+
+GGX_RTOL = 1e-12
+"""The fixture's eval against the closed form written below: the same float64 formula in another
+arrangement (tan^2 instead of cos^2), rounding only."""
+
+
+def ggx_closed_form(alpha: float, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
+    """GGX with separable Smith masking and F = 1, written from Walter et al. 2007 in tangent form:
+    D = 1 / (pi alpha^2 cos^4 theta_h (1 + tan^2 theta_h / alpha^2)^2),
+    G1 = 2 / (1 + sqrt(1 + alpha^2 tan^2 theta)), f = D G1 G1 / (4 cos_i cos_o)."""
+    h = wi + wo
+    h /= np.linalg.norm(h, axis=-1, keepdims=True)
+    ch = h[:, 2]
+    tan2_h = (1.0 - ch * ch) / (ch * ch)
+    D = 1.0 / (math.pi * alpha**2 * ch**4 * (1.0 + tan2_h / alpha**2) ** 2)
+
+    def G1(c):
+        return 2.0 / (1.0 + np.sqrt(1.0 + alpha**2 * (1.0 - c * c) / (c * c)))
+
+    return D * G1(wi[:, 2]) * G1(wo[:, 2]) / (4.0 * wi[:, 2] * wo[:, 2])
+
+
+def direction(theta_deg, phi_deg=0.0) -> np.ndarray:
+    t, p = np.radians(theta_deg), np.radians(phi_deg)
+    return np.stack(np.broadcast_arrays(np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)), axis=-1)
+
+
+class TestPortable:
+    def test_ggx_matches_its_closed_form_over_a_sweep(self):
+        b = load_brdf(spec(GGX_FILE, "GGX"), {"alpha": "0.3"})
+        assert isinstance(b, UserBRDF) and b.takes_xp and b.samples_with_xp and b.numpy_only is None
+        ti, to, po = np.meshgrid([0.0, 20.0, 45.0, 70.0, 89.0], [1.0, 30.0, 60.0, 85.0], [0.0, 90.0, 180.0])
+        wi, wo = direction(ti.ravel()), direction(to.ravel(), po.ravel())
+        np.testing.assert_allclose(b.eval(wi, wo)[:, 1], ggx_closed_form(0.3, wi, wo), rtol=GGX_RTOL)
+        assert b.is_achromatic
+
+    def test_float32_mode_hands_float32(self):
+        b = load_brdf(spec(GGX_FILE, "GGX"), {"alpha": 0.5})
+        wi, wo = direction(np.array([10.0, 50.0])), direction(np.array([40.0, 20.0]), 180.0)
+        f32 = b.eval(wi, wo, dtype=np.float32)
+        assert f32.dtype == np.float32
+        np.testing.assert_allclose(f32[:, 0], ggx_closed_form(0.5, wi, wo), rtol=1e-6)
+
+    def test_albedo_at_normal_incidence(self):
+        """rho(0) = 2 pi int f cos_o sin_o d theta_o with h at theta_o / 2 (the BRDF is isotropic):
+        a 1-D Gauss-Legendre integral of the closed form, independent of the energy engine."""
+        b = load_brdf(spec(GGX_FILE, "GGX"), {"alpha": 0.3})
+        x, w = np.polynomial.legendre.leggauss(400)
+        t = 0.25 * math.pi * (x + 1.0)  # [0, pi/2]
+        wo = direction(np.degrees(t))
+        wi = np.broadcast_to([0.0, 0.0, 1.0], wo.shape)
+        f = ggx_closed_form(0.3, wi, wo)
+        expected = 2.0 * math.pi * float(np.sum(w * 0.25 * math.pi * f * np.cos(t) * np.sin(t)))
+        albedo, _ = directional_albedo(b, 0.0)
+        assert abs(float(np.max(albedo)) - expected) < 1e-6
+
+    @pytest.mark.parametrize("theta_i", [0.0, 60.0])
+    def test_sample_follows_pdf(self, theta_i):
+        """Sampling and pdf agree: the fraction of samples above the horizon and the mean of cos theta_o
+        over them equal the integrals of pdf and pdf cos over the hemisphere (2-D Gauss quadrature in
+        the test), within 4.5 standard errors of the Monte Carlo means."""
+        b = load_brdf(spec(GGX_FILE, "GGX"), {"alpha": 0.3})
+        impl = b.impl
+        n = 200_000
+        rng = np.random.default_rng(1)
+        wi = np.broadcast_to(direction(theta_i), (n, 3))
+        wo = b.sample(rng.random(n), rng.random(n), wi)
+        above = wo[:, 2] > 0
+        # quadrature of pdf over the upper hemisphere, panels fine near the lobe (theta_o, phi_o)
+        xt, wt = np.polynomial.legendre.leggauss(200)
+        xp_, wp = np.polynomial.legendre.leggauss(200)
+        t = 0.25 * math.pi * (xt + 1.0)
+        p = math.pi * (xp_ + 1.0)
+        T, P = np.meshgrid(t, p, indexing="ij")
+        W = np.outer(wt * 0.25 * math.pi, wp * math.pi) * np.sin(T)
+        d = direction(np.degrees(T.ravel()), np.degrees(P.ravel()))
+        pdf = impl.pdf(vec3(np.broadcast_to(direction(theta_i), d.shape)), vec3(d), NUMPY).reshape(T.shape)
+        mass = float(np.sum(W * pdf))
+        mean_cos = float(np.sum(W * pdf * np.cos(T))) / mass
+        frac = above.mean()
+        assert abs(frac - mass) < 4.5 * math.sqrt(mass * (1 - mass) / n) + 1e-4
+        c = wo[above, 2]
+        assert abs(c.mean() - mean_cos) < 4.5 * c.std() / math.sqrt(c.size) + 1e-4
+        if theta_i == 0.0:  # wo = 2 (n.h) h - n is above the horizon iff theta_h < 45 deg: tan^2 < 1,
+            assert abs(mass - 1.0 / (1.0 + 0.3**2)) < 1e-6  # u1 < 1 / (1 + alpha^2)
+
+    def test_numpy_only_reason(self):
+        b = load_brdf(spec(LOBES, "ScaledModifiedPhong"))
+        assert not b.takes_xp and not b.samples_with_xp
+        assert b.numpy_only == (f"user BRDF {spec(LOBES, 'ScaledModifiedPhong')} is numpy-only (its eval does not take "
+                                "the array namespace xp), so Mitsuba cannot run it")
+
+    def test_portable_rgb_and_constant(self):
+        class RGB:
+            def eval(self, wi, wo, xp=None):
+                return (0.1 + 0.0 * wi.z, 0.2 + 0.0 * wo.z, 0.3)
+
+        class Constant:
+            def eval(self, wi, wo, xp=None):
+                return 0.5 / math.pi
+
+        f = wrap_brdf(RGB()).eval([0.0, 0.0, 1.0], [0.6, 0.0, 0.8])
+        assert f.tolist() == [0.1, 0.2, 0.3]
+        g = wrap_brdf(Constant())
+        assert g.is_achromatic and g.eval([0.0, 0.0, 1.0], [0.6, 0.0, 0.8]).tolist() == [0.5 / math.pi] * 3
+
+    def test_base_folder_for_relative_specs(self, tmp_path, monkeypatch):
+        (tmp_path / "brdfs").mkdir()
+        (tmp_path / "brdfs" / "g.py").write_bytes(GGX_FILE.read_bytes())
+        monkeypatch.chdir(HERE)
+        b = load_brdf("brdfs/g.py:GGX", {}, base=tmp_path)
+        assert b.name == "brdfs/g.py:GGX" and b.files == (str((tmp_path / "brdfs" / "g.py").resolve()),)
+        assert "no such file" in load_error("brdfs/g.py:GGX", {})  # without base: the current folder

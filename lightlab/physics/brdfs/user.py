@@ -4,9 +4,37 @@ User BRDFs
 
 A user BRDF is a Python class, loaded by a spec ``path/to/file.py:ClassName`` or
 ``package.module:ClassName`` and constructed with keyword parameters, that lightlab's energy checks
-(:mod:`lightlab.checks.energy.engine`) and testing helpers (:mod:`lightlab.testing`) treat like a built-in BRDF.
+(:mod:`lightlab.checks.energy.engine`), testing helpers (:mod:`lightlab.testing`), scene files
+(``bsdf = { type = "user", spec = "...", params = { ... } }``), renderer and Mitsuba bridge treat
+like a built-in BRDF.
 
-The protocol (only ``eval`` is required)::
+The protocol comes in two forms; only ``eval`` is required. **Portable** (runs in lightlab and,
+unchanged, inside Mitsuba): every method takes the array namespace ``xp`` and directions as
+:class:`lightlab.physics.arrays.Vec3` (components ``.x, .y, .z``), the same mechanism as the
+built-ins' ``lobe(wi, wo, xp)``::
+
+    from lightlab.physics.arrays import NUMPY, Vec3
+
+    class MyBRDF:
+        def __init__(self, alpha=0.3): ...
+        def eval(self, wi, wo, xp=NUMPY):       # Vec3, Vec3 -> f in 1/sr: one array (grey) or (R, G, B)
+            ...
+        def sample(self, u1, u2, wi, xp=NUMPY): # optional, with pdf: uniforms u1, u2 -> wo as a Vec3
+            ...
+        def pdf(self, wi, wo, xp=NUMPY):        # optional, with sample: solid-angle pdf of wo (1/sr)
+            ...
+
+lightlab calls these with ``xp`` = :data:`lightlab.physics.arrays.NUMPY` (components are (N,)
+numpy arrays, float64 or float32); Mitsuba's plugin (:mod:`lightlab.mitsuba_bridge.plugin`) calls
+them with its Dr.Jit namespace (components are ``mi.Float``, traced into Mitsuba's kernels in
+float32). Write them with ``xp``'s functions only (``sqrt, exp, log1p, power, maximum, minimum,
+where, abs, clip, erf, sin, cos, pi``; see :mod:`lightlab.physics.arrays`), arithmetic and Python
+floats: no ``np.`` calls, no Python ``if`` on array values (use ``xp.where``), no indexing. Mitsuba
+samples with the user's ``sample`` and ``pdf`` when both take ``xp`` (the weight is
+f cos(theta_o) / pdf, the pdf also serves multiple importance sampling), else cosine-weighted.
+
+**numpy-only** (analytic in lightlab only; Mitsuba cannot run it, and a scene using it cannot
+declare the ``images`` or ``probes`` checks)::
 
     class MyBRDF:
         def __init__(self, exponent=10.0, kd=0.0): ...
@@ -16,16 +44,26 @@ The protocol (only ``eval`` is required)::
             ...
         def pdf(self, wi, wo):         # optional: solid-angle pdf (1/sr), (N,)
             ...
+
+Both forms may add the energy check's hints::
+
         def lobe_axis(self, wi):       # optional hint: the lobe's peak direction for each wi, (N, 3)
             ...
         lobe_width = 1e-3              # optional hint: the lobe's angular half-width (rad)
 
+- A method is portable when it has a parameter named ``xp`` (:attr:`UserBRDF.takes_xp`); the
+  example ``tests/user_brdfs/ggx.py`` is a GGX written once against ``xp`` (D, separable Smith G1,
+  F = 1, and exact sampling of D(h) cos(theta_h) with its pdf).
 - Directions are in the local shading frame (z = the surface normal), both pointing away from the
   surface; lightlab only asks about pairs strictly above the horizon and calls ``eval`` with two
-  arrays of one shape (N, 3). f must not contain a cosine. Return (N,) for a grey BRDF and (N, 3)
-  for linear RGB.
-- ``sample`` and ``lobe_axis`` only help the energy check find a sharp lobe (their directions are
+  arrays of one shape (N, 3) (numpy-only) or two Vec3 of (N,) components (portable). f must not
+  contain a cosine. Return (N,) for a grey BRDF and (N, 3) (portable: a tuple of three arrays) for
+  linear RGB; a portable eval may return a constant (a Python float) too.
+- ``sample`` and ``lobe_axis`` help the energy check find a sharp lobe (their directions are
   candidate peaks); ``lobe_width`` sets the scale the quadrature starts from.
+- A user BRDF has no ``kd`` or ``ks``: its ``eval`` is the whole BRDF. The seed's ambient term
+  (kd E_amb / pi) and spectral scenes therefore do not take one, and the colour section of a report
+  says that it has no reflectance colour to show.
 - Every mistake is a :class:`lightlab.errors.LightlabError` of one line naming the spec and the
   problem: a missing file, an import error (a syntax error names file:line), a missing class, a
   constructor that rejects a parameter, ``eval`` raising (with its message and file:line),
@@ -34,8 +72,8 @@ The protocol (only ``eval`` is required)::
   Negative values are not an error: the energy report lists the minimum as a finding.
 
 Public names: :func:`load_brdf` (built-in names too), :func:`wrap_brdf`, :class:`UserBRDF`,
-:func:`parse_value`, :func:`parse_params`, :data:`DEFAULT_TIME_LIMIT_S`,
-:data:`EXPECTED_ANALYSIS_PAIRS`.
+:func:`takes_xp`, :func:`parse_value`, :func:`parse_params`, :data:`DEFAULT_TIME_LIMIT_S`,
+:data:`EXPECTED_ANALYSIS_PAIRS`, :data:`NAMESPACE_RTOL`.
 
 References: the f / sample / pdf triad follows pbrt-v4's BxDF interface (Pharr, Jakob & Humphreys,
 *Physically Based Rendering*, 4th ed.) and Mitsuba 3's BSDF plugins.
@@ -46,18 +84,20 @@ from __future__ import annotations
 import hashlib
 import importlib
 import importlib.util
+import inspect
 import math
 import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from lightlab.physics.arrays import as_float_array, float_dtype
+from lightlab.physics.arrays import NUMPY, Vec3, as_float_array, float_dtype, vec3
 
 from lightlab.errors import LightlabError
 from lightlab.physics.brdfs import BRDFS, make_brdf
@@ -71,6 +111,8 @@ __all__ = [
     "parse_value",
     "parse_params",
     "format_direction",
+    "takes_xp",
+    "NAMESPACE_RTOL",
 ]
 
 DEFAULT_TIME_LIMIT_S = 60.0
@@ -91,6 +133,13 @@ PROBE_PAIRS = 256
 
 CALL_BATCH = 1 << 16
 """Largest batch lightlab passes to a user ``eval`` in one call."""
+
+NAMESPACE_RTOL = 1e-2
+"""How far a portable BRDF's value under another array namespace (Mitsuba's float32 Dr.Jit) may lie
+from numpy's float64 value of the same formula on float32-rounded directions, relative to the larger
+of the value and 1e-3 of the largest value on the probe, before :meth:`UserBRDF.check_namespace`
+refuses it: float32 rounding inside a formula costs up to about 1e-3 at a GGX peak of alpha = 0.01;
+a formula that is not the numpy one (numpy calls on Dr.Jit arrays, a branch on a value) errs by far more."""
 
 _MAX_MESSAGE = 300
 
@@ -197,6 +246,37 @@ def _probe_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     return wi, wo
 
 
+def takes_xp(fn: Any) -> bool:
+    """Whether a user's method is written against the array namespace: it has a parameter ``xp``.
+
+    Examples
+    --------
+    >>> takes_xp(lambda wi, wo, xp=None: 0.0), takes_xp(lambda wi, wo: 0.0), takes_xp(None)
+    (True, False, False)
+    """
+    if not callable(fn):
+        return False
+    try:
+        return "xp" in inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def _stacked(out: Any, n: int) -> Any:
+    """A portable method's result for n pairs as numpy: a sequence of three arrays (RGB, or a
+    direction's components) stacked to (n, 3); one array or a constant broadcast to (n,)."""
+    if isinstance(out, (tuple, list)) and len(out) == 3:
+        try:
+            return np.stack([np.broadcast_to(np.asarray(c, dtype=float), (n,)) for c in out], axis=-1)
+        except ValueError:
+            return out  # the shape check names what came back
+    try:
+        arr = np.asarray(out, dtype=float)
+    except (TypeError, ValueError):
+        return out
+    return np.broadcast_to(arr, (n,)) if arr.ndim == 0 else arr
+
+
 def _user_location(exc: BaseException, files: tuple[str, ...]) -> str:
     """' (file:line)' of the innermost traceback frame in the user's files (else the innermost)."""
     frames = traceback.extract_tb(exc.__traceback__)
@@ -247,6 +327,134 @@ class UserBRDF:
         """True when the user's ``eval`` returns one value per pair (grey)."""
         return self.channels == 1
 
+    @cached_property  # asked on every eval: the signature is read once
+    def takes_xp(self) -> bool:
+        """True when ``eval`` is portable (written against the array namespace ``xp``): then it runs
+        inside Mitsuba too (:meth:`formula`)."""
+        return takes_xp(getattr(self.impl, "eval", None))
+
+    @property
+    def samples_with_xp(self) -> bool:
+        """True when ``sample`` and ``pdf`` both take ``xp``: Mitsuba then samples with them."""
+        return takes_xp(getattr(self.impl, "sample", None)) and takes_xp(getattr(self.impl, "pdf", None))
+
+    @property
+    def numpy_only(self) -> str | None:
+        """Why Mitsuba cannot run this BRDF (its ``eval`` does not take ``xp``), or None when it can.
+
+        Examples
+        --------
+        >>> class Grey:
+        ...     def eval(self, wi, wo):
+        ...         return np.full(len(wi), 0.1)
+        >>> wrap_brdf(Grey(), name="grey.py:Grey").numpy_only
+        'user BRDF grey.py:Grey is numpy-only (its eval does not take the array namespace xp), so Mitsuba cannot run it'
+        """
+        if self.takes_xp:
+            return None
+        return (f"user BRDF {self.name} is numpy-only (its eval does not take the array namespace xp), "
+                "so Mitsuba cannot run it")
+
+    # -- the portable formula (any array namespace: Mitsuba's plugin calls these) -------------
+    def formula(self, wi: Vec3, wo: Vec3, xp: Any) -> Any:
+        """f(wi, wo) from the user's portable ``eval``: one array (grey) or a tuple (R, G, B), in
+        ``xp``'s arrays; directions as :class:`~lightlab.physics.arrays.Vec3`. Unchecked (the hot
+        path); the checked numpy form is :meth:`eval`."""
+        return self.impl.eval(wi, wo, xp=xp)
+
+    def sample_formula(self, u1: Any, u2: Any, wi: Vec3, xp: Any) -> Vec3:
+        """wo from the user's portable ``sample`` (for two uniforms), as a Vec3."""
+        return Vec3(*self.impl.sample(u1, u2, wi, xp=xp))
+
+    def pdf_formula(self, wi: Vec3, wo: Vec3, xp: Any) -> Any:
+        """The solid-angle pdf (1/sr) of wo from the user's portable ``pdf``."""
+        return self.impl.pdf(wi, wo, xp=xp)
+
+    def check_namespace(self, xp: Any, array: Callable[[np.ndarray], Any], to_numpy: Callable[[Any], Any],
+                        where: str) -> None:
+        """Run the portable methods once under the array namespace ``xp`` on the validation probe
+        and compare them with numpy's: the one-line error a render inside Mitsuba could not give.
+
+        Parameters
+        ----------
+        xp
+            The namespace (Mitsuba's: :class:`lightlab.mitsuba_bridge.plugin.DrJitNamespace`).
+        array, to_numpy
+            Turn a float32 numpy (N,) array into ``xp``'s array type, and one of those (or a Python
+            float) back into numpy.
+        where
+            Named in messages (``"in Mitsuba (the Dr.Jit namespace)"``).
+
+        Raises
+        ------
+        LightlabError
+            ``eval``, ``sample`` or ``pdf`` raising under ``xp``; returning numpy arrays (it calls
+            numpy directly); returning NaN/Inf where numpy's is finite; ``eval`` or ``pdf``
+            differing from numpy's by more than :data:`NAMESPACE_RTOL`.
+
+        Examples
+        --------
+        >>> class Odd:
+        ...     def eval(self, wi, wo, xp=NUMPY):
+        ...         return 0.1 + 0.0 * wo.z if xp is NUMPY else 0.2 + 0.0 * wo.z
+        >>> class Other(type(NUMPY)):  # numpy under another name, as a second namespace
+        ...     name = "other"
+        >>> wrap_brdf(Odd()).check_namespace(Other(), np.asarray, np.asarray, "under 'other'")
+        Traceback (most recent call last):
+        ...
+        lightlab.errors.LightlabError: Odd: eval under 'other' gives 0.2 where numpy gives 0.1 at wi = (theta 3.58157 deg, phi 68.7539 deg), wo = (theta 3.58157 deg, phi 248.754 deg) (write it with xp's functions only: no numpy calls, no Python if on array values)
+        """
+        wi, wo = (np.asarray(a, dtype=np.float32).astype(float) for a in _probe_pairs(PROBE_PAIRS))
+        n = wi.shape[0]
+        native = not isinstance(array(np.zeros(1, dtype=np.float32)), np.ndarray)  # xp's arrays are not numpy's
+
+        def vec(a: np.ndarray) -> Vec3:
+            return Vec3(*(array(np.ascontiguousarray(a[:, c], dtype=np.float32)) for c in range(3)))
+
+        def run(what: str, fn: Callable[..., Any], *args: Any) -> np.ndarray:
+            try:
+                out = fn(*args, xp)
+            except Exception as exc:  # noqa: BLE001 - a user's code: any failure is their error
+                raise LightlabError(f"{self.name}: {what} failed {where}: {type(exc).__name__}: {_one_line(exc)}"
+                                    f"{_user_location(exc, self.files)}") from None
+            parts = list(out) if isinstance(out, (tuple, list)) else [out]
+            if native and any(isinstance(p, np.ndarray) for p in parts):
+                raise LightlabError(f"{self.name}: {what} {where} returned numpy arrays: it calls numpy directly "
+                                    "(use only xp's functions)")
+            try:
+                return _stacked(tuple(to_numpy(p) for p in parts) if len(parts) == 3 else to_numpy(parts[0]), n)
+            except (TypeError, ValueError) as exc:
+                raise LightlabError(f"{self.name}: {what} {where} returned {type(out).__name__}, not arrays of "
+                                    f"numbers: {_one_line(exc)}") from None
+
+        def compare(what: str, got: np.ndarray, want: np.ndarray) -> None:
+            got, want = np.asarray(got, dtype=float), np.asarray(want, dtype=float)
+            if got.shape != want.shape:
+                raise LightlabError(f"{self.name}: {what} {where} returned shape {got.shape}, numpy's {want.shape}")
+            floor = 1e-3 * float(np.max(np.abs(want))) if want.size else 0.0
+            bad = ~np.isfinite(got) | (np.abs(got - want) > NAMESPACE_RTOL * np.maximum(np.abs(want), floor))
+            if np.any(bad):
+                k = int(np.argmax(bad.reshape(n, -1).any(axis=-1)))
+                def text(v: np.ndarray) -> str:
+                    return ", ".join(f"{x:.6g}" for x in np.ravel(v))
+
+                raise LightlabError(
+                    f"{self.name}: {what} {where} gives {text(got[k])} where numpy gives {text(want[k])} at wi = {format_direction(wi[k])}, wo = {format_direction(wo[k])} "
+                    "(write it with xp's functions only: no numpy calls, no Python if on array values)")
+
+        f = run("eval", lambda a, b, x: self.impl.eval(a, b, xp=x), vec(wi), vec(wo))
+        compare("eval", f.reshape(n, -1), self.eval_channels(wi, wo))
+        if not self.samples_with_xp:
+            return
+        u = (np.arange(n, dtype=float) + 0.5) / n
+        u1, u2 = u.astype(np.float32), np.roll(u, n // 3).astype(np.float32)
+        d = run("sample", lambda a, b, c, x: self.impl.sample(a, b, c, xp=x), array(u1), array(u2), vec(wi))
+        want = _stacked(self._call("sample", self.impl.sample, u1.astype(float), u2.astype(float), vec3(wi), xp=NUMPY), n)
+        compare("sample", d, np.asarray(want, dtype=float))
+        p = run("pdf", lambda a, b, x: self.impl.pdf(a, b, xp=x), vec(wi), vec(wo))
+        want = _stacked(self._call("pdf", self.impl.pdf, vec3(wi), vec3(wo), xp=NUMPY), n)
+        compare("pdf", p, np.asarray(want, dtype=float))
+
     @property
     def lobe_width(self) -> float | None:
         """The user's ``lobe_width`` hint (rad), or None."""
@@ -272,9 +480,9 @@ class UserBRDF:
         return callable(getattr(self.impl, "sample", None))
 
     # -- calls into user code ------------------------------------------------------------------
-    def _call(self, what: str, fn: Callable[..., Any], *args: Any) -> Any:
+    def _call(self, what: str, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
         try:
-            return fn(*args)
+            return fn(*args, **kwargs)
         except Exception as exc:  # noqa: BLE001 - a user's code: any failure is their error
             raise LightlabError(
                 f"{self.name}: {what} raised {type(exc).__name__}: {_one_line(exc)}{_user_location(exc, self.files)}"
@@ -310,9 +518,16 @@ class UserBRDF:
         for start in range(0, idx.size, CALL_BATCH):
             sel = idx[start:start + CALL_BATCH]
             a, b = wi[sel], wo[sel]
-            f = self._checked(self._call("eval", self.impl.eval, a, b), a, b).reshape(sel.size, self.channels)
+            f = self._checked(self._eval_numpy(a, b), a, b).reshape(sel.size, self.channels)
             out[sel] = f if dt == np.float64 else as_float_array(f, dt)
         return out
+
+    def _eval_numpy(self, wi: np.ndarray, wo: np.ndarray) -> Any:
+        """The user's ``eval`` on (N, 3) pairs, unchecked: a portable one with Vec3 and ``xp`` =
+        numpy, its result stacked like a numpy-only one's ((N,) or (N, 3))."""
+        if self.takes_xp:
+            return _stacked(self._call("eval", self.impl.eval, vec3(wi), vec3(wo), xp=NUMPY), wi.shape[0])
+        return self._call("eval", self.impl.eval, wi, wo)
 
     def _checked(self, out: Any, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
         n = wi.shape[0]
@@ -335,17 +550,21 @@ class UserBRDF:
             )
         return arr
 
-    def eval(self, wi: Any, wo: Any) -> np.ndarray:
+    def eval(self, wi: Any, wo: Any, dtype: Any = np.float64) -> np.ndarray:
         """f(wi, wo) in 1/sr as (..., 3) (grey values repeated), 0 on or below the horizon.
 
         Parameters
         ----------
         wi, wo
             Unit directions (..., 3) in the local frame, broadcast against each other.
+        dtype
+            ``np.float64`` (default) or ``np.float32`` (the renderer's float32 mode): the precision
+            the user's code is handed and f is returned in.
         """
-        wi, wo = np.broadcast_arrays(np.asarray(wi, dtype=float), np.asarray(wo, dtype=float))
+        dt = float_dtype(dtype)
+        wi, wo = np.broadcast_arrays(np.asarray(wi, dtype=dt), np.asarray(wo, dtype=dt))
         shape = wi.shape[:-1]
-        f = self.eval_channels(wi.reshape(-1, 3), wo.reshape(-1, 3))
+        f = self.eval_channels(wi.reshape(-1, 3), wo.reshape(-1, 3), dtype=dt)
         return np.broadcast_to(f, (f.shape[0], 3)).reshape(shape + (3,)).copy()
 
     def eval_grey(self, wi: Any, wo: Any) -> np.ndarray:
@@ -364,7 +583,11 @@ class UserBRDF:
         if not self.has_sample:
             return None
         wi = np.asarray(wi, dtype=float)
-        out = self._call("sample", self.impl.sample, np.asarray(u1, float), np.asarray(u2, float), wi)
+        u1, u2 = np.asarray(u1, float), np.asarray(u2, float)
+        if takes_xp(self.impl.sample):  # portable: Vec3 in, a Vec3 (or three components) out
+            out = _stacked(self._call("sample", self.impl.sample, u1, u2, vec3(wi), xp=NUMPY), wi.shape[0])
+            return self._directions("sample", out, wi.shape[0], wi)
+        out = self._call("sample", self.impl.sample, u1, u2, wi)
         if isinstance(out, tuple):  # (wo, pdf) or (wo, weight, ...): the direction comes first
             out = out[0]
         return self._directions("sample", out, wi.shape[0], wi)
@@ -374,7 +597,7 @@ def _measure_channels(name: str, obj: Any, files: tuple[str, ...]) -> int:
     """Call the validation probe once and learn the number of channels (1 or 3)."""
     wi, wo = _probe_pairs(PROBE_PAIRS)
     probe = UserBRDF(name=name, params={}, impl=obj, channels=3, files=files)
-    out = probe._call("eval", obj.eval, wi.copy(), wo.copy())
+    out = probe._eval_numpy(wi.copy(), wo.copy())
     try:
         arr = np.asarray(out, dtype=float)
     except (TypeError, ValueError):
@@ -519,7 +742,8 @@ def _import_module(spec: str, target: str) -> Any:
         raise LightlabError(f"{spec}: importing {target} failed: {type(exc).__name__}: {_one_line(exc)}") from None
 
 
-def load_brdf(spec: str, params: Mapping[str, Any] | None = None, *, time_limit_s: float | None = DEFAULT_TIME_LIMIT_S) -> Any:
+def load_brdf(spec: str, params: Mapping[str, Any] | None = None, *, time_limit_s: float | None = DEFAULT_TIME_LIMIT_S,
+              base: str | Path | None = None) -> Any:
     """A BRDF by name: a built-in (:data:`lightlab.physics.brdfs.BRDFS`) or a user class.
 
     Parameters
@@ -532,6 +756,9 @@ def load_brdf(spec: str, params: Mapping[str, Any] | None = None, *, time_limit_
         :func:`parse_value`: floats, ``r,g,b`` triples, else text) or as Python values.
     time_limit_s
         For user classes: the timing probe's limit (s) for an energy analysis; None skips it.
+    base
+        The folder a relative ``path/to/file.py`` is found in (a scene file's folder); default the
+        current folder. The BRDF keeps ``spec`` as written for its name.
 
     Returns
     -------
@@ -569,6 +796,8 @@ def load_brdf(spec: str, params: Mapping[str, Any] | None = None, *, time_limit_
             "or package.module:ClassName)"
         )
     is_file = target.endswith(".py") or "/" in target or "\\" in target
+    if is_file and base is not None and not Path(target).is_absolute():
+        target = str(Path(base) / target)
     module = _import_file(spec, target) if is_file else _import_module(spec, target)
     cls = getattr(module, clsname, None)
     if cls is None:
