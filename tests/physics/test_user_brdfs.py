@@ -218,7 +218,9 @@ class TestTestingHelpers:
         with pytest.raises(AssertionError) as exc:
             assert_energy_conserving(b)
         msg = str(exc.value)
-        assert msg.startswith(f"{LOBES}:ScaledModifiedPhong gains energy: directional albedo 1.05 at theta_i = 0 deg exceeds 1 by 0.05 ")
+        # the class and its parameters first, then where it came from (issue 16)
+        assert msg.startswith(f"ScaledModifiedPhong(scale=1.05) from {LOBES}:ScaledModifiedPhong gains energy: "
+                              "directional albedo 1.05 at theta_i = 0 deg exceeds 1 by 0.05 ")
         with pytest.raises(AssertionError, match=r"gains energy: directional albedo 1\.2 at theta_i = 85 deg exceeds 1 by 0\.2 "):
             assert_energy_conserving(load_brdf(spec(LOBES, "GrazingGain"), {}))
 
@@ -236,7 +238,7 @@ class TestTestingHelpers:
         with pytest.raises(AssertionError) as exc:
             assert_reciprocal(spec(LOBES, "NonReciprocal"))
         msg = str(exc.value)
-        assert msg.startswith(f"{LOBES}:NonReciprocal is not reciprocal: |f(wi, wo) - f(wo, wi)| / max(f) = 0.665 > tolerance 1e-09 at wi = (theta ")
+        assert msg.startswith(f"NonReciprocal() from {LOBES}:NonReciprocal is not reciprocal: |f(wi, wo) - f(wo, wi)| / max(f) = 0.665 > tolerance 1e-09 at wi = (theta ")
         assert "theta 3.58" in msg and "theta 89.88" in msg
 
     def test_positive(self):
@@ -244,7 +246,7 @@ class TestTestingHelpers:
         with pytest.raises(AssertionError) as exc:
             assert_positive(spec(LOBES, "NegativeDip"))
         msg = str(exc.value)
-        assert msg.startswith(f"{LOBES}:NegativeDip is negative: f = -0.157912 1/sr at wi = (theta ")
+        assert msg.startswith(f"NegativeDip() from {LOBES}:NegativeDip is negative: f = -0.157912 1/sr at wi = (theta ")
         assert "wo = (theta 89.88" in msg
 
 

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import pytest
 
+import lightlab
+
 from lightlab.physics.brdfs import Beckmann, Lambert, Phong
 from lightlab.errors import EXIT_BAD_INPUT, LightlabError
 from lightlab.physics.lights import AmbientLight, DirectionalLight, MitsubaProfile, PointLight, SpotLight
@@ -171,7 +173,9 @@ def _run_module(args: list[str], workdir: Path, monkeypatch, capsys) -> tuple[in
     monkeypatch.setattr(sys, "argv", ["lightlab", *args])
     capsys.readouterr()
     with pytest.raises(SystemExit) as info:
-        runpy.run_module("lightlab", run_name="__main__", alter_sys=True)
+        # run_path, not run_module: lightlab's pytest plugin (entry point pytest11) makes pytest mark the
+        # lightlab package for assertion rewriting, and the rewriting loader has no get_code for runpy
+        runpy.run_path(str(Path(lightlab.__file__).with_name("__main__.py")), run_name="__main__")
     out, err = capsys.readouterr()
     return info.value.code, out, err, _written(workdir)
 
