@@ -294,7 +294,7 @@ def _pairs_of_calls():
             np.ones((64, 3), dtype=dt), np.linspace(0.0, 5.0, 64).astype(dt)),
     }
     for name in BRDFS:
-        params = {"alpha": 0.2} if name == "beckmann" else {} if name == "lambert" else {"exponent": 30.0}
+        params = {"alpha": 0.2} if name in ("beckmann", "ggx") else {} if name == "lambert" else {"exponent": 30.0}
         brdf = make_brdf(name, kd=0.2, **({"ks": 0.5} if name != "lambert" else {}), **params)
         calls[f"BRDF {name}"] = lambda dt, b=brdf: b.eval(up, up[::-1], dtype=dt)
     return calls
@@ -331,6 +331,12 @@ EXTREME_BRDFS = [
     ("normalized-blinn-phong", {"exponent": 1e300}), ("blinn-phong-exact", {"exponent": 1e300}),
     ("blinn-phong-exact", {"exponent": 0.0}), ("beckmann", {"alpha": 1e-25}), ("beckmann", {"alpha": 1e-3}),
     ("beckmann", {"alpha": 1e30}), ("lambert", {}),
+    ("ggx", {"alpha": 1e-25}), ("ggx", {"alpha": 1e-3}), ("ggx", {"alpha": 1e30}),
+    ("ggx", {"alpha": 1e-25, "masking": "height-correlated"}), ("ggx", {"alpha": 1e-3, "masking": "height-correlated"}),
+    ("ggx", {"alpha": 1e30, "masking": "height-correlated"}),
+    ("ggx", {"alpha": 1e-3, "fresnel": "schlick", "f0": 0.0}),
+    ("ggx", {"alpha": 0.3, "fresnel": "conductor", "eta": (0.2, 0.4, 1.5), "k": (3.0, 2.5, 1.9)}),
+    ("beckmann", {"alpha": 1e-3, "fresnel": "conductor", "eta": 0.05, "k": 4.0}),
 ]
 
 

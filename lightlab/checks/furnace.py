@@ -4,7 +4,9 @@ The white-furnace check
 
 Mitsuba's white-furnace radiance of a BRDF (:func:`lightlab.mitsuba_bridge.furnace.furnace_radiance`)
 at each viewing angle against lightlab's directional albedo (:mod:`lightlab.checks.energy.engine`),
-by a z-test with Mitsuba's per-sample variance.
+by a z-test with Mitsuba's per-sample variance. Mitsuba's value is the luminance Y of the sky's
+reflection, so an RGB albedo enters as its Y too (Mitsuba's sRGB -> XYZ row, which sums to 1: a grey
+albedo is its own Y).
 
 - :func:`white_furnace`, :class:`FurnaceRow`.
 """
@@ -19,6 +21,7 @@ import numpy as np
 from lightlab.checks.energy.engine import directional_albedo
 from lightlab.mitsuba_bridge.furnace import furnace_radiance
 from lightlab.physics.arrays import FLOAT64_MAX
+from lightlab.physics.colour import SRGB_TO_XYZ
 
 __all__ = ["FurnaceRow", "white_furnace"]
 
@@ -53,7 +56,7 @@ def white_furnace(brdf, angles_deg=(0.0, 30.0, 60.0, 80.0), spp: int = 65536, z_
         value, se = furnace_radiance(brdf, t, spp, variant)
         # the view direction in the point's local frame makes the angle t with the normal
         albedo, _ = directional_albedo(brdf, t)
-        a = float(np.max(albedo)) if np.ndim(albedo) else float(albedo)
+        a = float(np.asarray(albedo, dtype=float) @ SRGB_TO_XYZ[1]) if np.ndim(albedo) else float(albedo)
         # z of the difference; a zero standard error (no variance, value 0) leaves it unbounded unless
         # the difference is 0 too: capped at the largest float with the difference's sign (lightlab
         # writes no inf, lightlab.results), 0 only for no difference

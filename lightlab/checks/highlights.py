@@ -92,7 +92,8 @@ TRUTH = ("the mirror point of each lobe (plane: the eye reflected across it; sph
          "Walter 2007); pixel values by quadrature of that closed form; all written in the check")
 
 LOBE_NAMES = ("phong", "modified-phong", "blinn-phong", "normalized-blinn-phong", "blinn-phong-exact", "beckmann")
-"""The BRDFs whose highlight this check locates (lightlab's names)."""
+"""The BRDFs whose highlight this check locates (lightlab's names; beckmann with F = 1 only: a surface
+with a Fresnel term is listed as skipped)."""
 
 RADIANCE_RTOL = 1e-12
 """Relative error allowed between lightlab's radiance at a mirror (or flank) point and the closed
@@ -664,6 +665,9 @@ def _cases(scene: Scene) -> tuple[list[_Case], list[dict]]:
                     continue
                 row = {"camera": camera.name, "shape": s.name, "brdf": s.bsdf.name, "light": li,
                        "exponent": getattr(s.bsdf, "exponent", None), "alpha": getattr(s.bsdf, "alpha", None)}
+                if getattr(s.bsdf, "fresnel", "none") != "none":
+                    skipped.append({**row, "skipped": f"a Fresnel term ({s.bsdf.fresnel}): the closed forms here have F = 1"})
+                    continue
                 p, why, iterations = _mirror(scene, s, light, eye)
                 if p is None:
                     skipped.append({**row, "skipped": why})

@@ -32,7 +32,7 @@ Every case is one dict (:func:`run_stability`)::
   float. The result is JSON-ready.
 
 Groups: ``exponents`` (pow of a cosine near 1, Blinn-Phong normalisations up to m = 1e300,
-Beckmann D and G1), ``geometry`` (grazing and degenerate directions for every BRDF, tiny normals,
+Beckmann D and G1, GGX D, Lambda and G1, the Fresnel terms), ``geometry`` (grazing and degenerate directions for every BRDF, tiny normals,
 point lights at 1e-8 and 1e8 m, the spot cutoff, disk lights of radius -> 0 and -> infinity),
 ``magnitudes`` (intensities 1e-30, 1e30, a denormal, overflow), ``accumulation`` (Mitsuba's
 float32 film at up to 1M samples in one pass), ``huge_planes`` (float32 hit points on a
@@ -73,6 +73,10 @@ References
 ----------
 - F. Giesen, "Derivation of Phong and Blinn-Phong BRDF normalization factors", 2009.
 - B. Walter et al., "Microfacet models for refraction through rough surfaces", EGSR 2007.
+- E. Heitz, "Understanding the Masking-Shadowing Function in Microfacet-Based BRDFs", JCGT 3(2), 2014
+  (GGX Lambda, separable and height-correlated G2).
+- C. Schlick, "An inexpensive BRDF model for physically-based rendering", CGF 13(3), 1994; the exact
+  conductor Fresnel term as pbrt-v4's FrComplex (complex arithmetic).
 - N. J. Higham, *Accuracy and Stability of Numerical Algorithms*, 2nd ed., SIAM 2002 (ulp
   error bounds, conditioning).
 - IEEE 754-2008 (binary32: largest 3.4e38, smallest normal 1.18e-38; binary64: 1.8e308, 2.2e-308).
@@ -98,6 +102,8 @@ from lightlab.physics.brdfs import BRDFS, make_brdf
 from lightlab.physics.brdfs.base import pow_cosine
 from lightlab.physics.brdfs.beckmann import beckmann_D, smith_g1_walter
 from lightlab.physics.brdfs.blinn_phong import normalisation_exact, normalisation_rtr
+from lightlab.physics.brdfs.fresnel import fresnel_conductor, fresnel_schlick
+from lightlab.physics.brdfs.ggx import ggx_D, smith_g1_ggx, smith_lambda_ggx
 from lightlab.physics.brdfs.user import UserBRDF
 from lightlab.physics.illumination import phong_illumination
 from lightlab.physics.lights import AmbientLight, DirectionalLight, MitsubaProfile, PointLight, SpotLight
@@ -375,12 +381,18 @@ def truth_brdf(brdf: Any, wi: Any, wo: Any) -> Any:
             C = {"blinn-phong": 1, "normalized-blinn-phong": truth_normalisation_rtr(brdf.exponent),
                  "blinn-phong-exact": truth_normalisation_exact(brdf.exponent)}[name]
             return f + ks * C * lobe
-        if name == "beckmann":
-            al = brdf.alpha
+        if name in ("beckmann", "ggx"):
+            al = _mp(brdf.alpha)
             tan2 = (s[0] ** 2 + s[1] ** 2) / s[2] ** 2
-            D = _beckmann_D_mp(tan2, _mp(al))
-            G = _g1_mp(a[2], _mp(al)) * _g1_mp(b[2], _mp(al))
-            return f + ks * D * G / (4 * a[2] * b[2])
+            F = _fresnel_mp(brdf, sum(x * y for x, y in zip(a, s)) / ns)  # at wi.h
+            if name == "beckmann":
+                D = _beckmann_D_mp(tan2, al)
+                G = _g1_mp(a[2], al) * _g1_mp(b[2], al)
+            else:
+                D = _ggx_D_mp(tan2, al)
+                li, lo = _lambda_ggx_mp(a[2], al), _lambda_ggx_mp(b[2], al)
+                G = 1 / ((1 + li) * (1 + lo)) if brdf.masking == "separable" else 1 / (1 + li + lo)
+            return f + ks * F * D * G / (4 * a[2] * b[2])
         raise ValueError(f"no mpmath truth for BRDF {name!r}")
 
 
@@ -395,6 +407,56 @@ def _g1_mp(C: Any, al: Any) -> Any:
         return mpmath.mpf(1)
     a = C / (al * s)
     return (mpmath.mpf(3.535) * a + mpmath.mpf(2.181) * a**2) / (1 + mpmath.mpf(2.276) * a + mpmath.mpf(2.577) * a**2)
+
+
+def truth_ggx_D(cos2: float, sin2: float, alpha: float) -> Any:
+    """GGX D = alpha^2 / (pi cos^4 (alpha^2 + tan^2)^2) in mpmath (Walter 2007, eq. 33) at the half
+    vector whose tan^2 is sin2 / cos2 (the float inputs, exactly)."""
+    with mpmath.workdps(MP_DIGITS):
+        return _ggx_D_mp(_mp(sin2) / _mp(cos2), _mp(alpha))
+
+
+def truth_lambda_ggx(c: float, alpha: float) -> Any:
+    """GGX Smith Lambda = (-1 + sqrt(1 + alpha^2 tan^2)) / 2 in mpmath (Heitz 2014)."""
+    with mpmath.workdps(MP_DIGITS):
+        return _lambda_ggx_mp(_mp(c), _mp(alpha))
+
+
+def truth_fresnel_conductor(c: float, eta: float, k: float) -> Any:
+    """Unpolarised conductor Fresnel reflectance in mpmath's complex arithmetic, as pbrt-v4's FrComplex:
+    n = eta + i k, cos_t = sqrt(1 - sin^2 / n^2), r_par = (n c - cos_t) / (n c + cos_t),
+    r_perp = (c - n cos_t) / (c + n cos_t), F = (|r_par|^2 + |r_perp|^2) / 2."""
+    with mpmath.workdps(MP_DIGITS):
+        return _conductor_mp(_mp(c), _mp(eta), _mp(k))
+
+
+def _ggx_D_mp(tan2: Any, a: Any) -> Any:
+    cos2 = 1 / (1 + tan2)
+    return a**2 / (mpmath.pi * cos2**2 * (a**2 + tan2) ** 2)
+
+
+def _lambda_ggx_mp(C: Any, a: Any) -> Any:
+    if C <= 0:
+        return mpmath.inf
+    return (-1 + mpmath.sqrt(1 + a**2 * (1 - C * C) / (C * C))) / 2
+
+
+def _conductor_mp(C: Any, eta: Any, k: Any) -> Any:
+    n = mpmath.mpc(eta, k)
+    cos_t = mpmath.sqrt(1 - (1 - C * C) / n**2)
+    r_par = (n * C - cos_t) / (n * C + cos_t)
+    r_perp = (C - n * cos_t) / (C + n * cos_t)
+    return (abs(r_par) ** 2 + abs(r_perp) ** 2) / 2
+
+
+def _fresnel_mp(brdf: Any, C: Any) -> Any:
+    """F (channel G) of a microfacet BRDF at wi.h = C, in mpmath."""
+    if brdf.fresnel == "schlick":
+        f0 = _mp(brdf.f0[1])
+        return f0 + (1 - f0) * (1 - C) ** 5
+    if brdf.fresnel == "conductor":
+        return _conductor_mp(C, _mp(brdf.eta[1]), _mp(brdf.k[1]))
+    return mpmath.mpf(1)
 
 
 def truth_inverse_square(I: float, light: Any, x: Any) -> Any:
@@ -418,8 +480,9 @@ def _direction_at(t: float) -> tuple[float, float, float]:
 
 
 def _exponent_cases() -> list[dict]:
-    """The ``exponents`` group: the Phong family's lobes and normalisations, then Beckmann's D and G1."""
-    return _phong_exponent_cases() + _beckmann_cases()
+    """The ``exponents`` group: the Phong family's lobes and normalisations, Beckmann's D and G1, GGX's
+    D, Lambda and G1, the Fresnel terms."""
+    return _phong_exponent_cases() + _beckmann_cases() + _ggx_cases() + _fresnel_cases()
 
 
 def _phong_exponent_cases() -> list[dict]:
@@ -478,6 +541,70 @@ def _beckmann_cases() -> list[dict]:
     return out
 
 
+def _ggx_cases() -> list[dict]:
+    """GGX D at and near its peak, in its tail and at a grazing half vector, Lambda and G1 at grazing and
+    at small alpha tan theta, and f at the mirror direction, for alpha = 1e-4 .. 1 (group ``exponents``)."""
+    out = []
+    g = "exponents"
+    for alpha in (1e-4, 1e-3, 1.0):
+        for label, x in (("peak", 0.0), ("near peak tan=alpha/2", 0.25), ("tail tan^2=20 alpha^2", 20.0)):
+            tan2 = x * alpha * alpha
+            # cos^2 = 1 / (1 + tan^2), sin^2 = tan^2 / (1 + tan^2): the floats lightlab is handed
+            cos2, sin2 = 1.0 / (1.0 + tan2), tan2 / (1.0 + tan2)
+            v = float(ggx_D(np.array(cos2), np.array(sin2), alpha))
+            out.append(_case(g, f"ggx D alpha={alpha:g} {label}", "GGX D(h)", v, truth_ggx_D(cos2, sin2, alpha), TOL_ULP))
+        # a grazing half vector: D -> alpha^2 / pi, finite (a heavy tail, unlike Beckmann's)
+        c = 1e-8
+        v = float(ggx_D(np.array(c * c), np.array(1.0 - c * c), alpha))
+        out.append(_case(g, f"ggx D alpha={alpha:g} cos(h)=1e-8", "GGX D(h)", v, truth_ggx_D(c * c, 1.0 - c * c, alpha),
+                         TOL_ULP,
+                         finding="alpha cos^2 + sin^2 / alpha: no tan^2 = 1e16 and no cos^4 = 1e-32 formed"))
+        for cl in (0.5, 1e-4, 1e-8):
+            lam = float(smith_lambda_ggx(np.array(cl), alpha))
+            tr = truth_lambda_ggx(cl, alpha)
+            x2 = alpha * alpha * (1.0 - cl * cl) / (cl * cl)
+            naive = (-1.0 + math.sqrt(1.0 + x2)) / 2.0
+            err = rel_error(naive, tr)
+            note = (f"alpha^2 tan^2 = {x2:.2g}: the textbook (-1 + sqrt(1 + alpha^2 tan^2)) / 2 errs by {err:.2g} "
+                    "here; lightlab's alpha^2 sin^2 / (2 c (c + q)) has no cancellation") if err > TOL_ULP else ""
+            out.append(_case(g, f"ggx Lambda alpha={alpha:g} cos={cl:g}", "GGX Smith Lambda", lam, tr, TOL_ULP,
+                             finding=note))
+            with mpmath.workdps(MP_DIGITS):
+                g1 = 1 / (1 + tr)
+            out.append(_case(g, f"ggx G1 alpha={alpha:g} cos={cl:g}", "GGX Smith G1 = 1 / (1 + Lambda)",
+                             float(smith_g1_ggx(np.array(cl), alpha)), g1, TOL_ULP))
+        # f at the mirror direction (h = n exactly: D at its peak 1 / (pi alpha^2)), both maskings
+        wi, wo = (0.6, 0.0, 0.8), (-0.6, 0.0, 0.8)
+        for masking in ("separable", "height-correlated"):
+            brdf = make_brdf("ggx", kd=0.0, ks=1.0, alpha=alpha, masking=masking)
+            out.append(_case(g, f"ggx {masking} alpha={alpha:g} mirror theta=36.87deg", "f (1/sr) via eval",
+                             float(brdf.eval_grey(wi, wo)), truth_brdf(brdf, wi, wo), TOL_GEOMETRY))
+    return out
+
+
+FRESNEL_CONDUCTORS = ((0.2, 3.0, "gold-like"), (0.05, 4.0, "silver-like"), (1.5, 0.0, "dielectric eta=1.5"))
+"""(eta, k, label) of the conductor Fresnel cases (one channel each)."""
+
+
+def _fresnel_cases() -> list[dict]:
+    """The conductor and Schlick Fresnel terms at normal, oblique and grazing incidence on the microfacet
+    (cos = wi.h = 1 .. 1e-8), against pbrt-v4's complex FrComplex in mpmath (group ``exponents``)."""
+    out = []
+    g = "exponents"
+    for eta, k, label in FRESNEL_CONDUCTORS:
+        for c in (1.0, 0.5, 1e-4, 1e-8):
+            v = float(fresnel_conductor(np.array(c), eta, k))
+            out.append(_case(g, f"fresnel conductor {label} cos={c:g}", "exact conductor Fresnel F (unpolarised)", v,
+                             truth_fresnel_conductor(c, eta, k), TOL_ULP,
+                             finding="Moeller's real form as sums of squares: no cancellation" if c == 1e-8 else ""))
+    for c in (1.0, 0.5, 1e-8):
+        with mpmath.workdps(MP_DIGITS):
+            tr = _mp(0.04) + (1 - _mp(0.04)) * (1 - _mp(c)) ** 5
+        out.append(_case(g, f"fresnel schlick f0=0.04 cos={c:g}", "Schlick F = f0 + (1 - f0)(1 - cos)^5",
+                         float(fresnel_schlick(np.array(c), 0.04)), tr, TOL_ULP))
+    return out
+
+
 _GRAZING_BRDFS = (
     ("lambert", {"kd": 0.5}),
     ("phong", {"kd": 0.2, "ks": 0.5, "exponent": 100.0}),
@@ -486,6 +613,8 @@ _GRAZING_BRDFS = (
     ("normalized-blinn-phong", {"kd": 0.2, "ks": 0.5, "exponent": 100.0}),
     ("blinn-phong-exact", {"kd": 0.2, "ks": 0.5, "exponent": 100.0}),
     ("beckmann", {"kd": 0.2, "ks": 0.5, "alpha": 0.3}),
+    ("ggx", {"kd": 0.2, "ks": 0.5, "alpha": 0.3, "masking": "height-correlated", "fresnel": "conductor", "eta": 0.2,
+             "k": 3.0}),
 )
 
 TOL_GEOMETRY = 1e-12
@@ -942,6 +1071,7 @@ def _f32_albedo_cases(families: tuple[str, ...] | None = None) -> list[dict]:
              mpmath.mpf(16) * (mpmath.power(2, -4) + 8) / (10 * 12), "(m+8)(2^(-m/2)+m)/((m+2)(m+4))"),
             ("beckmann", {"kd": 0.0, "alpha": 0.05}, 0.0, 1 - mpmath.exp(-1 / mpmath.mpf(0.05) ** 2), "1 - exp(-1/alpha^2)"),
             ("beckmann", {"kd": 0.0, "alpha": 0.05}, 30.0, mpmath.mpf(1), "1 (int D (wi.h) d omega_h = cos theta_i)"),
+            ("ggx", {"kd": 0.0, "alpha": 1.0}, 0.0, 1 - mpmath.log(2), "1 - ln 2 (alpha = 1: D = 1 / pi)"),
         ]
     for name, params, deg, tr, formula in table:
         if families is not None and name not in families:
@@ -1384,6 +1514,11 @@ CASE_SETS: dict[str, CaseSet] = {
                                lambda fam, spp: _phong_exponent_cases()),
     "Beckmann D and G1": CaseSet("Beckmann D near its peak, in its tail and at a grazing half vector, Walter's G1, "
                                  "alpha = 1e-4 .. 1", "float64", lambda fam, spp: _beckmann_cases()),
+    "GGX D and Lambda": CaseSet("GGX D at its peak, in its tail and at a grazing half vector, Smith Lambda and G1 at "
+                                "grazing and at small alpha tan theta, f at the mirror direction, alpha = 1e-4 .. 1",
+                                "float64", lambda fam, spp: _ggx_cases()),
+    "Fresnel terms": CaseSet("the exact conductor and Schlick Fresnel terms at cos = 1 .. 1e-8", "float64",
+                             lambda fam, spp: _fresnel_cases()),
     "grazing BRDFs": CaseSet("each BRDF family at grazing, horizon, mirror and retro-reflection directions", "float64",
                              lambda fam, spp: _brdf_grazing_cases(fam), per_brdf=True),
     "tiny normals": CaseSet("normals of length 1e-30, 1e-200 and 0 in the illumination model", "float64",
@@ -1455,7 +1590,10 @@ FEATURE_CASES: dict[str, tuple[str, ...]] = {
     brdf_feature("normalized-blinn-phong"): _PHONG_FLOAT64 + _PHONG_FLOAT32 + ("float32 albedo",),
     brdf_feature("blinn-phong-exact"): _PHONG_FLOAT64 + _PHONG_FLOAT32 + ("float32 Blinn-Phong lobes",
                                                                            "float32 albedo"),
-    brdf_feature("beckmann"): ("Beckmann D and G1", "grazing BRDFs", "float32 grazing BRDFs", "float32 albedo"),
+    brdf_feature("beckmann"): ("Beckmann D and G1", "Fresnel terms", "grazing BRDFs", "float32 grazing BRDFs",
+                               "float32 albedo"),
+    brdf_feature("ggx"): ("GGX D and Lambda", "Fresnel terms", "grazing BRDFs", "float32 grazing BRDFs",
+                          "float32 albedo"),
     "point light": ("point light distances", "point light magnitudes", "float32 point lights", "Mitsuba point lights"),
     "spot light": ("spot cutoff", "Mitsuba spot cutoff"),
     "directional light": ("float32 cosine law", "Mitsuba grazing directional light"),
@@ -1474,7 +1612,8 @@ report of given scenes runs the sets of its features (:func:`scene_features`), t
 every set. Features:
 
 - ``"<family> BRDF"`` (:func:`brdf_feature`): a surface with that BRDF. The Phong family (phong,
-  modified-phong and the three Blinn-Phongs) selects the exponent cases, Beckmann its D and G1;
+  modified-phong and the three Blinn-Phongs) selects the exponent cases, Beckmann its D and G1, GGX
+  its D, Lambda and G1, both microfacet families the Fresnel terms;
   every family its own grazing rows (``per_brdf`` sets) and, in float32, its albedo rows.
 - ``"point light"``, ``"spot light"``, ``"directional light"``, ``"disk area light"``,
   ``"rectangle area light"``, ``"sphere area light"``, ``"ambient light"``: a light of that kind.

@@ -27,6 +27,12 @@ exponential fog        ``homogeneous`` absorbing medium (albedo 0, sigma_t = den
 lambert                ``diffuse``
 beckmann (kd = 0)      ``roughconductor``, material "none", distribution beckmann (an independent
                        implementation: a true cross-check of lightlab's formula)
+ggx (kd = 0,           ``roughconductor``, distribution ggx (Mitsuba's G is the separable Smith
+separable masking)     G1(wi) G1(wo))
+  fresnel "none"       material "none" (F = 1)
+  fresnel "conductor"  ``eta``, ``k`` (Mitsuba's exact fresnel_conductor at wi.h), also for beckmann
+Schlick Fresnel,       the Python plugin (Mitsuba has no counterpart)
+height-correlated ggx
 Phong family, others   the Python plugin of :mod:`lightlab.mitsuba_bridge.plugin`
 rectangle / disk       ``rectangle`` / ``disk`` with a to_world mapping local z to the normal
 sphere                 ``sphere``
@@ -52,6 +58,7 @@ from lightlab.errors import LightlabError
 from lightlab.mitsuba_bridge.plugin import bsdf_object
 from lightlab.physics.brdfs import BRDF
 from lightlab.physics.brdfs.beckmann import Beckmann
+from lightlab.physics.brdfs.ggx import GGX
 from lightlab.physics.brdfs.lambert import Lambert
 from lightlab.physics.brdfs.user import UserBRDF
 from lightlab.physics.fog import ExponentialFog, LinearFog
@@ -110,9 +117,35 @@ def _matrix(columns: tuple[np.ndarray, np.ndarray, np.ndarray], origin: Any) -> 
     return [[x[0], y[0], z[0], o[0]], [x[1], y[1], z[1], o[1]], [x[2], y[2], z[2], o[2]], [0.0, 0.0, 0.0, 1.0]]
 
 
+def _native_microfacet(brdf: Any) -> bool:
+    """Whether Mitsuba's ``roughconductor`` is this microfacet BRDF's lobe: F = 1 or the exact conductor
+    Fresnel term, and (GGX) the separable Smith masking roughconductor uses."""
+    return brdf.fresnel in ("none", "conductor") and getattr(brdf, "masking", "separable") == "separable"
+
+
+def _roughconductor(brdf: Any, ks: dict, spectral: bool) -> dict:
+    """``roughconductor`` with the BRDF's distribution and Fresnel term, ``specular_reflectance`` = ks."""
+    d = {"type": "roughconductor", "distribution": brdf.name, "alpha": float(brdf.alpha), "sample_visible": True,
+         "specular_reflectance": ks}
+    if brdf.fresnel == "none":
+        return {"type": "roughconductor", "material": "none", **{k: v for k, v in d.items() if k != "type"}}
+    for attr in ("eta", "k"):
+        value = getattr(brdf, attr)
+        if spectral and len(set(value)) != 1:
+            raise Untranslatable(f"an RGB {attr} {list(value)} in a spectral scene: Mitsuba's spectral variant needs "
+                                 "it as a spectrum (give a grey value)")
+        d[attr] = {"type": "uniform", "value": float(value[0])} if spectral else _rgb(value)
+    return d
+
+
+def _chromatic_fresnel(brdf: Any) -> bool:
+    """A microfacet BRDF whose Fresnel parameters differ between R, G and B (a chromatic lobe)."""
+    return any(v is not None and len(set(v)) != 1 for v in (getattr(brdf, a, None) for a in ("f0", "eta", "k")))
+
+
 def mitsuba_bsdf(mi: Any, brdf: BRDF, scene: Scene | None = None, index: int = -1) -> Any:
-    """The Mitsuba BSDF of a lightlab BRDF: ``diffuse`` for Lambert, ``roughconductor`` for Beckmann with
-    kd = 0, lightlab's plugin (:mod:`lightlab.mitsuba_bridge.plugin`) for the rest; the colours of a
+    """The Mitsuba BSDF of a lightlab BRDF: ``diffuse`` for Lambert, ``roughconductor`` for Beckmann and
+    GGX with kd = 0 (F = 1 or the conductor Fresnel term; GGX with separable masking), lightlab's plugin (:mod:`lightlab.mitsuba_bridge.plugin`) for the rest; the colours of a
     scene's shape ``index`` as that scene gives them (spectra in spectral scenes). A portable user BRDF
     runs in the plugin too; a numpy-only one raises :class:`Untranslatable` with the reason."""
     if isinstance(brdf, UserBRDF):  # no kd or ks: the user's eval is the whole BRDF
@@ -134,12 +167,14 @@ def mitsuba_bsdf(mi: Any, brdf: BRDF, scene: Scene | None = None, index: int = -
     ks_zero = not any(brdf.ks) and not (spectral and scene.spectrum_of("shapes", index, "ks") is not None)
     if isinstance(brdf, Lambert) or (not brdf.has_lobe):
         return {"type": "diffuse", "reflectance": colour("kd")}
-    if isinstance(brdf, Beckmann) and kd_zero:
-        return {"type": "roughconductor", "material": "none", "distribution": "beckmann",
-                "alpha": float(brdf.alpha), "sample_visible": True, "specular_reflectance": colour("ks")}
+    if isinstance(brdf, (Beckmann, GGX)) and kd_zero and _native_microfacet(brdf):
+        return _roughconductor(brdf, colour("ks"), spectral)
     if ks_zero:
         return {"type": "diffuse", "reflectance": colour("kd")}
 
+    if spectral and _chromatic_fresnel(brdf):
+        raise Untranslatable("an RGB Fresnel term (f0, eta or k) in a spectral scene: the plugin evaluates the lobe "
+                             "per wavelength, where an RGB triple has no meaning (give grey values)")
     if spectral:  # the plugin evaluates kd and ks as Mitsuba spectra at the sampled wavelengths
         return bsdf_object(mi, brdf, {attr: mi.load_dict(colour(attr)) for attr in ("kd", "ks")})
     return bsdf_object(mi, brdf)

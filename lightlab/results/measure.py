@@ -65,6 +65,7 @@ ENERGY_CASES: list[tuple[str, dict]] = (
                                             "blinn-phong-exact")
        for m in (1.0, 8.0, 32.0, 128.0, 1024.0, 1e4, 1e6)]
     + [("beckmann", {"alpha": a}) for a in (1.0, 0.3, 0.1, 0.03, 0.01, 0.001)]
+    + [("ggx", {"alpha": a, "masking": m}) for m in ("separable", "height-correlated") for a in (1.0, 0.3, 0.1, 0.001)]
 )
 """Built-in BRDFs and parameters of the full energy table."""
 
@@ -84,6 +85,7 @@ FURNACE_CASES: list[tuple[str, dict]] = [
     ("blinn-phong-exact", {"exponent": 32.0}),
     ("modified-phong", {"exponent": 8.0}),
     ("beckmann", {"alpha": 0.5}),
+    ("ggx", {"alpha": 0.5}),
 ]
 """BRDFs rendered in Mitsuba's white furnace (:mod:`lightlab.mitsuba_bridge.furnace`)."""
 
@@ -130,6 +132,8 @@ def _brdf_key(name: str, params: dict) -> str:
 def _brdf_label(name: str, params: dict) -> str:
     """``"blinn-phong (kd 0.2, ks 0.5, exponent 32)"``."""
     def value(v: Any) -> str:
+        if isinstance(v, str):  # masking, fresnel
+            return v
         return f"{v:g}" if isinstance(v, (int, float)) else "[" + ", ".join(f"{x:g}" for x in v) + "]"
     return f"{name} ({', '.join(f'{k} {value(v)}' for k, v in params.items())})"
 

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from lightlab.physics.brdfs import BRDFS, make_brdf, parameter_names
+from lightlab.physics.brdfs import BRDFS, make_brdf, parameter_kind, parameter_names
 from lightlab.physics.brdfs.user import UserBRDF, load_brdf
 from lightlab.errors import LightlabError
 from lightlab.physics.fog import ExponentialFog, LinearFog
@@ -479,10 +479,15 @@ def _bsdf(r: _Reader, base: Path | None = None, hashes: list[bytes] | None = Non
     for key in allowed:
         if not r.has(key):
             continue
+        kind = parameter_kind(name, key)
         if key in ("kd", "ks"):
             params[key] = r.colour_or_spectrum(key, "reflectance" if key == "kd" else "scale")
         elif key == "alpha":
             params[key] = r.number(key, lo=0.0, lo_open=True)
+        elif isinstance(kind, tuple):  # masking, fresnel
+            params[key] = r.string(key, allowed=kind)
+        elif kind == "rgb":  # f0, eta, k: recorded like colours (a spectral scene needs them grey)
+            params[key] = r.colour(key)
         else:
             params[key] = r.number(key, lo=0.0)
     r.finish()

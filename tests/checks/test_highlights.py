@@ -203,6 +203,15 @@ def test_other_lobes_pass(name, params):
     assert all(r.passed for r in _records(recs, "lightlab")), [(r.metric, r.value, r.reason) for r in recs]
 
 
+def test_a_fresnel_term_is_skipped_not_failed():
+    """The closed forms here have F = 1: a Beckmann sphere with Schlick's term is listed as skipped
+    (with the reason), not judged against the wrong truth."""
+    recs = check_highlights(SceneRun(_sphere_scene("beckmann", ks=0.9, alpha=0.2, fresnel="schlick", f0=0.04),
+                                     with_mitsuba=False))
+    assert all(r.status.value == "not_evaluated" for r in recs), [(r.metric, r.status) for r in recs]
+    assert "Fresnel" in recs[0].reason and "F = 1" in str(recs[0].data["skipped"])
+
+
 def test_plane_highlight_and_mitsuba_not_evaluated():
     scene = Scene(
         "plane", checks=("highlights",),

@@ -416,6 +416,26 @@ def test_a_beckmann_scene_runs_the_beckmann_cases(tmp_path):
     assert {f["feature"] for f in r["selection"]["features"]} == {"lambert BRDF", "beckmann BRDF", "point light"}
 
 
+def test_a_ggx_scene_runs_the_ggx_and_fresnel_cases(tmp_path):
+    scene = lamp(tmp_path, bsdf='{ type = "ggx", ks = 0.5, alpha = 0.2, fresnel = "conductor", eta = 0.2, k = 3.0 }')
+    r = stability.run_stability(with_mitsuba=False, features=stability.scene_features([scene]))
+    names = {c["name"] for c in r["cases"]}
+    assert {"ggx D alpha=0.0001 peak", "ggx Lambda alpha=0.001 cos=1e-08", "fresnel conductor gold-like cos=1e-08",
+            "ggx l=v at cos=1e-8", "albedo ggx alpha=1 at 0 deg"} <= names
+    assert not [n for n in names if n.startswith("beckmann")]
+    sets = {s["name"]: s for s in r["selection"]["case_sets"]}
+    assert sets["GGX D and Lambda"]["selected_by"] == ["ggx BRDF"] and "Beckmann D and G1" not in sets
+    assert r["summary"]["failed"] == 0
+
+
+def test_ggx_lambda_case_shows_the_cancellation_it_avoids():
+    """At alpha = 1e-4, cos = 0.5 (alpha^2 tan^2 = 3e-8) the textbook Lambda loses ~8 digits: the case
+    says so, and lightlab's value is within 16 ulp of the 50-digit truth."""
+    (case,) = [c for c in stability._ggx_cases() if c["name"] == "ggx Lambda alpha=0.0001 cos=0.5"]
+    assert case["verdict"] == "ok" and case["lightlab_rel_error"] <= stability.TOL_ULP
+    assert "textbook" in case["finding"]
+
+
 def test_an_unknown_feature_is_refused():
     with pytest.raises(ValueError, match="unknown scene feature 'laser'"):
         stability.run_stability(with_mitsuba=False, features={"laser": ["x"]})

@@ -321,14 +321,14 @@ def golden_max(fun, lo, hi, iters=200):
 
 
 ALL_NAMES = ("lambert", "phong", "modified-phong", "blinn-phong", "normalized-blinn-phong",
-             "blinn-phong-exact", "beckmann")
+             "blinn-phong-exact", "beckmann", "ggx")
 
 
 def default_params(name):
     """A representative parameter set per BRDF (coloured, with a diffuse part)."""
     if name == "lambert":
         return {"kd": (0.2, 0.5, 0.8)}
-    if name == "beckmann":
+    if name in ("beckmann", "ggx"):  # (ggx's own formula tests: tests/physics/test_ggx.py)
         return {"kd": (0.1, 0.2, 0.0), "ks": (0.7, 0.3, 0.9), "alpha": 0.3}
     return {"kd": (0.1, 0.2, 0.0), "ks": (0.7, 0.3, 0.9), "exponent": 20.0}
 

@@ -17,7 +17,12 @@ For each distinct BRDF of the scene, two records:
    - beckmann (Walter et al. 2007, eqs. 25 and 27): at normal incidence G1(wi) = 1 and wo is the
      mirror of n about h, so rho(0) = kd + ks 2 pi int_0^{pi/4} D(theta_h) G1(2 theta_h)
      cos(theta_h) sin(theta_h) d theta_h, a 1-D integral evaluated here by Gauss-Legendre (256
-     nodes on each of 16 panels, split at G1's branch point a = 1.6; converged to ~1e-15), independent of the engine's 2-D quadrature.
+     nodes on each of 16 panels, split at G1's branch point a = 1.6; converged to ~1e-15), independent of the engine's 2-D quadrature;
+   - ggx (Walter et al. 2007, eq. 33; Heitz 2014): the same 1-D integral with the GGX D and
+     G1(2 theta_h) = 2 cos 2t / (cos 2t + sqrt(cos^2 2t + alpha^2 sin^2 2t)) (either masking: at
+     normal incidence Lambda(wi) = 0), Gauss-Legendre on panels graded geometrically towards both
+     ends (GGX's peak of width alpha at 0, G1's turn-on within ~alpha of pi/4);
+   - the microfacet BRDFs with a Fresnel term: no truth here (the verdict alone is judged).
 
    Tolerance :data:`lightlab.checks.energy.engine.ENERGY_TOLERANCE` (1e-7), the engine's own promise.
 2. **The energy verdict**: lightlab's maximum albedo over incidence, and whether it conserves
@@ -66,6 +71,22 @@ def _lobe_albedo_beckmann(alpha: float) -> float:
     return 2 * math.pi * total
 
 
+def _lobe_albedo_ggx(alpha: float) -> float:
+    """2 pi int_0^{pi/4} D(t) G1(2t) cos t sin t dt, GGX D and Smith G1 written here."""
+    x, w = np.polynomial.legendre.leggauss(64)
+    steps = [alpha * 2.0**k for k in range(-2, 64) if alpha * 2.0**k < math.pi / 8]
+    edges = np.unique([0.0, math.pi / 8, math.pi / 4] + steps + [math.pi / 4 - s for s in steps])
+    total = 0.0
+    for a, b in zip(edges[:-1], edges[1:]):
+        t = 0.5 * (b - a) * x + 0.5 * (a + b)
+        c, s = np.cos(t), np.sin(t)
+        D = alpha**2 / (math.pi * (alpha**2 * c * c + s * s) ** 2)  # alpha^2 / (pi cos^4 (alpha^2 + tan^2)^2)
+        c2, s2 = np.cos(2 * t), np.sin(2 * t)
+        G1 = 2 * c2 / (c2 + np.sqrt(c2 * c2 + alpha**2 * s2 * s2))
+        total += 0.5 * (b - a) * float(np.sum(w * D * G1 * c * s))
+    return 2 * math.pi * total
+
+
 def albedo_normal_incidence(brdf) -> np.ndarray | None:
     """rho(0) per RGB channel from the closed forms above, or None for a BRDF without one.
 
@@ -76,6 +97,8 @@ def albedo_normal_incidence(brdf) -> np.ndarray | None:
     1.075
     >>> round(float(albedo_normal_incidence(make_brdf("phong", exponent=2.0, ks=0.5))[1]), 12)  # 0.5 * 2 pi / 4
     0.785398163397
+    >>> round(float(albedo_normal_incidence(make_brdf("ggx", alpha=1.0))[1]), 12)  # 1 - ln 2
+    0.30685281944
     """
     name = getattr(brdf, "name", None)
     m = getattr(brdf, "exponent", None)
@@ -87,8 +110,9 @@ def albedo_normal_incidence(brdf) -> np.ndarray | None:
         "blinn-phong-exact": lambda: 1.0,
         "normalized-blinn-phong": lambda: (m + 8) * (2 ** (-m / 2) + m) / ((m + 2) * (m + 4)),
         "beckmann": lambda: _lobe_albedo_beckmann(float(brdf.alpha)),
+        "ggx": lambda: _lobe_albedo_ggx(float(brdf.alpha)),
     }
-    if name not in lobes or not hasattr(brdf, "kd"):
+    if name not in lobes or not hasattr(brdf, "kd") or getattr(brdf, "fresnel", "none") != "none":
         return None
     a = lobes[name]()
     return np.asarray(brdf.kd, float) + (np.asarray(brdf.ks, float) * a if brdf.has_lobe else 0.0)

@@ -17,12 +17,18 @@ is integrated in polar coordinates (a, phi) around its peak, so that a lobe of a
 smooth bump in a (:class:`LobeLayout`):
 
 - Phong family: a is the angle of wo from the mirror direction r of wi, d omega_o = sin a da dphi.
-- Blinn-Phong family and Beckmann: half-vector space, a = 2 theta_h (h around the normal),
+- Blinn-Phong family, Beckmann and GGX: half-vector space, a = 2 theta_h (h around the normal),
   wo = 2 (wi.h) h - wi, d omega_o = 4 (wo.h) d omega_h = 2 (wi.h) sin(a/2) da dphi.
 
 In both, wo.z = cos a cos ti + sin a sin ti cos phi (wi = (sin ti, 0, cos ti)), so the part of each
 ring above the horizon is |phi| < phi0(a) = arccos(-cot a cot ti), in closed form; Beckmann's
 rational Smith G1 switch (a jump of 2e-5 at tan theta_o = 1 / (1.6 alpha)) is split the same way.
+GGX's G1(wo) = 2 c / (c + sqrt(c^2 + alpha^2 sin^2)) varies along every ring and turns on within
+c ~ alpha of the horizon: its rings are split where cos theta_o = alpha 4^j (j = 0, 1, ...), so
+each piece sees that scale, and its tail, D ~ alpha^2 / theta_h^4, gets radial panels in geometric
+steps (ratio 2) of its width up to the horizon. A Fresnel term (microfacet BRDFs) varies along the
+rings too (through wi.h): every piece of such a ring gets the higher azimuthal rule; an RGB
+Fresnel term is integrated per channel.
 Radial panels: geometric multiples of the lobe width sigma (1/sqrt(m), 2/sqrt(m) or sqrt(2) alpha)
 up to where the lobe is below exp(-50) of its peak, plus the points where the horizon or the G1
 switch starts or stops cutting the rings; the integral over phi has (a - a*)^(1/2) or ^(3/2)
@@ -33,7 +39,10 @@ azimuthal nodes, and 12 x 8 or 10): the higher is the result, |difference| plus 
 error estimate. Measured against this package's tests' closed forms, semi-analytic and brute-force
 references: errors below 1e-14 for the Phong and Blinn-Phong families (exponents 0.5 .. 1e6) and
 below 1.2e-10 for Beckmann (alpha 1e-3 .. 1), at every incidence 0 .. 89.99 degrees, always below
-the error estimate (itself below 2e-8: the verdict's tolerance is ENERGY_TOLERANCE for all of them).
+the error estimate (itself below 2e-8: the verdict's tolerance is ENERGY_TOLERANCE for all of them);
+GGX (alpha 0.01 .. 1, both maskings, 0 .. 89 degrees; an RGB conductor Fresnel term): within 4e-13 of
+an independent tanh-sinh quadrature in (theta_o, phi_o) (tests/checks/test_energy_ggx.py), always
+below the error estimate; without the ring splits the error reached 6e-7 (alpha 0.01, 80 degrees).
 
 Other BRDFs (user classes, :mod:`lightlab.physics.brdfs.user`): the lobe is found first. Candidate peaks
 of f cos(theta_o) (the mirror direction, the normal, retro-reflection, the user's ``lobe_axis`` and
@@ -89,6 +98,7 @@ from lightlab.physics.brdfs import BRDFS
 from lightlab.physics.brdfs.base import BRDF
 from lightlab.physics.brdfs.beckmann import Beckmann
 from lightlab.physics.brdfs.blinn_phong import BlinnPhong, BlinnPhongExact, NormalizedBlinnPhong, normalisation_exact
+from lightlab.physics.brdfs.ggx import GGX
 from lightlab.physics.brdfs.phong import ModifiedPhong, Phong
 from lightlab.physics.brdfs.user import UserBRDF, load_brdf, wrap_brdf
 
@@ -139,6 +149,10 @@ constant on each ring; Beckmann where G1(wo) = 1); azimuthal where Beckmann's ra
 
 RULE_LOW = (12, 8, 10)
 """... and of the lower order it is compared with for the error estimate."""
+
+GGX_SPLIT_MAX = 0.5
+"""GGX rings are split at cos theta_o = alpha 4^j below this (the scale on which G1(wo) turns on
+near the horizon, :func:`lobe_layout`)."""
 
 ADAPTIVE_RULES = (12, 8)
 """Nodes per side of the adaptive cubature's two tensor rules (user BRDFs)."""
@@ -363,6 +377,15 @@ class LobeLayout:
         non-integer m, whose (pi/2 - a)^m is singular).
     switch_theta
         theta_o (rad) of Walter's G1 switch, tan theta_o = 1 / (1.6 alpha) (Beckmann only).
+    grading
+        Radial panel breaks in units of sigma; None: :data:`LOBE_GRADING` (GGX: powers of 2 up to
+        the horizon, for its polynomial tail).
+    ring_splits
+        theta_o (rad) where each ring is split (no singularity: the lobe varies on a finer scale
+        beyond; GGX's G1(wo) near the horizon).
+    ring_varies
+        The lobe varies along every ring (GGX's G1(wo), a Fresnel term): every piece gets the
+        higher azimuthal rule.
 
     Examples
     --------
@@ -377,6 +400,9 @@ class LobeLayout:
     cut: float
     end_power: int = 1
     switch_theta: float | None = None
+    grading: tuple[float, ...] | None = None
+    ring_splits: tuple[float, ...] = ()
+    ring_varies: bool = False
 
 
 def lobe_layout(brdf: Any) -> LobeLayout | None:
@@ -408,13 +434,22 @@ def lobe_layout(brdf: Any) -> LobeLayout | None:
     if kind is Beckmann:
         al = brdf.alpha
         return LobeLayout("half", math.sqrt(2.0) * al, 2.0 * math.atan(math.sqrt(LOBE_CUT) * al),
-                          switch_theta=math.atan(1.0 / (1.6 * al)))
+                          switch_theta=math.atan(1.0 / (1.6 * al)), ring_varies=brdf.fresnel != "none")
+    if kind is GGX:
+        al = brdf.alpha
+        sigma = math.sqrt(2.0) * al
+        steps = max(0, math.ceil(math.log2(math.pi / sigma))) + 1 if sigma < math.pi else 0
+        grading = tuple(2.0**k for k in range(-1, steps) if 2.0**k * sigma < math.pi)
+        levels = max(0, math.ceil(math.log(GGX_SPLIT_MAX / al, 4.0))) if al < GGX_SPLIT_MAX else 0
+        splits = tuple(math.acos(al * 4.0**j) for j in range(levels) if al * 4.0**j < GGX_SPLIT_MAX)
+        return LobeLayout("half", sigma, math.inf, grading=grading, ring_splits=splits, ring_varies=True)
     return None
 
 
 def _layout_panels(layout: LobeLayout, ti: np.ndarray) -> tuple[np.ndarray, ...]:
     """Radial panels (T, P) for each incidence."""
-    grading = [g * layout.sigma for g in LOBE_GRADING if g * layout.sigma < math.pi]
+    multiples = LOBE_GRADING if layout.grading is None else layout.grading
+    grading = [g * layout.sigma for g in multiples if g * layout.sigma < math.pi]
     if layout.space == "mirror" and layout.end_power > 2:
         # (pi/2 - a)^m with small non-integer m: geometric panels towards the end as well
         grading += [math.pi / 2 * (1.0 - 3.0**-k) for k in range(1, END_LEVELS + 1)]
@@ -425,8 +460,8 @@ def _layout_panels(layout: LobeLayout, ti: np.ndarray) -> tuple[np.ndarray, ...]
             natural, natural_power = math.pi / 2, layout.end_power  # cos a = 0: the lobe ends
         else:
             natural, natural_power = math.pi / 2 + t, 2  # the rings leave the hemisphere
-            if layout.switch_theta is not None:
-                ts = layout.switch_theta
+            for ts in ((layout.switch_theta,) if layout.switch_theta is not None else ()) + layout.ring_splits:
+                # the rings start and stop crossing the circle theta_o = ts
                 special += [(abs(ts - t), 2, 1), (ts + t, 1, 2)]
         cut = layout.cut if layout.cut < natural else natural
         lists.append(_panels(grading, special, cut, natural_power if cut == natural else 1))
@@ -438,10 +473,12 @@ def _lobe_albedo_fixed(brdf: Any, layout: LobeLayout, ti: np.ndarray, panels: tu
     """Albedo of ``brdf.lobe`` (ks = 1) at incidences ti (T,) with one tensor rule, in precision dt."""
     na, n_ring, n_g1 = rule
     lo, hi, pl, pr = panels
-    segments = 2 if layout.switch_theta is not None else 1
-    per_angle = lo.shape[1] * na * (n_ring + (n_g1 if segments == 2 else 0))
+    splits = sorted(((layout.switch_theta,) if layout.switch_theta is not None else ()) + layout.ring_splits)
+    first = n_g1 if layout.ring_varies else n_ring
+    per_angle = lo.shape[1] * na * (first + n_g1 * len(splits))
     chunk = max(1, CHUNK // per_angle)
-    out = np.empty(ti.size, dtype=dt)
+    channels = None  # 3 once a chromatic lobe (a tuple of three) is seen
+    out = np.zeros((ti.size, 3), dtype=dt)
     for start in range(0, ti.size, chunk):
         sl = slice(start, start + chunk)
         t = ti[sl].astype(dt, copy=False)
@@ -449,16 +486,14 @@ def _lobe_albedo_fixed(brdf: Any, layout: LobeLayout, ti: np.ndarray, panels: tu
         st, ct = np.sin(t)[:, None], np.cos(t)[:, None]
         ca, sa = np.cos(a), np.sin(a)
         phi0 = _ratio_arccos(-ca * ct, sa * st)
-        if segments == 2:
-            # G1(wo) = 1 where wo.z > cos(switch): phi < phis; Walter's rational form beyond
-            cs = math.cos(layout.switch_theta)
-            phis = np.minimum(_ratio_arccos(cs - ca * ct, sa * st), phi0)
-            bounds = [(np.zeros_like(phi0), phis, n_ring), (phis, phi0, n_g1)]
-        else:
-            bounds = [(np.zeros_like(phi0), phi0, n_ring)]
+        # each ring split where it crosses the circles wo.z = cos(ts) (ascending ts: ascending phi);
+        # Beckmann: G1(wo) = 1 where wo.z > cos(switch), phi < phis, Walter's rational form beyond
+        edges = [np.zeros_like(phi0)] + [np.minimum(_ratio_arccos(math.cos(ts) - ca * ct, sa * st), phi0)
+                                         for ts in splits] + [phi0]
+        bounds = [(p_lo, p_hi, first if j == 0 else n_g1) for j, (p_lo, p_hi) in enumerate(zip(edges[:-1], edges[1:]))]
         st3, ct3 = st[..., None], ct[..., None]
         wi = Vec3(st3, np.zeros_like(st3), ct3)
-        total = np.zeros(t.size, dtype=dt)
+        total = np.zeros((t.size, 3), dtype=dt)
         for p_lo, p_hi, nphi in bounds:
             s, ws = (x.astype(dt, copy=False) for x in _gauss(nphi))
             width = (p_hi - p_lo)[..., None]
@@ -482,10 +517,14 @@ def _lobe_albedo_fixed(brdf: Any, layout: LobeLayout, ti: np.ndarray, panels: tu
             else:
                 with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
                     lobe = brdf.lobe(wi, wo, NUMPY)
-            g = np.where(wo.z > 0, lobe * wo.z * jac, 0.0)
-            total += np.einsum("tnk,tn,k->t", g * width, wa, ws)
+            parts = lobe if isinstance(lobe, tuple) else (lobe,)
+            if len(parts) == 3:
+                channels = 3
+            for c, part in enumerate(parts):
+                g = np.where(wo.z > 0, part * wo.z * jac, 0.0)
+                total[:, c] += np.einsum("tnk,tn,k->t", g * width, wa, ws)
         out[sl] = 2.0 * total  # the integrand is even in phi
-    return out
+    return out if channels == 3 else out[:, 0]
 
 
 def _quadrature_rules(rules: Any) -> tuple[tuple[int, ...], tuple[int, ...]]:
@@ -529,8 +568,9 @@ def _builtin_albedo(brdf: Any, ti: np.ndarray, dt: np.dtype = _F64, rules: Any =
         high = _lobe_albedo_fixed(brdf, layout, ti, panels, rule_high, dt)
         low = _lobe_albedo_fixed(brdf, layout, ti, panels, rule_low, dt)
         e = np.abs(high - low) + rounding * np.abs(high)
-        rho += ks * high[:, None]
-        err += ks * e[:, None]
+        # (T,) for a grey lobe, (T, 3) for a chromatic one (an RGB Fresnel term)
+        rho += ks * (high if high.ndim == 2 else high[:, None])
+        err += ks * (e if e.ndim == 2 else e[:, None])
     err += rounding * kd
     return rho, err
 
@@ -1207,7 +1247,9 @@ def closed_form_albedo(brdf: Any, theta_i: float) -> tuple[np.ndarray, str] | No
       Blinn-Phong normalisations scale it: normalized-blinn-phong at normal incidence gives
       (m+8)(2^(-m/2)+m) / ((m+2)(m+4)) (> 1 for every m > 0).
     - beckmann: 1 - exp(-1/alpha^2) at normal incidence, and 1 at oblique incidence, while neither
-      the horizon nor the G1 switch reaches the lobe (int D (wi.h) d omega_h = cos theta_i).
+      the horizon nor the G1 switch reaches the lobe (int D (wi.h) d omega_h = cos theta_i); F = 1 only.
+    - ggx, alpha = 1, normal incidence (either masking, F = 1): 1 - ln 2 (D = 1 / pi,
+      G1(theta_o) = 2 cos / (1 + cos), the integral over theta_h in [0, pi/4] in closed form).
 
     Returns
     -------
@@ -1250,7 +1292,10 @@ def closed_form_albedo(brdf: Any, theta_i: float) -> tuple[np.ndarray, str] | No
         elif m > 0 and (m + 8.0) * math.exp(m * math.log(math.cos((math.pi / 2 - t) / 2))) < _NEGLIGIBLE:
             lobe = scale * (m * math.cos(t) ** 2 + 2.0 * math.sin(t) ** 2) / (m + 2.0 ** (-m / 2.0))
             formula = "(m cos^2 + 2 sin^2)/(m + 2^(-m/2))" + ("" if name == "blinn-phong-exact" else " x normalisation ratio")
-    elif name == "beckmann":
+    elif name == "ggx":
+        if brdf.fresnel == "none" and brdf.alpha == 1.0 and t == 0.0:
+            lobe, formula = 1.0 - math.log(2.0), "1 - ln 2 (alpha = 1)"
+    elif name == "beckmann" and brdf.fresnel == "none":
         al = brdf.alpha
         ts = math.atan(1.0 / (1.6 * al))
         reach = min((ts - t) / 2.0, (math.pi / 2 - t) / 2.0)

@@ -14,10 +14,15 @@ modified-phong            kd / pi + ks (m+2)/(2 pi) (r.wo)^m                    
 blinn-phong               kd / pi + ks (n.h)^m                                           blinn_phong
 normalized-blinn-phong    kd / pi + ks (m+8)/(8 pi) (n.h)^m                              blinn_phong
 blinn-phong-exact         kd / pi + ks (m+2)(m+4)/(8 pi (2^(-m/2)+m)) (n.h)^m            blinn_phong
-beckmann                  kd / pi + ks D G1 G1 / (4 cos_i cos_o)                         beckmann
+beckmann                  kd / pi + ks F D G1 G1 / (4 cos_i cos_o)                       beckmann
+ggx                       kd / pi + ks F D G2 / (4 cos_i cos_o), GGX D, Smith G2         ggx
 ========================  ============================================================  ========
 
-- :data:`BRDFS` the registry (name -> class); :func:`make_brdf` the dispatcher.
+The microfacet BRDFs (beckmann, ggx) take a Fresnel term F (:mod:`.fresnel`; F = 1 by default):
+``fresnel = "schlick"`` with ``f0`` or ``"conductor"`` with ``eta``, ``k``.
+
+- :data:`BRDFS` the registry (name -> class); :func:`make_brdf` the dispatcher;
+  :func:`parameter_names`, :func:`parameter_kind` (how a scene file gives each parameter).
 
 Units: lightlab works in physical units. The lecture's ``L = kd (n.l) E_L`` folds a factor 1/pi
 into the light's "E_L": its E_L is the physical irradiance of a perpendicular surface divided by
@@ -33,14 +38,15 @@ from typing import Any
 from lightlab.physics.brdfs.base import BRDF
 from lightlab.physics.brdfs.beckmann import Beckmann
 from lightlab.physics.brdfs.blinn_phong import BlinnPhong, BlinnPhongExact, NormalizedBlinnPhong
+from lightlab.physics.brdfs.ggx import GGX
 from lightlab.physics.brdfs.lambert import Lambert
 from lightlab.physics.brdfs.phong import ModifiedPhong, Phong
 
-__all__ = ["BRDF", "BRDFS", "make_brdf", "parameter_names"]
+__all__ = ["BRDF", "BRDFS", "make_brdf", "parameter_names", "parameter_kind"]
 
 BRDFS: dict[str, type[BRDF]] = {
     cls.name: cls
-    for cls in (Lambert, Phong, ModifiedPhong, BlinnPhong, NormalizedBlinnPhong, BlinnPhongExact, Beckmann)
+    for cls in (Lambert, Phong, ModifiedPhong, BlinnPhong, NormalizedBlinnPhong, BlinnPhongExact, Beckmann, GGX)
 }
 """Built-in BRDFs by name."""
 
@@ -56,6 +62,27 @@ def parameter_names(name: str) -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(BRDFS[name]))
 
 
+def parameter_kind(name: str, key: str) -> str | tuple[str, ...]:
+    """How a parameter of a built-in BRDF is given: ``"colour"`` (kd, ks: scalar, RGB or, in a scene
+    file, a spectrum), ``"rgb"`` (a scalar or RGB triple that is no colour of light: f0, eta, k),
+    ``"positive"`` (> 0: alpha), ``"number"`` (>= 0: exponent), or the tuple of allowed strings.
+
+    Examples
+    --------
+    >>> parameter_kind("ggx", "masking"), parameter_kind("ggx", "eta"), parameter_kind("phong", "exponent")
+    (('separable', 'height-correlated'), 'rgb', 'number')
+    """
+    cls = BRDFS[name]
+    choices = getattr(cls, "choices", {})
+    if key in choices:
+        return tuple(choices[key])
+    if key in ("kd", "ks"):
+        return "colour"
+    if key in getattr(cls, "rgb_parameters", ()):
+        return "rgb"
+    return "positive" if key == "alpha" else "number"
+
+
 def make_brdf(name: str, **params: Any) -> BRDF:
     """Build a built-in BRDF by name.
 
@@ -64,7 +91,8 @@ def make_brdf(name: str, **params: Any) -> BRDF:
     name
         One of :data:`BRDFS`.
     **params
-        ``kd``, ``ks`` (scalar or RGB) and ``exponent`` or ``alpha`` as the family takes.
+        ``kd``, ``ks`` (scalar or RGB) and ``exponent`` or ``alpha`` as the family takes; the
+        microfacet BRDFs also ``fresnel``, ``f0``, ``eta``, ``k``, and ggx ``masking``.
 
     Raises
     ------

@@ -168,6 +168,13 @@ def scaled_pow_cosine(scale: float, one_minus_c: Any, m: float, xp: Any = NUMPY)
     return scale * pow_cosine(one_minus_c, m, xp)
 
 
+def _lobe_channels(lobe: Any) -> np.ndarray:
+    """A lobe value (array, or a tuple of three for a chromatic lobe) as (..., 1) or (..., 3)."""
+    if isinstance(lobe, tuple):
+        return np.stack(np.broadcast_arrays(*lobe), axis=-1)
+    return np.asarray(lobe)[..., None]
+
+
 @dataclass(frozen=True)
 class BRDF:
     """``kd / pi + ks * lobe``: the common shape of lightlab's BRDFs.
@@ -193,7 +200,11 @@ class BRDF:
 
     # -- the formula (array-namespace code) ---------------------------------------------------
     def lobe(self, wi: Vec3, wo: Vec3, xp: Any = NUMPY) -> Any:
-        """Specular lobe (1/sr) for directions above the horizon; overridden by each family."""
+        """Specular lobe (1/sr) for directions above the horizon; overridden by each family.
+
+        An array of the directions' shape, or -- for a chromatic lobe (a microfacet BRDF with an
+        RGB Fresnel term) -- a tuple of three such arrays, one per RGB channel.
+        """
         raise NotImplementedError
 
     # -- numpy conveniences ------------------------------------------------------------------
@@ -247,15 +258,15 @@ class BRDF:
         f = np.broadcast_to(as_float_array(self.kd, dt) / math.pi, wi.shape).copy()
         if self.has_lobe and any(self.ks):
             if dt == np.float64:
-                lobe = np.where(above, self.lobe(a, b, NUMPY), 0.0)
-                f = f + np.asarray(self.ks) * lobe[..., None]
+                lobe = np.where(above[..., None], _lobe_channels(self.lobe(a, b, NUMPY)), 0.0)
+                f = f + np.asarray(self.ks) * lobe
             else:
                 big = float_max(dt)
                 ks = as_float_array(self.ks, dt)
                 with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                    lobe = np.where(above, self.lobe(a, b, NUMPY), 0.0)
+                    lobe = np.where(above[..., None], _lobe_channels(self.lobe(a, b, NUMPY)), 0.0)
                     # a lobe capped at the largest float stays capped (its true value is beyond it)
-                    f = np.where((lobe[..., None] >= big) & (ks > 0), big, np.minimum(f + ks * lobe[..., None], big))
+                    f = np.where((lobe >= big) & (ks > 0), big, np.minimum(f + ks * lobe, big))
         return np.where(above[..., None], f, 0.0)
 
     def eval_grey(self, wi: Any, wo: Any, dtype: Any = np.float64) -> np.ndarray:

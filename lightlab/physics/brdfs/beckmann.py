@@ -2,10 +2,11 @@
 Beckmann microfacet
 ===================
 
-Single-scattering microfacet BRDF with the Beckmann distribution and Fresnel = 1 (a perfect
-conductor, Mitsuba's ``roughconductor`` with ``material = "none"``):
+Single-scattering microfacet BRDF with the Beckmann distribution; Fresnel = 1 by default (a perfect
+conductor, Mitsuba's ``roughconductor`` with ``material = "none"``), or Schlick's or the exact
+conductor Fresnel term (:class:`lightlab.physics.brdfs.microfacet.Microfacet`):
 
-.. math:: f = D(h) G_1(\\omega_i) G_1(\\omega_o) / (4 \\cos\\theta_i \\cos\\theta_o)
+.. math:: f = F(\\omega_i \\cdot h) D(h) G_1(\\omega_i) G_1(\\omega_o) / (4 \\cos\\theta_i \\cos\\theta_o)
 
 - D(h) = exp(-tan^2 theta_h / alpha^2) / (pi alpha^2 cos^4 theta_h) (Beckmann & Spizzichino 1963;
   Walter et al. 2007, "Microfacet models for refraction through rough surfaces", eq. 25).
@@ -30,7 +31,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from lightlab.physics.arrays import NUMPY, Vec3, float_dtype_of
-from lightlab.physics.brdfs.base import BRDF, as_parameter
+from lightlab.physics.brdfs.microfacet import Microfacet
 
 __all__ = ["Beckmann", "beckmann_D", "smith_g1_walter", "smith_g1_exact", "alpha_from_exponent"]
 
@@ -138,13 +139,15 @@ def smith_g1_exact(cos_theta: Any, alpha: float) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class Beckmann(BRDF):
-    """Beckmann microfacet conductor with F = 1 (Mitsuba roughconductor, material "none").
+class Beckmann(Microfacet):
+    """Beckmann microfacet conductor; F = 1 by default (Mitsuba roughconductor, material "none").
 
     Parameters
     ----------
     alpha
         RMS microfacet slope (roughness), > 0; ``alpha_from_exponent(m)`` matches Blinn-Phong m.
+    fresnel, f0, eta, k
+        The Fresnel option (:class:`lightlab.physics.brdfs.microfacet.Microfacet`).
 
     Examples
     --------
@@ -154,16 +157,11 @@ class Beckmann(BRDF):
     1.0
     """
 
-    alpha: float = 0.1
-
     name: ClassVar[str] = "beckmann"
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        object.__setattr__(self, "alpha", as_parameter(self.alpha, "alpha", positive=True))
-
     def lobe(self, wi: Vec3, wo: Vec3, xp: Any = NUMPY) -> Any:
-        """D G1(wi) G1(wo) / (4 cos_i cos_o), 1/sr, for wi, wo above the horizon."""
+        """F D G1(wi) G1(wo) / (4 cos_i cos_o), 1/sr, for wi, wo above the horizon (a tuple of three
+        for a chromatic F)."""
         sx, sy, sz = wi.x + wo.x, wi.y + wo.y, wi.z + wo.z
         t2 = sx * sx + sy * sy
         sz2 = sz * sz
@@ -179,6 +177,7 @@ class Beckmann(BRDF):
                 gi = smith_g1_walter(wi.z, self.alpha, xp) / xp.where(ok, wi.z, 1.0)
                 go = smith_g1_walter(wo.z, self.alpha, xp) / xp.where(ok, wo.z, 1.0)
                 v = np.minimum(np.minimum(D, _F32_MAX) * np.minimum(gi * go, _F32_MAX) / 4.0, _F32_MAX)
-            return xp.where(ok & (D > 0) & (gi * go > 0), v, 0.0)
+                return self.with_fresnel(xp.where(ok & (D > 0) & (gi * go > 0), v, 0.0),
+                                         0.5 * xp.sqrt(t2 + sz2), xp)
         cos_io = xp.where(ok, wi.z * wo.z, 1.0)
-        return xp.where(ok, D * G / (4.0 * cos_io), 0.0)
+        return self.with_fresnel(xp.where(ok, D * G / (4.0 * cos_io), 0.0), 0.5 * xp.sqrt(t2 + sz2), xp)
