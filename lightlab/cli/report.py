@@ -29,10 +29,38 @@ def add_parser(subparsers) -> None:
                    "energy, furnace, stability, colour-values, bench (a full report runs them all; a report of "
                    "given scenes only what they need: the energy of their own BRDFs, the stability cases of "
                    "their features)")
+    p.add_argument("--brdf", action=_BRDF, dest="brdfs", default=[], metavar="SPEC",
+                   help="add a BRDF to the energy section (its albedo curve, maximum, verdict and white furnace): "
+                        "a built-in name or path/to/file.py:Class (repeatable; each --param after it sets its parameters)")
+    p.add_argument("--param", action=_Param, dest="brdfs", metavar="NAME=VALUE",
+                   help="a parameter of the --brdf before it (repeatable)")
     p.add_argument("--bench", action="store_true", help="measure error against run time also with --quick "
                    "(full runs always do)")
     mitsuba_options(p)
     p.set_defaults(func=run)
+
+
+class _BRDF(argparse.Action):
+    """``--brdf SPEC``: a new ``[spec, {}]`` entry of ``args.brdfs``."""
+
+    def __call__(self, parser, namespace, value, option_string=None):
+        entries = list(getattr(namespace, self.dest) or [])
+        entries.append([value, {}])
+        setattr(namespace, self.dest, entries)
+
+
+class _Param(argparse.Action):
+    """``--param NAME=VALUE``: a parameter of the last ``--brdf``."""
+
+    def __call__(self, parser, namespace, value, option_string=None):
+        entries = list(getattr(namespace, self.dest) or [])
+        if not entries:
+            raise LightlabError(f"--param {value}: names a parameter of a --brdf; give --brdf SPEC first")
+        if "=" not in value or not value.split("=", 1)[0].strip():
+            raise LightlabError(f"--param {value}: expected name=value")
+        name, text = value.split("=", 1)
+        entries[-1][1][name.strip()] = text.strip()
+        setattr(namespace, self.dest, entries)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -50,6 +78,15 @@ def run(args: argparse.Namespace) -> int:
         unknown = [x for x in sections if x not in GLOBAL_SECTIONS]
         if unknown:
             raise LightlabError(f"--sections: unknown section {unknown[0]!r} (allowed: {', '.join(GLOBAL_SECTIONS)})")
+    named = []
+    if args.brdfs:
+        if args.from_results:
+            raise LightlabError("--brdf: measures a BRDF, and --from only publishes a results document")
+        from lightlab.physics.brdfs.user import load_brdf, parse_value
+
+        # every one loaded and checked before anything runs; the document records the parsed values
+        named = [(spec, {k: parse_value(v) for k, v in params.items()}, load_brdf(spec, params))
+                 for spec, params in args.brdfs]
     shown = DEFAULT_OUT if args.out is None else args.out
     create_parent = args.out is None  # the default's reports/ folder; a given --out's folder must exist
     out = Path(shown).resolve()
@@ -72,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
 
                 set_threads(args.threads)
             measured = run_suite(work, scenes, quick=args.quick, refresh=args.refresh_references,
-                                 variant=args.variant, bench=True if args.bench else None, sections=sections)
+                                 variant=args.variant, bench=True if args.bench else None, sections=sections,
+                                 brdfs=named)
             measured["options"]["threads"] = args.threads
         write_report(measured, work, artefacts_from=source)
         return measured

@@ -333,9 +333,50 @@ def _attach_bench(results: list[dict], bench: dict) -> dict | None:
             "target": energy.get("target"), "threshold": energy.get("threshold")}
 
 
+NAMED = {"scene": "command line", "surface": "--brdf"}
+"""The ``used_by`` entry of an energy row for a BRDF named on the command line (``lightlab report --brdf``)."""
+
+
+def named_brdfs(brdfs: list[Any], angles: list[float] | None, furnace_spp: int | None, variant: str | None,
+                progress: Any = None) -> tuple[list[dict], list[dict], list[dict]]:
+    """The energy of BRDFs named on the command line (``lightlab report --brdf SPEC --param k=v``):
+    each one's :func:`~lightlab.checks.energy.engine.analyse_brdf` row (``used_by``: :data:`NAMED`)
+    and, where Mitsuba can run it (a built-in, or a user BRDF written against the array namespace)
+    and ``furnace_spp`` is given, its white furnace.
+
+    Parameters
+    ----------
+    brdfs
+        Loaded BRDFs (:func:`lightlab.physics.brdfs.user.load_brdf`), with ``spec`` and ``params``
+        as named: ``[(spec, params, brdf)]``.
+
+    Returns
+    -------
+    rows, furnace, left_out
+        Energy rows, white-furnace rows (``brdf``, ``params`` and the :class:`FurnaceRow` fields),
+        and ``{"scene", "why"}`` for what could not run (a numpy-only BRDF's furnace).
+    """
+    rows, furnace, left_out = [], [], []
+    for i, (spec, params, brdf) in enumerate(brdfs):
+        row = analyse_brdf(brdf, angles_deg=angles).to_dict()
+        row["brdf"], row["params"] = spec, dict(params)
+        row["used_by"] = [dict(NAMED)]
+        rows.append(row)
+        if furnace_spp:
+            numpy_only = getattr(brdf, "numpy_only", None)
+            if numpy_only:
+                left_out.append({"scene": f"white furnace of {spec}", "why": numpy_only})
+            else:
+                for r in white_furnace(brdf, spp=furnace_spp, variant=variant):
+                    furnace.append({"brdf": spec, "params": dict(params)} | r.to_dict())
+        if progress is not None:
+            progress(i + 1, len(brdfs))
+    return rows, furnace, left_out
+
+
 def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, refresh: bool = False,
               variant: str | None = None, refs: Path | None = None, progress: bool | None = None,
-              bench: bool | None = None, sections: list[str] | None = None) -> dict:
+              bench: bool | None = None, sections: list[str] | None = None, brdfs: list[Any] | None = None) -> dict:
     """Measure everything and return the results document (artefacts written under ``out``).
 
     Parameters
@@ -350,6 +391,9 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     bench
         Measure error against run time (:mod:`lightlab.results.bench`) for the scenes of
         :data:`lightlab.results.bench.DEFAULT_SCENES` in the run; default: in full runs, not with ``quick``.
+    brdfs
+        BRDFs named on the command line, ``[(spec, params, brdf)]`` (:func:`named_brdfs`): added to
+        the energy section with their white furnace.
     """
     t_start = time.perf_counter()
     skipped = []
@@ -378,6 +422,7 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     bench_scenes = [s for s in loaded if s.name in DEFAULT_SCENES]  # the Scene objects measured below
     with_bench = bool((not quick if bench is None else bench) and "bench" in wanted and bench_scenes and with_mitsuba)
     phase = Phases(["scenes", "energy" if cases else None, "energy of the scenes' BRDFs" if scenes else None,
+                    "BRDFs named with --brdf" if brdfs else None,
                     "white furnace" if cases_wf else None, "stability" if features is None or features else None,
                     "colour", "self-test", "error vs time" if with_bench else None])
     results = []
@@ -402,6 +447,17 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
                                                  progress=update)
         energy += rows
     furnace = []
+    if brdfs:
+        with progress_bar(phase("BRDFs named with --brdf"), len(brdfs), progress) as update:
+            rows, named_furnace, named_left_out = named_brdfs(
+                brdfs, QUICK_ANGLES if quick else None, (4096 if quick else 65536) if with_mitsuba else None,
+                variant, progress=update)
+        energy += rows
+        furnace += named_furnace
+        energy_left_out += named_left_out
+        if not with_mitsuba:
+            energy_left_out.append({"scene": "white furnace of the BRDFs named with --brdf",
+                                    "why": env.fix or "Mitsuba is not usable here (see 'lightlab doctor')"})
     if cases_wf:
         with progress_bar(phase("white furnace"), len(cases_wf), progress) as update:
             for i, (name, params) in enumerate(cases_wf):

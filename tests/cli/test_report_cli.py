@@ -185,3 +185,39 @@ def test_selftest_last_line_and_exit_status_agree():
         res = subprocess.run([sys.executable, "-m", "lightlab", "selftest", "--scenes", "inverse_square", *extra],
                              capture_output=True, text=True, timeout=300)
         assert res.returncode == code and res.stdout.splitlines()[-1].startswith(head + ":"), res.stdout[-400:]
+
+
+USER_BRDFS = Path(__file__).resolve().parents[1] / "user_brdfs"
+
+
+def test_named_brdfs_join_the_energy_section(tmp_path):
+    """``--brdf SPEC --param k=v`` (issue 16): each named BRDF's albedo row (marked as named), the
+    white furnace of the one Mitsuba can run, and the numpy-only one's furnace left out with the
+    reason. The scaled modified Phong at m = 0 is the constant scale / pi, so its albedo is scale at
+    every incidence (a closed form): 1.25, gaining energy."""
+    out = tmp_path / "named"
+    lobes = f"{USER_BRDFS / 'brdf_lobes.py'}:ScaledModifiedPhong"
+    res = run("--quick", "--scenes", "cosine_law", "--brdf", "ggx", "--param", "alpha=0.2",
+              "--brdf", lobes, "--param", "scale=1.25", "--param", "exponent=0", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    doc = json.loads((out / "results.json").read_text())
+    named = [r for r in doc["energy"] if r.get("used_by") == [{"scene": "command line", "surface": "--brdf"}]]
+    assert [(r["brdf"], r["params"]) for r in named] == [("ggx", {"alpha": 0.2}),
+                                                          (lobes, {"scale": 1.25, "exponent": 0.0})]
+    assert named[1]["max_albedo"] == pytest.approx(1.25, abs=1e-9) and named[1]["verdict"] == "gains energy"
+    assert {r["brdf"] for r in doc["white_furnace"]} == {"ggx"} and all(r["passed"] for r in doc["white_furnace"])
+    left = {r["scene"]: r["why"] for r in doc["options"]["left_out"]}
+    assert "numpy-only" in left[f"white furnace of {lobes}"]
+    page = (out / "index.html").read_text()
+    assert "used by --brdf (command line)" in page and "ScaledModifiedPhong" in page
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--param", "alpha=0.2"], "--param alpha=0.2: names a parameter of a --brdf; give --brdf SPEC first"),
+    (["--brdf", "nosuch.py:X"], "nosuch.py:X: no such file nosuch.py"),
+    (["--brdf", "ggx", "--param", "alpha"], "--param alpha: expected name=value"),
+])
+def test_a_bad_named_brdf_is_one_line_and_writes_nothing(tmp_path, args, message):
+    res = run("--quick", "--scenes", "cosine_law", *args, "--out", str(tmp_path / "x"))
+    assert res.returncode == 2 and res.stderr.strip() == f"lightlab: error: {message}", res.stderr
+    assert not (tmp_path / "x").exists()
