@@ -17,7 +17,9 @@ argument included) prints one line and exits with status 2; ``--debug`` shows th
 - ``lightlab compare SCENE [--json] [--out DIR] [--refresh]``: lightlab against Mitsuba.
 - ``lightlab energy BRDF [--param k=v ...] [--angles 0,30,60,89] [--json] [--dtype float64|float32]``:
   energy conservation.
-- ``lightlab audit-mitsuba [--json] [--samples N]``: Mitsuba's BSDF sampling against its eval.
+- ``lightlab audit SPEC [--param k=v ...] [--angles 0,30,60,80] [--samples N] [--seed S] [--resolution R]
+  [--json]``: the sampling audit of a BRDF (chi-square of sample against pdf, pdf integral, weights).
+- ``lightlab audit-mitsuba [--angles ...] [--samples N] [--seed S] [--json]``: the same audit of Mitsuba's BSDFs.
 - ``lightlab bench [--json] [--scenes a,b] [--budget N] [--seeds K] [--tiny]``: error against run time.
 - ``lightlab units SCENE | VALUE UNIT [--spectrum S] | --table [--json]``: photometric values.
 - ``lightlab stability [--json] [--no-mitsuba]``: stiff and extreme cases, lightlab and Mitsuba.
@@ -40,6 +42,7 @@ from collections.abc import Callable, Sequence
 
 from lightlab import __version__, interrupt
 from lightlab.cli import (
+    audit,
     audit_mitsuba,
     bench,
     compare,
@@ -58,7 +61,7 @@ from lightlab.errors import EXIT_BAD_INPUT, LightlabError
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
-COMMANDS = (doctor, scenes, render, probe, reference, compare, energy, audit_mitsuba, bench, units, stability,
+COMMANDS = (doctor, scenes, render, probe, reference, compare, energy, audit, audit_mitsuba, bench, units, stability,
             selftest, report)
 """The command modules, in the order ``lightlab --help`` lists them."""
 
