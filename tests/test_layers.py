@@ -149,6 +149,8 @@ without loading numpy (~40 ms against ~800 ms for a command that measures)."""
 LOCAL_IMPORTS_ALLOWED: dict[tuple[str, str], str] = {
     ("lightlab.report.images", "lightlab.checks.compare"):
         "defers colour-science: checks.compare imports lightlab.physics.colour, the report needs one z quantile",
+    ("lightlab.testing", "lightlab.checks.audit"):
+        "defers colour-science (checks.audit -> checks.compare -> physics.colour) to the tests that audit sampling",
     ("lightlab.testing", "lightlab.checks.validation"):
         "defers colour-science (checks.validation -> checks.compare -> physics.colour): a user's BRDF tests "
         "that never call assert_matches_mitsuba do not pay ~700 ms per pytest run",

@@ -30,7 +30,7 @@ Installed with lightlab, the pytest plugin :mod:`lightlab.testing.plugin` (entry
 adds ``pytest --lightlab-report DIR``: the HTML energy pages of every BRDF the session's tests checked.
 
 Public names: :func:`assert_energy_conserving`, :func:`assert_reciprocal`, :func:`assert_positive`,
-:func:`assert_matches_mitsuba`, :func:`describe`, :data:`ENERGY_TOLERANCE`, :data:`RECIPROCITY_TOLERANCE`,
+:func:`assert_sampling_consistent`, :func:`assert_matches_mitsuba`, :func:`describe`, :data:`ENERGY_TOLERANCE`, :data:`RECIPROCITY_TOLERANCE`,
 :data:`CHECKED`.
 
 References: pbrt-v4's BSDF energy test (mean of f |cos| / pdf below 1.01) and Mitsuba 3's BSDF
@@ -52,7 +52,8 @@ from lightlab.physics.brdfs.base import BRDF
 from lightlab.physics.brdfs.user import UserBRDF, load_brdf
 from lightlab.scene.loader import load_scene
 
-__all__ = ["assert_energy_conserving", "assert_reciprocal", "assert_positive", "assert_matches_mitsuba", "describe",
+__all__ = ["assert_energy_conserving", "assert_reciprocal", "assert_positive", "assert_sampling_consistent",
+           "assert_matches_mitsuba", "describe",
            "ENERGY_TOLERANCE", "RECIPROCITY_TOLERANCE", "CHECKED"]
 
 ENERGY_TOLERANCE = energy.ENERGY_TOLERANCE
@@ -230,6 +231,41 @@ def assert_positive(brdf: Any, params: dict | None = None) -> None:
     if pos.min_value < 0:
         colour = "" if getattr(b, "is_achromatic", False) else f" ({_CHANNELS[pos.channel]} channel)"
         raise AssertionError(f"{describe(b)} is negative: f = {pos.min_value:.6g} 1/sr{colour} at {_where(pos.at)}")
+
+
+def assert_sampling_consistent(brdf: Any, params: dict | None = None, angles_deg: Any = None, samples: int | None = None,
+                               seed: int = 0) -> None:
+    """Fail unless the BRDF's ``sample``, ``pdf`` and ``eval`` tell one story: ``lightlab audit``
+    (:func:`lightlab.checks.audit.audit_brdf`: chi-square of sample against pdf on an equal-area grid,
+    the pdf's integral against the valid fraction, pdf support, the mean weight against the albedo
+    quadrature; Sidak family-wise 0.01, so a correct sampler fails about 1 run in 100 at a fresh
+    seed and never at a fixed one that passed).
+
+    Parameters
+    ----------
+    brdf
+        A user BRDF with ``sample`` and ``pdf`` (an instance, or a spec string resolved beside the
+        calling test file).
+    angles_deg, samples, seed
+        As ``lightlab audit`` (default 0, 30, 60, 80 degrees; 1e6 samples; seed 0).
+
+    Raises
+    ------
+    AssertionError
+        The audit's verdict line: each failing test, its worst incidence and direction.
+    """
+    __tracebackhide__ = True
+    from lightlab.checks import audit  # defers colour-science (through checks.compare), as above
+
+    b = _brdf(brdf, params)
+    kwargs = {"seed": seed}
+    if angles_deg is not None:
+        kwargs["angles_deg"] = tuple(float(a) for a in np.asarray(angles_deg, dtype=float).ravel())
+    if samples is not None:
+        kwargs["samples"] = int(samples)
+    result = audit.audit_brdf(b, **kwargs)
+    if not result.passed:
+        raise AssertionError(f"{describe(b)}: " + audit.verdict_line([result], "sampling audit"))
 
 
 def assert_matches_mitsuba(scene: Any, refs: str | Path | None = None, variant: str | None = None) -> None:

@@ -110,3 +110,32 @@ def test_the_report_of_the_brdfs_checked(session, project):
     assert len(pages) == 4 and all(f'href=\'{p}\'' in text for p in pages)
     gaining = next(p for p in pages if "1.25" in p)
     assert ">GAINS<" in (project / "report" / gaining).read_text()
+
+
+SAMPLING_TESTS = '''
+from lightlab.testing import assert_sampling_consistent
+
+
+def test_visible_normals():
+    assert_sampling_consistent("brdf_sampling.py:GGXVisible", params={"alpha": 0.3}, angles_deg=[0, 60],
+                               samples=200_000)
+
+
+def test_swapped_pdf():
+    assert_sampling_consistent("brdf_sampling.py:GGXSwappedPdf", params={"alpha": 0.3}, angles_deg=[0, 60],
+                               samples=200_000)
+'''
+
+
+def test_the_sampling_audit_in_a_users_suite(tmp_path):
+    """assert_sampling_consistent is ``lightlab audit``: the correct visible-normal GGX passes, the one
+    whose pdf swaps wi and wo fails with the audit's verdict line naming the failing test."""
+    here = Path(__file__).resolve().parents[1] / "user_brdfs" / "brdf_sampling.py"
+    (tmp_path / "brdf_sampling.py").write_text(here.read_text())
+    (tmp_path / "test_sampling.py").write_text(SAMPLING_TESTS)
+    res = subprocess.run([sys.executable, "-m", "pytest", str(tmp_path / "test_sampling.py"), "-q", "-p", "no:cacheprovider"],
+                         capture_output=True, text=True, timeout=300, cwd=tmp_path.parent)
+    assert res.returncode == 1 and "1 failed, 1 passed" in res.stdout, res.stdout + res.stderr
+    failure = res.stdout.split("_ test_swapped_pdf _")[1].split("\n_")[0]
+    assert "GGXSwappedPdf(alpha=0.3) from brdf_sampling.py:GGXSwappedPdf: sampling audit: FAIL:" in failure
+    assert "lightlab/checks" not in failure
