@@ -139,3 +139,44 @@ def test_the_sampling_audit_in_a_users_suite(tmp_path):
     failure = res.stdout.split("_ test_swapped_pdf _")[1].split("\n_")[0]
     assert "GGXSwappedPdf(alpha=0.3) from brdf_sampling.py:GGXSwappedPdf: sampling audit: FAIL:" in failure
     assert "lightlab/checks" not in failure
+
+
+MITSUBA_TESTS = '''
+from lightlab.testing import assert_matches_mitsuba
+
+
+def test_ggx_sphere():
+    assert_matches_mitsuba("ggx_sphere.toml")
+
+
+def test_planted():
+    assert_matches_mitsuba("planted.toml")
+'''
+
+
+@pytest.mark.mitsuba
+def test_assert_matches_mitsuba_in_a_users_suite(tmp_path):
+    """The demonstration scene (a user GGX written once for both renderers) passes; the same scene
+    with the BRDF's pdf planted 1.5x too large fails (Mitsuba samples the area light's MIS with the
+    user's pdf, lightlab does not use it), with one message naming the camera."""
+    from lightlab.mitsuba_bridge.variants import probe_llvm, probe_mitsuba, usable_variants
+
+    if not any(v.startswith("llvm") and v.endswith("rgb") for v in usable_variants(probe_mitsuba(), probe_llvm())):
+        pytest.skip("the user BRDF's plugin needs an llvm_*_rgb Mitsuba variant")
+    here = Path(__file__).resolve().parents[1] / "user_brdfs"
+    project = tmp_path / "project"
+    project.mkdir()
+    for name in ("ggx.py", "ggx_sphere.toml"):
+        (project / name).write_text((here / name).read_text())
+    (project / "planted.py").write_text("from ggx import GGX as _GGX\n\n\nclass GGX(_GGX):\n"
+                                        "    def pdf(self, wi, wo, xp=None):\n        return 1.5 * super().pdf(wi, wo, xp)\n")
+    (project / "planted.toml").write_text((here / "ggx_sphere.toml").read_text()
+                                          .replace('spec = "ggx.py:GGX"', 'spec = "planted.py:GGX"'))
+    (project / "test_scenes.py").write_text(MITSUBA_TESTS)
+    env = dict(os.environ, LIGHTLAB_REFS_DIR=str(tmp_path / "refs"), PYTHONPATH=str(project))
+    res = subprocess.run([sys.executable, "-m", "pytest", str(project / "test_scenes.py"), "-q", "-p", "no:cacheprovider"],
+                         capture_output=True, text=True, timeout=600, cwd=tmp_path, env=env)
+    assert res.returncode == 1 and "1 failed, 1 passed" in res.stdout, res.stdout[-3000:] + res.stderr[-2000:]
+    failure = res.stdout.split("_ test_planted _")[1].split("\n_")[0]
+    assert "lightlab and Mitsuba disagree: camera" in failure and "lightlab/checks" not in failure
+    assert (tmp_path / "refs" / "ggx_sphere").is_dir()  # its reference where the user said
