@@ -202,7 +202,14 @@ def section_verdicts(parts: dict) -> dict[str, Verdict]:
         if furnace.get("rows"):
             nf = len(furnace["rows"])
             bits.append(f"white furnace: {nf - wf_bad} of {_plural(nf, 'Mitsuba albedo')} agree with lightlab's")
-        status = "fail" if wf_bad else ("finding" if gaining else "pass")
+        audit = energy.get("audit") or {}
+        audit_bad = 0
+        if audit:
+            audit_bad = len({r["brdf"] + r["params"] for r in audit["rows"] if r["passed"] is False})
+            bits.append(f"sampling audit: {audit['brdfs'] - audit_bad} of {_plural(audit['brdfs'], 'BRDF')} named with "
+                        "--brdf consistent" + (f", {audit_bad} not" if audit_bad else ""))
+        named_bad = [c for c in checks if c["scene"] == "(--brdf)" and c["status"] != "pass"]
+        status = "fail" if wf_bad or audit_bad or named_bad else ("finding" if gaining else "pass")
         out["energy"] = Verdict(status, "; ".join(bits) or "no energy measured")
     images = parts.get("images")
     if images:

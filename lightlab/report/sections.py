@@ -228,6 +228,13 @@ def summary(doc: dict) -> dict:
                      "metric": c.get("metric", ""), "value": c.get("value"), "tolerance": c.get("tolerance"),
                      "unit": "relative", "renderer": "lightlab", "detail": f"{c.get('detail', '')}; {c.get('truth', '')}",
                      "truth": c.get("truth", ""), "expected": None, "order": (order[st], 10**6, ci)})
+    for ci, c in enumerate(doc.get("brdf_checks") or []):
+        # the verdicts on the BRDFs named with --brdf count as checks too
+        st = _status(c)
+        rows.append({"scene": "(--brdf)", "check": c.get("name", "?"), "status": st,
+                     "metric": c.get("metric", ""), "value": c.get("value"), "tolerance": c.get("tolerance"),
+                     "unit": c.get("unit", ""), "renderer": c.get("renderer", "lightlab"), "detail": c.get("detail", ""),
+                     "truth": c.get("truth", ""), "expected": None, "order": (order[st], 2 * 10**6, ci)})
     rows.sort(key=lambda r: r["order"])
     scenes.sort(key=lambda r: r["order"])
     one = doc.get("summary") or {}
@@ -561,7 +568,50 @@ def energy(doc: dict) -> dict | None:
                       "note": e.get("note") or ""})
     return {"families": family_plots, "normalisation_plot": norm_plot, "normalisation_rows": norm_rows,
             "max_plot": max_plot, "table": table, "gaining": sum(1 for r in table if r["gains"]),
-            "furnace": furnace}
+            "furnace": furnace, "audit": _audit(doc)}
+
+
+_AUDIT_STATISTIC = {"chi2": "p", "pdf_integral": "p", "mean_weight": "|z|", "pdf_support": "violations",
+                    "sample_weight": "max rel. diff."}
+"""What each audit test's ``statistic`` is (:class:`lightlab.checks.audit.TestResult`)."""
+
+
+def _audit(doc: dict) -> dict | None:
+    """The sampling audits of BRDFs named with ``--brdf`` (``doc["audit"]``): one row per BRDF and
+    incidence, failures first, each test's verdict and statistic in its own column.
+
+    >>> r = _audit({"audit": [{"brdf": "b.py:X", "params": {"alpha": 0.3}, "samples": 10, "seed": 0, "passed": False,
+    ...     "incidences": [{"theta_deg": 60.0, "passed": False, "failed_fraction": 0.0, "tests": [
+    ...         {"test": "chi2", "label": "chi-square", "passed": False, "statistic": 0.0, "detail": "chi2/dof 9"}]}]}]})
+    >>> r["labels"], r["rows"][0]["cells"][0]["text"], r["failed"]
+    (['chi-square'], 'p = 0', 1)
+    """
+    audits = [a for a in doc.get("audit") or [] if isinstance(a, dict)]
+    if not audits:
+        return None
+    labels: dict[str, str] = {}
+    for a in audits:
+        for inc in a.get("incidences") or []:
+            for t in inc.get("tests") or []:
+                labels.setdefault(t.get("test", "?"), t.get("label", t.get("test", "?")))
+    rows = []
+    for k, a in enumerate(audits):
+        params = a.get("params") if isinstance(a.get("params"), dict) else {}
+        for j, inc in enumerate(a.get("incidences") or []):
+            tests = {t.get("test"): t for t in inc.get("tests") or []}
+            cells = []
+            for key in labels:
+                t = tests.get(key)
+                cells.append(None if t is None else {
+                    "passed": t.get("passed"),
+                    "text": f"{_AUDIT_STATISTIC.get(key, 'statistic')} = {fmt(t.get('statistic'))}"})
+            rows.append({"brdf": a.get("brdf", "?"), "params": param_label(params), "theta_deg": inc.get("theta_deg"),
+                         "failed_fraction": inc.get("failed_fraction"), "passed": inc.get("passed"), "cells": cells,
+                         "details": [t.get("detail", "") for t in inc.get("tests") or [] if t.get("passed") is False],
+                         "samples": a.get("samples"), "order": (0 if inc.get("passed") is False else 1, k, j)})
+    rows.sort(key=lambda r: r["order"])
+    return {"labels": list(labels.values()), "rows": rows, "failed": sum(1 for r in rows if r["passed"] is False),
+            "brdfs": len(audits)}
 
 
 def _white_furnace(doc: dict, entries: list[dict]) -> dict | None:

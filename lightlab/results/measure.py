@@ -34,10 +34,12 @@ from typing import Any
 
 import numpy as np
 
+from lightlab.checks.audit import audit_brdf
 from lightlab.checks.colour_values import colour_document, colourless_surfaces
 from lightlab.checks.context import SceneRun
-from lightlab.checks.energy.engine import analyse_brdf
+from lightlab.checks.energy.engine import ENERGY_TOLERANCE, analyse_brdf
 from lightlab.checks.furnace import white_furnace
+from lightlab.checks.record import CheckRecord
 from lightlab.checks.registry import evaluate
 from lightlab.checks.selftest import selftest
 from lightlab.checks.stability import FEATURE_CASES, run_stability, scene_features
@@ -338,11 +340,12 @@ NAMED = {"scene": "command line", "surface": "--brdf"}
 
 
 def named_brdfs(brdfs: list[Any], angles: list[float] | None, furnace_spp: int | None, variant: str | None,
-                progress: Any = None) -> tuple[list[dict], list[dict], list[dict]]:
+                progress: Any = None, audit_samples: int = 1_000_000) -> tuple[list[dict], list[dict], list[dict], list[dict]]:
     """The energy of BRDFs named on the command line (``lightlab report --brdf SPEC --param k=v``):
     each one's :func:`~lightlab.checks.energy.engine.analyse_brdf` row (``used_by``: :data:`NAMED`)
     and, where Mitsuba can run it (a built-in, or a user BRDF written against the array namespace)
-    and ``furnace_spp`` is given, its white furnace.
+    and ``furnace_spp`` is given, its white furnace; a BRDF with ``sample`` and ``pdf`` gets the
+    sampling audit (:func:`lightlab.checks.audit.audit_brdf`, ``audit_samples`` per incidence).
 
     Parameters
     ----------
@@ -352,11 +355,12 @@ def named_brdfs(brdfs: list[Any], angles: list[float] | None, furnace_spp: int |
 
     Returns
     -------
-    rows, furnace, left_out
+    rows, furnace, audits, left_out
         Energy rows, white-furnace rows (``brdf``, ``params`` and the :class:`FurnaceRow` fields),
-        and ``{"scene", "why"}`` for what could not run (a numpy-only BRDF's furnace).
+        the audits (:meth:`~lightlab.checks.audit.BRDFAudit.to_dict`, ``brdf`` the spec as named), and
+        ``{"scene", "why"}`` for what could not run (a numpy-only BRDF's furnace).
     """
-    rows, furnace, left_out = [], [], []
+    rows, furnace, audits, left_out = [], [], [], []
     for i, (spec, params, brdf) in enumerate(brdfs):
         row = analyse_brdf(brdf, angles_deg=angles).to_dict()
         row["brdf"], row["params"] = spec, dict(params)
@@ -369,9 +373,53 @@ def named_brdfs(brdfs: list[Any], angles: list[float] | None, furnace_spp: int |
             else:
                 for r in white_furnace(brdf, spp=furnace_spp, variant=variant):
                     furnace.append({"brdf": spec, "params": dict(params)} | r.to_dict())
+        impl = getattr(brdf, "impl", brdf)
+        if callable(getattr(impl, "sample", None)) and callable(getattr(impl, "pdf", None)):
+            result = audit_brdf(brdf, samples=audit_samples).to_dict()
+            result["brdf"], result["params"] = spec, dict(params)
+            audits.append(result)
         if progress is not None:
             progress(i + 1, len(brdfs))
-    return rows, furnace, left_out
+    return rows, furnace, audits, left_out
+
+
+def named_checks(rows: list[dict], furnace: list[dict], audits: list[dict]) -> list[dict]:
+    """The verdicts on the BRDFs named with ``--brdf``, as check records counted in the run's summary
+    (the user asked about them: a BRDF that gains energy, a furnace that disagrees or a sampling
+    audit that fails makes the report fail, as ``lightlab energy`` and ``lightlab audit`` exit 1):
+    one ``energy`` record per BRDF (max albedo - 1 against max(quadrature error,
+    ENERGY_TOLERANCE)), one ``furnace`` record per BRDF that ran it (max |z| against its limit 4)
+    and one ``audit`` record per audited BRDF (failed tests against 0)."""
+    def largest(x: Any) -> float:
+        return float(max(x)) if isinstance(x, (list, tuple)) else float(x)
+
+    out = []
+    for r in rows:
+        label = _brdf_label(r["brdf"], r["params"]) if r["params"] else r["brdf"]
+        err = max(largest(e) for e in r["albedo_error_estimate"])
+        out.append(CheckRecord.judge(
+            "energy", largest(r["excess"]), max(err, ENERGY_TOLERANCE), metric=f"{label}: max directional albedo - 1",
+            unit="1", detail=f"max albedo {largest(r['max_albedo']):.6g} at {r['argmax_deg']:.3g} deg ({r['verdict']})",
+            truth="lightlab's deterministic quadrature of f cos over the hemisphere; conserving when max albedo <= "
+                  "1 + max(its error estimate, 1e-7), the rule of 'lightlab energy'").to_dict())
+    for spec in dict.fromkeys(f["brdf"] for f in furnace):
+        mine = [f for f in furnace if f["brdf"] == spec]
+        worst = max(mine, key=lambda f: abs(f["z"]))
+        out.append(CheckRecord.judge(
+            "furnace", abs(worst["z"]), 4.0, passed=all(f["passed"] for f in mine), renderer="mitsuba",
+            metric=f"{spec}: max |z| of Mitsuba's white furnace against lightlab's albedo", unit="ratio",
+            detail=f"worst at {worst['theta_deg']:g} deg: Mitsuba {worst['mitsuba']:.6g} +- {worst['standard_error']:.2g}, "
+                   f"lightlab {worst['lightlab']:.6g} ({len(mine)} angles, {worst['spp']} spp)",
+            truth="lightlab's quadrature of the albedo; Mitsuba renders the BRDF under uniform white light").to_dict())
+    for a in audits:
+        failed = [t for i in a["incidences"] for t in i["tests"] if t["passed"] is False]
+        total = sum(len(i["tests"]) for i in a["incidences"])
+        out.append(CheckRecord.judge(
+            "audit", float(len(failed)), 0.0, metric=f"{a['brdf']}: failed tests of the sampling audit", unit="count",
+            detail=("; ".join(f"{t['label']}: {t['detail']}" for t in failed[:2]) if failed else
+                    f"{total} of {total} tests pass ({a['samples']} samples per incidence)"),
+            truth="the BRDF's own pdf and eval (chi-square, pdf integral, pdf support, mean weight)").to_dict())
+    return out
 
 
 def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, refresh: bool = False,
@@ -447,13 +495,16 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
                                                  progress=update)
         energy += rows
     furnace = []
+    audits: list[dict] = []
+    brdf_checks: list[dict] = []
     if brdfs:
         with progress_bar(phase("BRDFs named with --brdf"), len(brdfs), progress) as update:
-            rows, named_furnace, named_left_out = named_brdfs(
+            rows, named_furnace, audits, named_left_out = named_brdfs(
                 brdfs, QUICK_ANGLES if quick else None, (4096 if quick else 65536) if with_mitsuba else None,
-                variant, progress=update)
+                variant, progress=update, audit_samples=200_000 if quick else 1_000_000)
         energy += rows
         furnace += named_furnace
+        brdf_checks = named_checks(rows, named_furnace, audits)
         energy_left_out += named_left_out
         if not with_mitsuba:
             energy_left_out.append({"scene": "white furnace of the BRDFs named with --brdf",
@@ -510,7 +561,7 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
                     + energy_left_out
                     + [entry for scene in loaded for entry in colourless_surfaces(scene)],
                     "sections": sorted(wanted)},
-        "summary": summarise(results, colour_doc["checks"]),
+        "summary": summarise(results, colour_doc["checks"] + brdf_checks),
         "scenes": results,
         "energy": energy,
         "colour": colour_doc,
@@ -524,6 +575,10 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
         doc["error_vs_time"] = energy_curve
     if furnace:
         doc["white_furnace"] = furnace
+    if audits:
+        doc["audit"] = audits
+    if brdf_checks:
+        doc["brdf_checks"] = brdf_checks
     doc["selftest"] = selftest_doc
     if stability_doc is not None:
         doc["stability"] = stability_doc

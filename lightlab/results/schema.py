@@ -347,6 +347,19 @@ class FurnaceRow(TypedDict):
     spp: int
 
 
+class Audit(TypedDict):
+    """``audit[]``: the sampling audit of a BRDF named with ``lightlab report --brdf`` that has
+    ``sample`` and ``pdf`` (:meth:`lightlab.checks.audit.BRDFAudit.to_dict`; ``incidences[]`` hold
+    the figures and each test's verdict and one-line detail)."""
+
+    brdf: str
+    params: dict[str, Any]
+    samples: int
+    seed: int
+    passed: bool
+    incidences: list[dict[str, Any]]
+
+
 class CurvePoint(TypedDict):
     """``error_vs_time.lightlab[]`` / ``.mitsuba[]``: one point of a curve."""
 
@@ -404,6 +417,8 @@ class Document(TypedDict):
     colour: Colour
     phases: Phases
     white_furnace: NotRequired[list[FurnaceRow]]
+    audit: NotRequired[list[Audit]]
+    brdf_checks: NotRequired[list[CheckRecord]]  # the --brdf BRDFs' verdicts, counted in the summary
     error_vs_time: NotRequired[ErrorVsTime]
     selftest: NotRequired[SelfTest]
 
@@ -415,7 +430,7 @@ DEFINITIONS: dict[str, type] = {
     "StabilitySummary": StabilitySummary, "Stability": Stability, "StabilityFeature": StabilityFeature,
     "StabilityCaseSet": StabilityCaseSet, "StabilitySelection": StabilitySelection, "ColourItem": ColourItem,
     "PhotometryRow": PhotometryRow, "Photometry": Photometry,
-    "Quantity": Quantity, "Colour": Colour, "FurnaceRow": FurnaceRow, "CurvePoint": CurvePoint,
+    "Quantity": Quantity, "Colour": Colour, "FurnaceRow": FurnaceRow, "Audit": Audit, "CurvePoint": CurvePoint,
     "ErrorVsTime": ErrorVsTime, "Phases": Phases, "SelfTest": SelfTest,
 }
 """``$defs`` name of results.schema.json (``"Document"``: its top level) -> the type here."""

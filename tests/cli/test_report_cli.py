@@ -199,12 +199,14 @@ def test_named_brdfs_join_the_energy_section(tmp_path):
     lobes = f"{USER_BRDFS / 'brdf_lobes.py'}:ScaledModifiedPhong"
     res = run("--quick", "--scenes", "cosine_law", "--brdf", "ggx", "--param", "alpha=0.2",
               "--brdf", lobes, "--param", "scale=1.25", "--param", "exponent=0", "--out", str(out))
-    assert res.returncode == 0, res.stderr
+    assert res.returncode == 1, res.stderr  # the named BRDF that gains energy fails the run, as 'lightlab energy' does
     doc = json.loads((out / "results.json").read_text())
     named = [r for r in doc["energy"] if r.get("used_by") == [{"scene": "command line", "surface": "--brdf"}]]
     assert [(r["brdf"], r["params"]) for r in named] == [("ggx", {"alpha": 0.2}),
                                                           (lobes, {"scale": 1.25, "exponent": 0.0})]
     assert named[1]["max_albedo"] == pytest.approx(1.25, abs=1e-9) and named[1]["verdict"] == "gains energy"
+    assert [(c["name"], c["status"]) for c in doc["brdf_checks"]] == [("energy", "pass"), ("energy", "fail"),
+                                                                      ("furnace", "pass")]
     assert {r["brdf"] for r in doc["white_furnace"]} == {"ggx"} and all(r["passed"] for r in doc["white_furnace"])
     left = {r["scene"]: r["why"] for r in doc["options"]["left_out"]}
     assert "numpy-only" in left[f"white furnace of {lobes}"]
@@ -221,3 +223,28 @@ def test_a_bad_named_brdf_is_one_line_and_writes_nothing(tmp_path, args, message
     res = run("--quick", "--scenes", "cosine_law", *args, "--out", str(tmp_path / "x"))
     assert res.returncode == 2 and res.stderr.strip() == f"lightlab: error: {message}", res.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_named_brdfs_are_audited_and_their_verdicts_count(tmp_path):
+    """A named BRDF with sample and pdf gets the sampling audit; the one whose pdf swaps wi and wo
+    (tests/user_brdfs/brdf_sampling.py) fails it, and the run fails with it: the named BRDFs'
+    verdicts (energy per BRDF, audit per sampled BRDF) are checks of the run, as 'lightlab energy'
+    and 'lightlab audit' exit 1 on them."""
+    out = tmp_path / "audited"
+    sampling = USER_BRDFS / "brdf_sampling.py"
+    res = run("--quick", "--scenes", "cosine_law", "--brdf", f"{sampling}:GGXVisible", "--param", "alpha=0.3",
+              "--brdf", f"{sampling}:GGXSwappedPdf", "--param", "alpha=0.3", "--out", str(out))
+    assert res.returncode == 1, res.stderr
+    doc = json.loads((out / "results.json").read_text())
+    assert [(a["brdf"].rsplit(":", 1)[1], a["passed"]) for a in doc["audit"]] == [("GGXVisible", True),
+                                                                                 ("GGXSwappedPdf", False)]
+    def which(c):
+        return "GGXSwappedPdf" if "GGXSwappedPdf" in c["metric"] else "GGXVisible"
+
+    assert [(c["name"], which(c), c["status"]) for c in doc["brdf_checks"]] == [
+        ("energy", "GGXVisible", "pass"), ("energy", "GGXSwappedPdf", "pass"),
+        ("audit", "GGXVisible", "pass"), ("audit", "GGXSwappedPdf", "fail")]
+    assert doc["summary"]["failed"] == 1 and doc["summary"]["checks"] == 3 + 4  # cosine_law's 3 records + 4
+    page = (out / "index.html").read_text()
+    attention = page.split('id="attention-table"')[1].split("</table>")[0]
+    assert "GGXSwappedPdf: failed tests of the sampling audit" in attention
