@@ -37,6 +37,7 @@ so ``lightlab --help`` and a bad argument answer without loading numpy, Mitsuba 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Callable, Sequence
 
@@ -106,10 +107,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("lightlab: interrupted", file=sys.stderr)
+        if "drjit" in sys.modules:
+            # Dr.Jit's worker threads may still be inside a kernel the interrupt cut short; letting
+            # Python finalise around them aborts the process (SIGABRT, "the GIL released ... Python
+            # runtime state: finalizing"). Everything of ours is already cleaned up (publish removed
+            # its temporary folder): leave at once, with the interrupt's status.
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(130)
         return 130
     except BrokenPipeError:
         # the reader went away (e.g. '| head'): not an error of ours; silence the flush at exit
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
