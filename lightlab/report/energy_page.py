@@ -21,9 +21,10 @@ from lightlab.io import write_text_atomically
 from lightlab.report import plots
 from lightlab.report.sections import fmt, param_label
 
-__all__ = ["build_energy_page", "render_energy_page"]
+__all__ = ["build_energy_page", "render_energy_page", "STYLESHEET"]
 
 STYLESHEET = Path(__file__).with_name("templates") / "report.css"
+"""The report's stylesheet, inlined into the energy pages (and the pytest plugin's index of them)."""
 
 
 def _esc(x) -> str:

@@ -44,7 +44,8 @@ def _slug(text: str) -> str:
 def write_brdf_report(brdfs: list, folder: Path) -> Path:
     """The energy page of each distinct BRDF in ``brdfs`` (by :func:`lightlab.testing.describe`) and
     ``folder/index.html`` listing them; returns the index."""
-    from lightlab.report.energy_page import build_energy_page  # matplotlib: only when a report is asked for
+    from lightlab.report.energy_page import STYLESHEET, build_energy_page  # matplotlib: only when asked for
+    from lightlab.report.sections import fmt
 
     folder.mkdir(parents=True, exist_ok=True)
     seen: dict[str, object] = {}
@@ -55,12 +56,21 @@ def write_brdf_report(brdfs: list, folder: Path) -> Path:
         doc = analyse_brdf(b).to_dict()
         page = folder / f"{_slug(label)}.html"
         build_energy_page(doc, page)
-        verdict = "conserves energy" if doc["verdict"] == "conserving" else doc["verdict"]
-        rows.append(f"<tr><td><a href='{html.escape(page.name)}'>{html.escape(label)}</a></td><td>{html.escape(verdict)}</td></tr>")
+        conserving = doc["verdict"] == "conserving"
+        excess = max(doc["excess"]) if isinstance(doc["excess"], list) else doc["excess"]
+        rows.append(f"<tr class='{'' if conserving else 'gain'}'><td><span class='badge {'pass' if conserving else 'gain'}'>"
+                    f"{'CONSERVES' if conserving else 'GAINS'}</span></td><td><a href='{html.escape(page.name)}'>"
+                    f"{html.escape(label)}</a></td><td class='n'>{html.escape(fmt(excess))}</td></tr>")
     index = folder / "index.html"
-    index.write_text("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>lightlab: BRDFs checked by the tests"
-                     "</title></head><body><h1>BRDFs checked by the tests</h1><table><thead><tr><th>BRDF</th><th>verdict</th>"
-                     f"</tr></thead><tbody>{''.join(rows)}</tbody></table></body></html>\n", encoding="utf-8")
+    css = STYLESHEET.read_text()
+    index.write_text(
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>lightlab: BRDFs checked by the tests</title>"
+        f"<link rel='icon' href='data:,'><style>{css}</style></head><body><main><h1>BRDFs checked by the tests</h1>"
+        f"<p class='lead'>Every distinct BRDF that lightlab.testing.assert_energy_conserving checked in this session, "
+        f"with its energy verdict (max directional albedo − 1 &le; max(quadrature error, {fmt(testing.ENERGY_TOLERANCE)}) "
+        "conserves); each name opens its energy page.</p><table class='fit'><thead><tr><th>verdict</th><th>BRDF</th>"
+        f"<th class='n'>max albedo − 1</th></tr></thead><tbody>{''.join(rows)}</tbody></table></main></body></html>\n",
+        encoding="utf-8")
     return index
 
 

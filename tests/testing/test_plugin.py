@@ -105,7 +105,7 @@ def test_the_report_of_the_brdfs_checked(session, project):
     text = index.read_text()
     for kd in ("0.9", "1.25"):
         assert f"ScaledLambert(kd={kd})" in text
-    assert "gains energy" in text and "conserves energy" in text
+    assert ">GAINS<" in text and ">CONSERVES<" in text and "max albedo − 1" in text
     pages = sorted(p.name for p in (project / "report").glob("*.html") if p.name != "index.html")
     assert len(pages) == 4 and all(f'href=\'{p}\'' in text for p in pages)
     gaining = next(p for p in pages if "1.25" in p)
