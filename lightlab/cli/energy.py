@@ -59,20 +59,6 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _parse_params(items: list[str] | None) -> dict[str, str]:
-    """``--param NAME=VALUE`` (repeated): the BRDF's parameters, values as text (the BRDF parses them)."""
-    params: dict[str, str] = {}
-    for item in items or []:
-        if "=" not in item:
-            raise LightlabError(f"--param {item}: expected name=value")
-        name, value = item.split("=", 1)
-        name = name.strip()
-        if not name:
-            raise LightlabError(f"--param {item}: empty parameter name")
-        params[name] = value.strip()
-    return params
-
-
 def _parse_angles(text: str | None) -> list[float] | None:
     """``--angles 0,30,60``: incidence angles in degrees, each in [0, 90)."""
     if text is None:
@@ -92,9 +78,9 @@ def _parse_angles(text: str | None) -> list[float] | None:
 def run(args: argparse.Namespace) -> int:
     """Energy conservation of a BRDF: albedo per angle, reciprocity, positivity, verdict."""
     from lightlab.checks.energy.engine import analyse_brdf
-    from lightlab.physics.brdfs.user import UserBRDF, load_brdf
+    from lightlab.physics.brdfs.user import UserBRDF, load_brdf, parse_params
 
-    brdf = load_brdf(args.brdf, _parse_params(args.param))
+    brdf = load_brdf(args.brdf, parse_params(args.param or []))
     angles = _parse_angles(args.angles)
     if args.furnace and isinstance(brdf, UserBRDF) and brdf.numpy_only:
         raise LightlabError(f"--furnace: {brdf.numpy_only} (write eval(self, wi, wo, xp) against the array "
