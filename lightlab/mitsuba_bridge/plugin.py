@@ -4,7 +4,7 @@ lightlab BRDFs as Mitsuba BSDFs
 
 A Python ``mi.BSDF`` that evaluates a lightlab BRDF's own formula, so a BRDF is written once and
 runs in both renderers. The formula (:meth:`lightlab.physics.brdfs.base.BRDF.lobe`) is written against the
-array namespace of :mod:`lightlab.physics.arrays`; :data:`DRJIT` here implements that namespace with Dr.Jit,
+array namespace of :mod:`lightlab.physics.arrays`; :class:`DrJitNamespace` here implements that namespace with Dr.Jit,
 so the same code is traced into Mitsuba's JIT kernels (float32).
 
 - ``eval`` returns f cos(theta_o) (Mitsuba's convention), zero unless both directions are above the
@@ -21,7 +21,7 @@ so the same code is traced into Mitsuba's JIT kernels (float32).
 References: Mitsuba 3 documentation, "Custom plugins in Python" (mi.register_bsdf); the facts file of
 this project (eval must include cos theta_o; m_flags and m_components must be set).
 
-- :func:`register`, :func:`bsdf_object`, :data:`DRJIT`.
+- :func:`register`, :func:`bsdf_object`, :class:`DrJitNamespace`.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ import numpy as np
 from lightlab.physics.arrays import Vec3
 from lightlab.physics.brdfs.user import UserBRDF
 
-__all__ = ["register", "bsdf_object", "DrJitNamespace", "DRJIT", "PLUGIN_NAME"]
+__all__ = ["register", "bsdf_object", "DrJitNamespace", "PLUGIN_NAME"]
 
 PLUGIN_NAME = "lightlab_brdf"
 """Name the plugin is registered under."""

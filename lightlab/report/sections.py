@@ -845,7 +845,7 @@ def environment(doc: dict) -> dict:
     llvm = env.get("llvm") or {}
     if llvm:
         add("libLLVM", f"{llvm.get('version') or '?'} ({llvm.get('library') or 'none loaded'})")
-        add("LLVM backend", f"{llvm.get('status', '?')}: {llvm.get('message', '')}" + (" (cached probe)" if llvm.get("cached") else ""))
+        add("LLVM backend", (llvm.get("message") or llvm.get("status", "?")) + (" (cached probe)" if llvm.get("cached") else ""))
         add("DRJIT_LIBLLVM_PATH", llvm.get("DRJIT_LIBLLVM_PATH"))
     threads = opts.get("threads") or env.get("threads")
     add("threads", threads if threads else (f"Dr.Jit default (one per CPU: {env['cpu_count']})"

@@ -136,7 +136,9 @@ def format_environment(env: Environment) -> str:
     lib = llvm.get("library") or "none loaded"
     lines.append(f"libLLVM         {llvm.get('version') or '?'} ({lib})"
                  + (f" [DRJIT_LIBLLVM_PATH={llvm['DRJIT_LIBLLVM_PATH']}]" if llvm.get("DRJIT_LIBLLVM_PATH") else ""))
-    lines.append(f"LLVM backend    {llvm['status']}: {llvm['message']}" + (" (cached)" if llvm.get("cached") else ""))
+    # the probe's message says what happened in words ("LLVM backend works (libLLVM 19.1.7)"); the status
+    # word beside it only repeated it
+    lines.append(f"LLVM backend    {llvm['message']}" + (" (cached)" if llvm.get("cached") else ""))
     lines.append(f"variants        usable: {', '.join(env.usable_variants) or 'none'}")
     lines.append(f"preferred       {env.preferred_variant or 'none'}")
     for w in env.warnings:
