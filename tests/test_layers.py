@@ -13,7 +13,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "lightlab"
 
 LAYERS: dict[str, int] = {
-    "lightlab": 0, "lightlab.errors": 0, "lightlab.progress": 0,
+    "lightlab": 0, "lightlab.errors": 0, "lightlab.progress": 0, "lightlab.numbers": 0, "lightlab.interrupt": 0,
     "lightlab.io": 1,
     "lightlab.physics": 1,
     "lightlab.scene": 2,

@@ -86,6 +86,7 @@ from lightlab.checks.energy.engine import directional_albedo
 from lightlab.checks.sampling import ChiSquare, HemisphereGrid, binomial_p_value, chi_square
 from lightlab.errors import LightlabError
 from lightlab.mitsuba_bridge.bsdfs import MitsubaBSDF
+from lightlab.numbers import significant
 from lightlab.physics.arrays import NUMPY, vec3
 from lightlab.physics.brdfs.base import BRDF
 from lightlab.physics.brdfs.user import CALL_BATCH, UserBRDF, takes_xp, wrap_brdf
@@ -188,9 +189,8 @@ class Sampled:
 
 
 def format_number(x: float) -> str:
-    """A figure at 3 significant digits, scientific below 1e-3 and from 1e5 up (the report's rule,
-    :func:`lightlab.report.sections.fmt`, which this layer cannot import); exact zeros and whole
-    numbers below 1e5 as they are.
+    """A figure by lightlab's one rule (:func:`lightlab.numbers.significant`, the report's too);
+    a non-finite one as Python writes it.
 
     Examples
     --------
@@ -198,19 +198,7 @@ def format_number(x: float) -> str:
     ['0', '3', '0.917', '4940', '2.50e-12', '9.14e7', '-0.0298', 'inf']
     """
     v = float(x)
-    if not math.isfinite(v):
-        return str(v)
-    if v == 0.0:
-        return "0"
-    if v.is_integer() and abs(v) < 1e5:
-        return str(int(v))
-    fixed = f"{v:#.3g}"
-    if 1e-3 <= abs(float(fixed)) < 1e5:
-        if "e" not in fixed:
-            return fixed.rstrip(".")
-        return f"{round(v, 2 - math.floor(math.log10(abs(v)))):.0f}"
-    mantissa, exponent = f"{v:.2e}".split("e")
-    return f"{mantissa}e{int(exponent)}"
+    return significant(v) if math.isfinite(v) else str(v)
 
 
 def _one_line(text: Any) -> str:

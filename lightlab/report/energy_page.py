@@ -19,7 +19,7 @@ from pathlib import Path
 from lightlab.errors import LightlabError
 from lightlab.io import write_text_atomically
 from lightlab.report import plots
-from lightlab.report.sections import fmt, param_label
+from lightlab.report.sections import fmt, largest, param_label
 
 __all__ = ["build_energy_page", "render_energy_page", "STYLESHEET"]
 
@@ -29,10 +29,6 @@ STYLESHEET = Path(__file__).with_name("templates") / "report.css"
 
 def _esc(x) -> str:
     return html.escape(str(x))
-
-
-def _largest(x):
-    return max(x) if isinstance(x, (list, tuple)) else x
 
 
 def render_energy_page(doc: dict) -> str:
@@ -55,16 +51,16 @@ def render_energy_page(doc: dict) -> str:
     svg = plots.albedo_curves([(name, doc["angles_deg"], values) for name, values in channels.items()],
                               f"{label}: directional albedo")
     conserving = doc["verdict"] == "conserving"
-    excess = _largest(doc["excess"])
+    excess = largest(doc["excess"])
     sentence = (f"{'Conserves energy' if conserving else 'Gains energy' if doc['verdict'] == 'gains energy' else doc['verdict'].capitalize()}: "
-                f"the largest directional albedo is {fmt(_largest(doc['max_albedo']))} at θi = {fmt(doc['argmax_deg'])}°, "
+                f"the largest directional albedo is {fmt(largest(doc['max_albedo']))} at θi = {fmt(doc['argmax_deg'])}°, "
                 f"{'below' if excess <= 0 else 'above'} 1 by {fmt(abs(excess))}")
     figures = [("max albedo − 1", fmt(doc["excess"]), "positive: the BRDF reflects more than it receives"),
                ("at incidence θi", f"{fmt(doc['argmax_deg'])}°", ""),
                ("hemispherical albedo", fmt(doc["hemispherical_albedo"]), "cosine-weighted mean over incidence"),
                ("reciprocity error", f"{fmt(doc['reciprocity_error'])} 1/sr", "largest |f(ωi, ωo) − f(ωo, ωi)|"),
                ("smallest f", f"{fmt(doc['min_value'])} 1/sr", "negative: not a BRDF"),
-               ("quadrature error", fmt(max(_largest(e) for e in doc["albedo_error_estimate"])),
+               ("quadrature error", fmt(max(largest(e) for e in doc["albedo_error_estimate"])),
                 "largest error estimate of the albedo over the angles")]
     fig_rows = "".join(f"<tr><td>{_esc(k)}</td><td class='n'>{_esc(v)}</td><td class='detail'>{_esc(d)}</td></tr>"
                        for k, v, d in figures)
@@ -72,8 +68,8 @@ def render_energy_page(doc: dict) -> str:
                                                               ["θi (°)", "albedo"]) + ["error estimate"])
     rows = "".join(
         "<tr class='{}'><td class='n'>{}</td>{}<td class='n'>{}</td></tr>".format(
-            "gain" if _largest(a) > 1 else "", fmt(t),
-            "".join(f"<td class='n'>{fmt(v)}</td>" for v in (a if rgb else [a])), fmt(_largest(e)))
+            "gain" if largest(a) > 1 else "", fmt(t),
+            "".join(f"<td class='n'>{fmt(v)}</td>" for v in (a if rgb else [a])), fmt(largest(e)))
         for t, a, e in zip(doc["angles_deg"], albedo, doc["albedo_error_estimate"]))
     furnace = ""
     if doc.get("white_furnace"):
@@ -87,7 +83,7 @@ def render_energy_page(doc: dict) -> str:
                    "<th class='n'>θi (°)</th><th class='n'>Mitsuba albedo</th><th class='n'>standard error</th>"
                    "<th class='n'>lightlab albedo</th><th class='n'>z</th><th class='n'>samples</th></tr></thead>"
                    f"<tbody>{frows}</tbody></table><p class='caption'>A row passes when |z| ≤ 4.</p>")
-    status = "pass" if conserving else "gain"
+    badge = "pass" if conserving else "gain"  # the badge's colour (CSS class): green conserving, amber gaining
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><meta name="viewport" content="width=device-width, initial-scale=1">
 <title>lightlab energy: {_esc(label)}: {_esc(doc['verdict'])}</title><link rel="icon" href="data:,">
@@ -95,7 +91,7 @@ def render_energy_page(doc: dict) -> str:
 {STYLESHEET.read_text()}
 </style></head><body><main>
 <h1>Energy conservation: {_esc(label)}</h1>
-<p class="verdict-line {'pass' if conserving else 'finding'}"><span class="badge {status}">{'CONSERVES' if conserving else 'GAINS'}</span>
+<p class="verdict-line {'pass' if conserving else 'finding'}"><span class="badge {badge}">{'CONSERVES' if conserving else 'GAINS'}</span>
 {_esc(sentence)}.</p>
 <p class="lead">Directional albedo ρ(θi) = ∫ f cos θo dωo by deterministic quadrature{' (RGB: one curve per channel)' if rgb else ''}.
 A BRDF conserves energy when ρ ≤ 1 at every incidence.</p>

@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from lightlab.report.sections import as_float, fmt, fmt_level
+from lightlab.report.sections import as_float, fmt, fmt_level, largest
 
 __all__ = ["Verdict", "section_verdicts", "attention", "headlines", "overview", "ATTENTION_ROWS", "SPEEDUP_LEVEL"]
 
@@ -104,17 +104,10 @@ def _worst_slope(laws: dict | None, renderer: str) -> dict | None:
 
 def _worst_excess(energy: dict | None) -> dict | None:
     """The energy row with the largest albedo excess (max albedo - 1)."""
-    rows = [r for r in (energy or {}).get("table") or [] if as_float(_largest(r.get("excess"))) is not None]
+    rows = [r for r in (energy or {}).get("table") or [] if as_float(largest(r.get("excess"))) is not None]
     if not rows:
         return None
-    return max(rows, key=lambda r: _largest(r.get("excess")))
-
-
-def _largest(x: Any) -> float | None:
-    if isinstance(x, (list, tuple)):
-        vals = [as_float(v) for v in x if as_float(v) is not None]
-        return max(vals) if vals else None
-    return as_float(x)
+    return max(rows, key=lambda r: largest(r.get("excess")))
 
 
 def _speedup_rows(evt: dict | None, level: float = SPEEDUP_LEVEL) -> list[dict]:
@@ -155,7 +148,7 @@ def headlines(parts: dict) -> list[dict]:
                         "status": {True: "pass", False: "fail"}.get(w.get("passed"), "n/e"), "href": "#laws"})
     worst = _worst_excess(parts.get("energy"))
     if worst:
-        x = _largest(worst["excess"])
+        x = largest(worst["excess"])
         out.append({"label": "worst albedo excess", "value": f"{'+' if x > 0 else ''}{fmt(x)}",
                     "detail": f"max albedo − 1: {worst['brdf']}, {worst['params']}",
                     "status": "finding" if x > 0 else "pass", "href": "#energy"})
@@ -197,8 +190,8 @@ def section_verdicts(parts: dict) -> dict[str, Verdict]:
             bits.append(f"{_plural(n, 'BRDF parameter set')} analysed: {n - gaining} "
                         f"{'conserves' if n - gaining == 1 else 'conserve'} energy, {gaining} {'gains' if gaining == 1 else 'gain'}")
             worst = _worst_excess(energy)
-            if worst and _largest(worst["excess"]) > 0:
-                bits[-1] += f" (worst: {worst['brdf']}, {worst['params']}, albedo excess {fmt(_largest(worst['excess']))})"
+            if worst and largest(worst["excess"]) > 0:
+                bits[-1] += f" (worst: {worst['brdf']}, {worst['params']}, albedo excess {fmt(largest(worst['excess']))})"
         if furnace.get("rows"):
             nf = len(furnace["rows"])
             bits.append(f"white furnace: {nf - wf_bad} of {_plural(nf, 'Mitsuba albedo')} agree with lightlab's")

@@ -29,10 +29,11 @@ import math
 import re
 from typing import Any
 
+from lightlab.numbers import SIGNIFICANT, significant
 from lightlab.report import plots
 
 __all__ = ["sensitivity", "summary", "laws", "energy", "shading_models", "error_vs_time", "stability", "colour", "environment", "fmt",
-           "as_float", "fmt_level", "param_label", "SIGNIFICANT", "scene_notes", "spectral_info", "THRESHOLDS"]
+           "as_float", "fmt_level", "largest", "param_label", "SIGNIFICANT", "scene_notes", "spectral_info", "THRESHOLDS"]
 
 THRESHOLDS = (1e-2, 1e-3, 1e-4)
 """Error levels at which the error-against-time section compares the renderers."""
@@ -59,14 +60,8 @@ def as_float(x: Any) -> float | None:
     return None
 
 
-SIGNIFICANT = 3
-"""Significant digits of every number on the page."""
-SCIENTIFIC_BELOW, SCIENTIFIC_FROM = 1e-3, 1e5
-"""Magnitudes written in scientific notation: below 1e-3 and from 1e5 up."""
-
-
 def fmt(x: Any, digits: int = SIGNIFICANT) -> str:
-    """The page's one number format: :data:`SIGNIFICANT` significant digits (trailing zeros kept,
+    """The page's one number format (:func:`lightlab.numbers.significant`): :data:`SIGNIFICANT` significant digits (trailing zeros kept,
     so that a column reads at one precision), scientific below 1e-3 and from 1e5 up (``1.23e-4``),
     integers and exactly whole floats below 1e5 as they are, None as a dash; a value capped at the largest float64 or float32 (within
     a relative 1e-7: lightlab writes no inf) as capped. A figure whose interest lies in its distance
@@ -99,17 +94,7 @@ def fmt(x: Any, digits: int = SIGNIFICANT) -> str:
     for cap, text in ((1.7976931348623157e308, "1.8e308 (capped)"), (3.4028234663852886e38, "3.4e38 (capped at float32 max)")):
         if abs(abs(v) - cap) <= 1e-7 * cap:
             return f"> {text}" if v > 0 else f"< −{text}"
-    if v == 0:
-        return "0"
-    if v.is_integer() and abs(v) < SCIENTIFIC_FROM:
-        return str(int(v))  # an exact whole number (a count, a parameter) has no digits to round
-    fixed = f"{v:#.{digits}g}"
-    if SCIENTIFIC_BELOW <= abs(float(fixed)) < SCIENTIFIC_FROM:
-        if "e" not in fixed:
-            return fixed.rstrip(".")
-        return f"{round(v, digits - 1 - math.floor(math.log10(abs(v)))):.0f}"  # 4938 -> 4940
-    mantissa, exponent = f"{v:.{max(digits - 1, 0)}e}".split("e")
-    return f"{mantissa}e{int(exponent)}"
+    return significant(v, digits)
 
 
 def fmt_level(x: Any) -> str:
@@ -134,16 +119,16 @@ def _scalar(a: Any) -> float | None:
     return as_float(a)
 
 
-def _largest(x: Any) -> float | None:
+def largest(x: Any) -> float | None:
     """The largest number in a number or a (nested) list of numbers; None when there is none.
 
     Examples
     --------
-    >>> _largest([1e-9, [3e-9, 2e-9]]), _largest(None)
+    >>> largest([1e-9, [3e-9, 2e-9]]), largest(None)
     (3e-09, None)
     """
     if isinstance(x, (list, tuple)):
-        vals = [v for v in (_largest(y) for y in x) if v is not None]
+        vals = [v for v in (largest(y) for y in x) if v is not None]
         return max(vals) if vals else None
     return as_float(x)
 
@@ -558,7 +543,7 @@ def energy(doc: dict) -> dict | None:
     max_plot = plots.max_albedo(max_series, "max albedo against exponent") if max_series else None
     table = []
     for e in entries:
-        err_max = _largest(e.get("albedo_error_estimate"))
+        err_max = largest(e.get("albedo_error_estimate"))
         table.append({"brdf": e.get("brdf", "?"), "params": param_label(e.get("params") or {}),
                       "verdict": e.get("verdict", "—"), "gains": _gains(e), "max_albedo": e.get("max_albedo"),
                       "argmax_deg": e.get("argmax_deg"), "excess": e.get("excess"),
