@@ -14,7 +14,7 @@ REPORT_ARGS ?=
 .PHONY: report doctor test test-fast setup clean
 
 setup:
-	@scripts/setup.sh test
+	@scripts/setup.sh test,distributed
 
 report: setup
 	@mkdir -p reports

@@ -7,7 +7,7 @@ and otherwise plain lines, so that CI logs and log files show life: one line whe
 (``lightlab: scenes: 16/16 done, 91 s``) and, while it runs, one every :data:`LINE_INTERVAL_S`
 seconds (``lightlab: scenes: 7/16 done, 41 s``). Standard output stays for results.
 
-- :func:`progress_bar` a context manager yielding an ``update(done, total)`` callback;
+- :func:`progress_bar` a context manager yielding an ``update(done, total[, failed])`` callback;
   :data:`LINE_INTERVAL_S`; :class:`Phases` numbers the phases of a run (``phase 2/7 energy``).
 """
 
@@ -50,7 +50,7 @@ class Phases:
 
 @contextmanager
 def progress_bar(description: str, total: int, enabled: bool | None = None,
-                 interval_s: float = LINE_INTERVAL_S) -> Iterator[Callable[[int, int], None]]:
+                 interval_s: float = LINE_INTERVAL_S) -> Iterator[Callable[..., None]]:
     """Progress of ``total`` units of work, as a callback ``update(done, total)``.
 
     Parameters
@@ -75,18 +75,20 @@ def progress_bar(description: str, total: int, enabled: bool | None = None,
     interrupt.check()  # ... or one swallowed by this phase
 
 
-def _progress(description: str, total: int, enabled: bool | None, interval_s: float) -> Iterator[Callable[[int, int], None]]:
+def _progress(description: str, total: int, enabled: bool | None, interval_s: float) -> Iterator[Callable[..., None]]:
     if enabled is False:
-        yield lambda done, total: None
+        yield lambda done, total, failed=0: None
         return
     if sys.stderr.isatty():
         from tqdm import tqdm
 
         bar = tqdm(total=total, desc=description, file=sys.stderr, leave=False, dynamic_ncols=True)
 
-        def update(done: int, total_now: int) -> None:
+        def update(done: int, total_now: int, failed: int = 0) -> None:
             bar.total = total_now
             bar.n = done
+            if failed:
+                bar.set_postfix_str(f"{failed} failed", refresh=False)
             bar.refresh()
 
         try:
@@ -97,22 +99,23 @@ def _progress(description: str, total: int, enabled: bool | None, interval_s: fl
     yield from _lines(description, total, interval_s)
 
 
-def _lines(description: str, total: int, interval_s: float) -> Iterator[Callable[[int, int], None]]:
+def _lines(description: str, total: int, interval_s: float) -> Iterator[Callable[..., None]]:
     """Plain progress lines: every ``interval_s`` while the phase runs, and one when it ends."""
     start = time.monotonic()
-    state = {"done": 0, "total": total}
+    state = {"done": 0, "total": total, "failed": 0}
     stop = threading.Event()
 
     def line() -> None:
-        print(f"lightlab: {description}: {state['done']}/{state['total']} done, {time.monotonic() - start:.0f} s",
+        failed = f", {state['failed']} failed" if state["failed"] else ""
+        print(f"lightlab: {description}: {state['done']}/{state['total']} done{failed}, {time.monotonic() - start:.0f} s",
               file=sys.stderr, flush=True)
 
     def beat() -> None:
         while not stop.wait(interval_s):
             line()
 
-    def update(done: int, total_now: int) -> None:
-        state["done"], state["total"] = done, total_now
+    def update(done: int, total_now: int, failed: int = 0) -> None:
+        state["done"], state["total"], state["failed"] = done, total_now, failed
 
     ticker = threading.Thread(target=beat, name="lightlab-progress", daemon=True)
     ticker.start()

@@ -2,7 +2,7 @@
 # Prepare a machine for lightlab: the system libraries it needs, a virtual environment in .venv,
 # and the package installed into it with its extras. Safe to run again: each step checks first.
 #
-#   scripts/setup.sh [EXTRAS]      EXTRAS defaults to "test" (pip extras of pyproject.toml)
+#   scripts/setup.sh [EXTRAS]      EXTRAS defaults to "test,distributed" (pip extras of pyproject.toml)
 #
 # Environment: PYTHON (default python3, must be >= 3.11), VENV (default .venv).
 set -euo pipefail
@@ -10,7 +10,7 @@ cd "$(dirname "$0")/.."
 
 PYTHON=${PYTHON:-python3}
 VENV=${VENV:-.venv}
-EXTRAS=${1:-test}
+EXTRAS=${1:-test,distributed}
 
 say() { printf 'setup: %s\n' "$*" >&2; }
 as_root() {

@@ -14,7 +14,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "lightlab"
 
 LAYERS: dict[str, int] = {
     "lightlab": 0, "lightlab.errors": 0, "lightlab.progress": 0, "lightlab.numbers": 0, "lightlab.interrupt": 0,
-    "lightlab.io": 1,
+    "lightlab.io": 1, "lightlab.execution": 1,
     "lightlab.physics": 1,
     "lightlab.scene": 2,
     "lightlab.render": 3,
@@ -138,6 +138,8 @@ HEAVY: dict[str, str] = {
     "lightlab.physics.colour": "imports colour-science at module level (~700 ms): its one home",
     "lightlab.render.spectral": "imports lightlab.physics.colour at module level (~750 ms): spectral scenes only",
     "lightlab.report": "every module of the report imports report.plots, hence matplotlib (~450 ms)",
+    "distributed": "Dask's distributed scheduler (~560 ms), an optional extra; only --scheduler runs need it",
+    "lightlab.execution.dask_cluster": "imports distributed at module level: its one home, opened by --scheduler",
 }
 """Modules a function may import locally (a name here covers its submodules)."""
 
@@ -226,6 +228,8 @@ HOMES: dict[str, tuple[str, ...]] = {
     "OpenEXR": ("lightlab.io.exr",),
     "PIL": ("lightlab.io.png",),
     "tqdm": ("lightlab.progress",),
+    "distributed": ("lightlab.execution.dask_cluster",),
+    "dask": ("lightlab.execution.dask_cluster",),
     "jsonschema": ("lightlab.results.schema",),
     "mpmath": ("lightlab.checks.stability",),  # ~30 ms, imported at its home's top, deferred nowhere
     "selenium": (),  # the tests' browser driver only

@@ -14,7 +14,8 @@ The self-test
    of 1.05). For images, the analytic detection power of each of the comparison's tests on that
    reference (:func:`lightlab.checks.compare.detectable_bias`) stands beside it.
 
-- :func:`run_matrix`, :func:`sensitivity`, :func:`selftest`, :func:`selftest_lines`.
+- :func:`fault_row`, :func:`run_matrix`, :func:`sensitivity_row`, :func:`sensitivity`, :func:`selftest`,
+  :func:`selftest_lines`.
 """
 
 from __future__ import annotations
@@ -22,16 +23,18 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from typing import Any
 
 from lightlab.checks.compare import detectable_bias
 from lightlab.checks.context import SceneRun
 from lightlab.checks.faults import FAULTS, SCALE_FAULTS, Fault
 from lightlab.checks.record import Status
 from lightlab.checks.registry import REGISTRY, evaluate
+from lightlab.execution import Backend, Unit, run_units
 from lightlab.scene import load_scene, reference_scene_paths
 from lightlab.scene.schema import Scene
 
-__all__ = ["run_matrix", "sensitivity", "selftest", "selftest_lines"]
+__all__ = ["fault_row", "run_matrix", "sensitivity_row", "sensitivity", "selftest", "selftest_lines"]
 
 E_LOW, E_HIGH = 1e-15, 0.5
 """The brightness errors the sensitivity search spans."""
@@ -54,33 +57,32 @@ def _verdict(records) -> str:
     return "pass" if all(r.status is Status.PASS for r in records) else "not_evaluated"
 
 
-def run_matrix(faults: tuple[Fault, ...] = FAULTS, with_mitsuba: bool = True,
-               progress: Callable[[int, int], None] | None = None) -> list[dict]:
-    """Each fault's row: the unperturbed verdict, the planted one, and whether it was detected."""
-    rows = []
-    scenes: dict[str, Scene] = {}
-    for i, fault in enumerate(faults):
-        t0 = time.perf_counter()
-        scene = scenes.setdefault(fault.scene, load_scene(fault.scene))
-        row = {"fault": fault.name, "scene": fault.scene, "check": fault.check, "renderer": fault.renderer}
-        if fault.mitsuba and not with_mitsuba:
-            rows.append(row | {"clean": "not_evaluated", "planted": "not_evaluated", "detected": False,
-                               "reason": "Mitsuba is not usable here", "seconds": 0.0})
-            continue
-        base = SceneRun(scene, with_mitsuba=with_mitsuba)
-        clean = _records(base, fault.check, fault.renderer)
-        planted = _records(SceneRun(scene, with_mitsuba=with_mitsuba, **fault.run_kwargs(scene)), fault.check,
-                           fault.renderer)
-        flipped = [r for r in planted if r.status is not Status.PASS]
-        row |= {"clean": _verdict(clean), "planted": _verdict(planted),
-                "detected": _verdict(clean) == "pass" and _verdict(planted) == "fail",
-                "figure": None if not flipped else {"metric": flipped[0].metric, "value": flipped[0].value,
-                                                    "tolerance": flipped[0].tolerance, "unit": flipped[0].unit},
-                "seconds": time.perf_counter() - t0}
-        rows.append(row)
-        if progress:
-            progress(i + 1, len(faults))
-    return rows
+def fault_row(fault: Fault | str, with_mitsuba: bool = True) -> dict:
+    """One fault's row (a unit of work; ``fault`` a :class:`Fault` or the name of one of
+    :data:`FAULTS`): the unperturbed verdict, the planted one, and whether it was detected."""
+    t0 = time.perf_counter()
+    if isinstance(fault, str):
+        fault = next(f for f in FAULTS if f.name == fault)
+    scene = load_scene(fault.scene)
+    row = {"fault": fault.name, "scene": fault.scene, "check": fault.check, "renderer": fault.renderer}
+    if fault.mitsuba and not with_mitsuba:
+        return row | {"clean": "not_evaluated", "planted": "not_evaluated", "detected": False,
+                      "reason": "Mitsuba is not usable here", "seconds": 0.0}
+    base = SceneRun(scene, with_mitsuba=with_mitsuba)
+    clean = _records(base, fault.check, fault.renderer)
+    planted = _records(SceneRun(scene, with_mitsuba=with_mitsuba, **fault.run_kwargs(scene)), fault.check,
+                       fault.renderer)
+    flipped = [r for r in planted if r.status is not Status.PASS]
+    return row | {"clean": _verdict(clean), "planted": _verdict(planted),
+                  "detected": _verdict(clean) == "pass" and _verdict(planted) == "fail",
+                  "figure": None if not flipped else {"metric": flipped[0].metric, "value": flipped[0].value,
+                                                      "tolerance": flipped[0].tolerance, "unit": flipped[0].unit},
+                  "seconds": time.perf_counter() - t0}
+
+
+def run_matrix(faults: tuple[Fault, ...] = FAULTS, with_mitsuba: bool = True) -> list[dict]:
+    """Each fault's row (:func:`fault_row`), in this process."""
+    return [fault_row(f, with_mitsuba) for f in faults]
 
 
 def _smallest_detected(base: SceneRun, check: str, renderer: str, make: Callable[[float], dict]) -> float | None:
@@ -99,56 +101,68 @@ def _smallest_detected(base: SceneRun, check: str, renderer: str, make: Callable
     return 10.0 ** hi
 
 
-def sensitivity(scenes: list[Scene], with_mitsuba: bool = True,
-                progress: Callable[[int, int], None] | None = None) -> list[dict]:
-    """Per (scene, check) of :data:`SCALE_FAULTS`: the smallest detected brightness error."""
-    rows = []
-    todo = []
-    for scene in scenes:
-        for check in scene.checks:
-            if check in SCALE_FAULTS:
-                todo.append((scene, check))
-    for i, (scene, check) in enumerate(todo):
-        renderer, make = SCALE_FAULTS[check]
-        t0 = time.perf_counter()
-        row = {"scene": scene.name, "check": check, "renderer": renderer, "description": REGISTRY[check].description}
-        if renderer != "lightlab" and not with_mitsuba:
-            rows.append(row | {"smallest_error": None, "reason": "Mitsuba is not usable here", "seconds": 0.0})
-            continue
-        base = SceneRun(scene, with_mitsuba=with_mitsuba)
-        if _verdict(_records(base, check, renderer)) != "pass":
-            rows.append(row | {"smallest_error": None, "reason": "the unperturbed scene does not pass",
-                               "seconds": time.perf_counter() - t0})
-            continue
-        e = _smallest_detected(base, check, renderer, make)
-        row["smallest_error"] = e
-        if e is None:
-            row["reason"] = f"a brightness error of {E_HIGH:g} is not detected"
-        if check == "images":
-            row["analytic"] = {}
-            for cam in scene.cameras:
-                ref = base.reference(cam).image
-                row["analytic"][cam.name] = {k: (v if math.isfinite(v) else None)
-                                             for k, v in detectable_bias(ref.mean_xyz, ref.var_xyz, ref.spp).items()}
-        row["seconds"] = time.perf_counter() - t0
-        rows.append(row)
-        if progress:
-            progress(i + 1, len(todo))
-    return rows
+def _sensitivity_cases(scenes: list[Scene]) -> list[tuple[Scene, str]]:
+    return [(scene, check) for scene in scenes for check in scene.checks if check in SCALE_FAULTS]
+
+
+def sensitivity_row(scene: Scene, check: str, with_mitsuba: bool = True) -> dict:
+    """One (scene, check) row of the sensitivity table (a unit of work): the smallest detected
+    brightness error of :data:`SCALE_FAULTS` ``[check]``."""
+    renderer, make = SCALE_FAULTS[check]
+    t0 = time.perf_counter()
+    row = {"scene": scene.name, "check": check, "renderer": renderer, "description": REGISTRY[check].description}
+    if renderer != "lightlab" and not with_mitsuba:
+        return row | {"smallest_error": None, "reason": "Mitsuba is not usable here", "seconds": 0.0}
+    base = SceneRun(scene, with_mitsuba=with_mitsuba)
+    if _verdict(_records(base, check, renderer)) != "pass":
+        return row | {"smallest_error": None, "reason": "the unperturbed scene does not pass",
+                      "seconds": time.perf_counter() - t0}
+    e = _smallest_detected(base, check, renderer, make)
+    row["smallest_error"] = e
+    if e is None:
+        row["reason"] = f"a brightness error of {E_HIGH:g} is not detected"
+    if check == "images":
+        row["analytic"] = {}
+        for cam in scene.cameras:
+            ref = base.reference(cam).image
+            row["analytic"][cam.name] = {k: (v if math.isfinite(v) else None)
+                                         for k, v in detectable_bias(ref.mean_xyz, ref.var_xyz, ref.spp).items()}
+    row["seconds"] = time.perf_counter() - t0
+    return row
+
+
+def sensitivity(scenes: list[Scene], with_mitsuba: bool = True) -> list[dict]:
+    """Per (scene, check) of :data:`SCALE_FAULTS`: the smallest detected brightness error
+    (:func:`sensitivity_row`), in this process."""
+    return [sensitivity_row(scene, check, with_mitsuba) for scene, check in _sensitivity_cases(scenes)]
 
 
 def selftest(with_mitsuba: bool = True, scenes: list[Scene] | None = None, matrix: bool = True,
-             progress: Callable[[str, int, int], None] | None = None) -> dict:
+             backend: Any = None, store: Any = None, progress: bool | None = False, label: str = "self-test",
+             init: Any = None) -> dict:
     """The matrix (faults planted in the shipped scenes among ``scenes``) and the sensitivity table
-    of ``scenes`` (default: every RGB reference scene) — ``lightlab selftest --json``'s document."""
+    of ``scenes`` (default: every RGB reference scene) — ``lightlab selftest --json``'s document.
+    Each fault and each (scene, check) of the table is a unit of work (:func:`fault_row`,
+    :func:`sensitivity_row`), run on ``backend`` (default: this process) as
+    :func:`lightlab.execution.run_units` runs them."""
     t0 = time.perf_counter()
     if scenes is None:
         scenes = [load_scene(p) for p in reference_scene_paths() if not p.stem.startswith("spectral")]
     shipped = {p.stem: p.resolve() for p in reference_scene_paths()}
     planted_in = {s.name for s in scenes if s.path is not None and shipped.get(s.name) == s.path}
     faults = tuple(f for f in FAULTS if f.scene in planted_in) if matrix else ()
-    rows = run_matrix(faults, with_mitsuba, (lambda i, n: progress("faults", i, n)) if progress else None)
-    table = sensitivity(scenes, with_mitsuba, (lambda i, n: progress("sensitivity", i, n)) if progress else None)
+    cases = _sensitivity_cases(scenes)
+    units = ([Unit(f"selftest/faults/{i:03d} {f.name}", fault_row, (f.name, with_mitsuba)) for i, f in enumerate(faults)]
+             + [Unit(f"selftest/sensitivity/{i:03d} {scene.name} {check}", sensitivity_row, (scene, check, with_mitsuba))
+                for i, (scene, check) in enumerate(cases)])
+    outcome = run_units(units, backend or Backend("serial"), label=label, init=init, store=store, progress=progress,
+                        summary=progress is not False)
+    if outcome.errors:
+        e = outcome.errors[0]
+        raise RuntimeError(f"self-test: {e['id']}: {e['error']}")
+    results = outcome.by_id()
+    rows = [results[u.id]["result"] for u in units[:len(faults)]]
+    table = [results[u.id]["result"] for u in units[len(faults):]]
     covered = {r["check"] for r in rows if r["detected"]}
     # every check must have a detected fault when the whole matrix ran (its scenes all in the run);
     # a run of some scenes plants only their faults, and says so instead

@@ -96,6 +96,7 @@ import mpmath
 import numpy as np
 
 from lightlab.checks.energy.engine import directional_albedo
+from lightlab.execution import Backend, Unit, run_units
 from lightlab.mitsuba_bridge.cpu import cpu_features
 from lightlab.mitsuba_bridge.render import PASS_SPP, render_image
 from lightlab.physics.brdfs import BRDFS, make_brdf
@@ -1471,7 +1472,7 @@ def mitsuba_cases(spp_list: tuple[int, ...] = ACCUMULATION_SPP,
     """
     cases = (_mitsuba_magnitudes() + _accumulation_cases(spp_list) + _grazing_plane_cases(grazing)
              + _mitsuba_normal_cases(steps) + _mitsuba_spot_cases(steps) + _mitsuba_disk_cases(steps)
-             + _mitsuba_grazing_cases(steps))
+             + _mitsuba_grazing_cases(steps))  # the order of MITSUBA_PARTS
     # Dr.Jit compiles Mitsuba's kernels for the host CPU (AVX2 or AVX-512, FMA or not, denormals kept
     # or flushed), so Mitsuba's values and thresholds are data of the machine they were measured on:
     # every Mitsuba record says which (model and features, lightlab.mitsuba_bridge.cpu.cpu_features)
@@ -1479,6 +1480,26 @@ def mitsuba_cases(spp_list: tuple[int, ...] = ACCUMULATION_SPP,
     for c in cases:
         c["extra"] = dict(c["extra"]) | {"cpu": cpu}
     return cases
+
+
+def _mitsuba_part(name: str) -> Callable[[tuple[int, ...]], list[dict]]:
+    parts: dict[str, Callable[[tuple[int, ...]], list[dict]]] = {
+        "point lights": lambda spp: _mitsuba_magnitudes(),
+        "float32 film": _accumulation_cases,
+        "huge planes": lambda spp: _grazing_plane_cases((1e-1, 1e-2, 1e-3, 1e-4)),
+        "normals": lambda spp: _mitsuba_normal_cases(16),
+        "spot cutoff": lambda spp: _mitsuba_spot_cases(16),
+        "disk lights": lambda spp: _mitsuba_disk_cases(16),
+        "grazing light": lambda spp: _mitsuba_grazing_cases(16),
+    }
+    return parts[name]
+
+
+MITSUBA_PARTS: dict[str, Callable[[tuple[int, ...]], list[dict]]] = {
+    name: _mitsuba_part(name) for name in ("point lights", "float32 film", "huge planes", "normals", "spot cutoff",
+                                           "disk lights", "grazing light")}
+"""The parts of :func:`mitsuba_cases` (its default arguments), in its order: each one unit of the
+full suite (``spp_list`` -> cases)."""
 
 
 # -- a selection by scene features ---------------------------------------------------------------
@@ -1730,21 +1751,32 @@ def _summary(cases: list[dict], status: str, t0: float) -> dict:
     }
 
 
-def _interrupted(exc: BaseException | None) -> bool:
-    """Whether ``exc`` is, or comes from, a KeyboardInterrupt: Ctrl-C while Mitsuba is being
-    imported reaches Python as a SystemError ("returned a result with an exception set") whose
-    cause is the interrupt, and must stop the run rather than read as "Mitsuba unusable"."""
-    seen = set()
-    while exc is not None and id(exc) not in seen:
-        if isinstance(exc, KeyboardInterrupt):
-            return True
-        seen.add(id(exc))
-        exc = exc.__cause__ or exc.__context__
-    return False
+def _part_cases(kind: str, name: str, families: tuple[str, ...], spp_list: tuple[int, ...]) -> list[dict]:
+    if kind == "lightlab":
+        return lightlab_cases()
+    if kind == "float32":
+        return float32_cases()
+    if kind == "mitsuba":
+        return MITSUBA_PARTS[name](spp_list)
+    return CASE_SETS[name].build(families, spp_list)
+
+
+def stability_unit(kind: str, name: str, families: tuple[str, ...], spp_list: tuple[int, ...]) -> dict:
+    """One unit of the suite (:mod:`lightlab.execution`): ``kind`` ``"lightlab"`` (every float64
+    case), ``"float32"``, ``"mitsuba"`` (the part ``name`` of :data:`MITSUBA_PARTS`) or ``"set"`` (the
+    case set ``name`` of :data:`CASE_SETS`, for ``families``). Mitsuba's cases carry the CPU of the
+    worker that measured them. Returns ``{"cases": [...]}``."""
+    cases = _part_cases(kind, name, families, spp_list)
+    if kind == "mitsuba" or (kind == "set" and CASE_SETS[name].kind == "mitsuba"):
+        cpu = cpu_features()
+        for c in cases:
+            c["extra"] = dict(c["extra"]) | {"cpu": cpu}
+    return {"cases": cases}
 
 
 def run_stability(with_mitsuba: bool = True, spp_list: tuple[int, ...] = ACCUMULATION_SPP,
-                  with_float32: bool = True, features: Any = None) -> dict:
+                  with_float32: bool = True, features: Any = None, backend: Any = None, store: Any = None,
+                  progress: bool | None = False, label: str = "stability", init: Any = None) -> dict:
     """Run the suite: ``{"cases": [...], "summary": {...}}`` (JSON-ready), and ``"selection"`` when
     ``features`` chose the cases.
 
@@ -1768,6 +1800,10 @@ def run_stability(with_mitsuba: bool = True, spp_list: tuple[int, ...] = ACCUMUL
                             "selected_by": [features], "cases": number run}]}
 
         (``cases`` is 0 for a set left out: Mitsuba skipped or unusable, float32 off).
+    backend, store, progress, label, init
+        Where the suite's units run (:func:`stability_unit`: lightlab's float64 cases, its float32
+        cases, and each part of Mitsuba's, :data:`MITSUBA_PARTS`; with ``features``, each case set)
+        and how (:func:`lightlab.execution.run_units`); default: this process, no progress.
 
     Raises
     ------
@@ -1784,50 +1820,48 @@ def run_stability(with_mitsuba: bool = True, spp_list: tuple[int, ...] = ACCUMUL
     (['spot cutoff', 'Mitsuba spot cutoff'], 'skipped')
     """
     t0 = time.perf_counter()
+    spp_list = tuple(spp_list)
     if features is not None:
-        return _run_selection(features, with_mitsuba, tuple(spp_list), with_float32, t0)
-    cases = lightlab_cases()
-    if with_float32:
-        cases += float32_cases()
-    status = "skipped"
-    if with_mitsuba:
-        try:
-            cases += mitsuba_cases(spp_list)
-            status = "ran"
-        except Exception as exc:  # Mitsuba missing or unusable: report, keep lightlab's results
-            if _interrupted(exc):
-                raise KeyboardInterrupt from exc
-            status = f"unavailable: {type(exc).__name__}: {exc}"
-    return {"cases": cases, "summary": _summary(cases, status, t0)}
-
-
-def _run_selection(features: Any, with_mitsuba: bool, spp_list: tuple[int, ...], with_float32: bool,
-                   t0: float) -> dict:
-    """:func:`run_stability` on the case sets ``features`` select."""
-    selected = _selected_sets(features)
-    wants_mitsuba = any(CASE_SETS[n].kind == "mitsuba" for n in selected)
-    status = "not selected" if not wants_mitsuba else "ran" if with_mitsuba else "skipped"
-    cases: list[dict] = []
+        selected = _selected_sets(features)
+        wants_mitsuba = any(CASE_SETS[n].kind == "mitsuba" for n in selected)
+        status = "not selected" if not wants_mitsuba else "ran" if with_mitsuba else "skipped"
+        parts = []
+        for i, (name, by) in enumerate(selected.items()):
+            cs = CASE_SETS[name]
+            if cs.kind == "float64" or (cs.kind == "float32" and with_float32) or (cs.kind == "mitsuba" and with_mitsuba):
+                families = tuple(_BRDF_OF_FEATURE[f] for f in by if f in _BRDF_OF_FEATURE) if cs.kind != "mitsuba" else ()
+                parts.append((f"stability/{i:02d} {name}", "set", name, families))
+    else:
+        status = "ran" if with_mitsuba else "skipped"
+        parts = [("stability/0 lightlab", "lightlab", "float64", ())]
+        if with_float32:
+            parts.append(("stability/1 float32", "float32", "float32", ()))
+        if with_mitsuba:
+            parts += [(f"stability/2.{i} Mitsuba {name}", "mitsuba", name, ()) for i, name in enumerate(MITSUBA_PARTS)]
+    outcome = run_units([Unit(uid, stability_unit, (kind, name, families, spp_list)) for uid, kind, name, families in parts],
+                        backend or Backend("serial"), label=label, init=init, store=store, progress=progress,
+                        summary=progress is not False)
+    by_part: dict[str, list[dict]] = {}
+    for (uid, kind, name, _), record in zip(sorted(parts), outcome.records):
+        if "error" in record:
+            if kind == "mitsuba" or (kind == "set" and CASE_SETS[name].kind == "mitsuba"):
+                if status == "ran":  # Mitsuba missing or unusable: report, keep lightlab's results
+                    status = f"unavailable: {record['error']}"
+                continue
+            raise RuntimeError(f"stability: {name}: {record['error']}")
+        by_part[uid] = record["result"]["cases"]
+    cases = [c for uid, _, _, _ in sorted(parts) if uid in by_part for c in by_part[uid]]
+    if features is None:
+        return {"cases": cases, "summary": _summary(cases, status, t0)}
     rows = []
-    cpu = None
+    ran = {name: len(by_part.get(uid, [])) for uid, _, name, _ in parts}
     for name, by in selected.items():
         cs = CASE_SETS[name]
-        got: list[dict] = []
-        if cs.kind == "float64" or (cs.kind == "float32" and with_float32):
-            got = cs.build(tuple(_BRDF_OF_FEATURE[f] for f in by if f in _BRDF_OF_FEATURE), spp_list)
-        elif cs.kind == "mitsuba" and status == "ran":
-            try:
-                got = cs.build((), spp_list)
-                cpu = cpu_features() if cpu is None else cpu
-            except Exception as exc:  # Mitsuba missing or unusable: report, keep lightlab's results
-                if _interrupted(exc):
-                    raise KeyboardInterrupt from exc
-                status, got = f"unavailable: {type(exc).__name__}: {exc}", []
-        for c in got:
-            c["extra"] = dict(c["extra"]) | {"case_set": name} | ({"cpu": cpu} if cs.kind == "mitsuba" else {})
-        cases += got
         rows.append({"name": name, "description": cs.description, "kind": cs.kind, "selected_by": list(by),
-                     "cases": len(got)})
+                     "cases": ran.get(name, 0)})
+    for uid, _, name, _ in parts:
+        for c in by_part.get(uid, []):
+            c["extra"] = dict(c["extra"]) | {"case_set": name}
     selection = {"features": [{"feature": f, "scenes": list(scenes), "case_sets": list(FEATURE_CASES[f])}
                               for f, scenes in features.items()],
                  "case_sets": rows}

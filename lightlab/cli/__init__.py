@@ -24,6 +24,8 @@ argument included) prints one line and exits with status 2; ``--debug`` shows th
 - ``lightlab units SCENE | VALUE UNIT [--spectrum S] | --table [--json]``: photometric values.
 - ``lightlab stability [--json] [--no-mitsuba]``: stiff and extreme cases, lightlab and Mitsuba.
 - ``lightlab selftest [--json] [--scenes a,b] [--no-mitsuba]``: planted faults, every verdict must flip.
+- ``lightlab sweep BRDF --grid NAME=SPEC [--grid ...] [--param k=v] [--angles ...] [--out DIR] [--json]``:
+  the energy analysis over a grid of BRDF parameters (sweep.json and a heat-map page).
 - ``lightlab report [--out DIR] [--scenes a,b] [--quick] [--refresh-references] [--from results.json]``:
   the validation report (results.json + a self-contained index.html; publishing is
   :mod:`lightlab.report.publish`).
@@ -56,6 +58,7 @@ from lightlab.cli import (
     scenes,
     selftest,
     stability,
+    sweep,
     units,
 )
 from lightlab.errors import EXIT_BAD_INPUT, LightlabError
@@ -63,7 +66,7 @@ from lightlab.errors import EXIT_BAD_INPUT, LightlabError
 __all__ = ["main", "build_parser", "COMMANDS"]
 
 COMMANDS = (doctor, scenes, render, probe, reference, compare, energy, audit, audit_mitsuba, bench, units, stability,
-            selftest, report)
+            selftest, sweep, report)
 """The command modules, in the order ``lightlab --help`` lists them."""
 
 

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
-from lightlab.cli.options import dtype_name, json_option, mitsuba_options, mitsuba_setup, positive_int
+from lightlab.cli.options import dtype_name, json_option, mitsuba_options, mitsuba_setup, parse_angles, positive_int
 from lightlab.errors import LightlabError
 
 
@@ -59,29 +58,13 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _parse_angles(text: str | None) -> list[float] | None:
-    """``--angles 0,30,60``: incidence angles in degrees, each in [0, 90)."""
-    if text is None:
-        return None
-    angles = []
-    for part in text.split(","):
-        try:
-            a = float(part)
-        except ValueError:
-            raise LightlabError(f"--angles {text}: {part!r} is not a number") from None
-        if not math.isfinite(a) or not 0.0 <= a < 90.0:
-            raise LightlabError(f"--angles {text}: {part!r} is not an incidence angle in [0, 90) degrees")
-        angles.append(a)
-    return angles
-
-
 def run(args: argparse.Namespace) -> int:
     """Energy conservation of a BRDF: albedo per angle, reciprocity, positivity, verdict."""
     from lightlab.checks.energy.engine import analyse_brdf
     from lightlab.physics.brdfs.user import UserBRDF, load_brdf, parse_params
 
     brdf = load_brdf(args.brdf, parse_params(args.param or []))
-    angles = _parse_angles(args.angles)
+    angles = parse_angles(args.angles)
     if args.furnace and isinstance(brdf, UserBRDF) and brdf.numpy_only:
         raise LightlabError(f"--furnace: {brdf.numpy_only} (write eval(self, wi, wo, xp) against the array "
                             "namespace: see lightlab energy --help)")

@@ -3,17 +3,21 @@ Options shared by several commands
 ==================================
 
 The argument types (:func:`positive_int`, :func:`dtype_name`), the options several commands take
-(:func:`json_option`, :func:`mitsuba_options`, the help of a scene argument and of ``--refs``) and
-:func:`mitsuba_setup`, which applies ``--variant`` and ``--threads`` before a command asks Mitsuba
-for anything. Cheap to import: argparse only; Mitsuba is imported when a command sets it up.
+(:func:`json_option`, :func:`mitsuba_options`, :func:`execution_options`, the help of a scene
+argument and of ``--refs``), :func:`mitsuba_setup`, which applies ``--variant`` and ``--threads``
+before a command asks Mitsuba for anything, and :func:`execution_setup`, which turns ``--workers``,
+``--scheduler`` and ``--resume`` into a backend and a unit store (:mod:`lightlab.execution`). Cheap to import: argparse only; Mitsuba is imported when a command sets it up.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+
+from lightlab.errors import LightlabError
 
 __all__ = ["SCENE_HELP", "REFS_HELP", "positive_int", "dtype_name", "json_option", "mitsuba_options",
-           "mitsuba_setup"]
+           "mitsuba_setup", "execution_options", "execution_setup", "parse_angles"]
 
 SCENE_HELP = "a scene file, or the name of a reference scene"
 REFS_HELP = ("one reference folder for every scene, read and written (or $LIGHTLAB_REFS_DIR); default: a shipped "
@@ -40,6 +44,22 @@ def dtype_name(text: str) -> str:
     return text
 
 
+def parse_angles(text: str | None) -> list[float] | None:
+    """``--angles 0,30,60``: incidence angles in degrees, each in [0, 90)."""
+    if text is None:
+        return None
+    angles = []
+    for part in text.split(","):
+        try:
+            a = float(part)
+        except ValueError:
+            raise LightlabError(f"--angles {text}: {part!r} is not a number") from None
+        if not math.isfinite(a) or not 0.0 <= a < 90.0:
+            raise LightlabError(f"--angles {text}: {part!r} is not an incidence angle in [0, 90) degrees")
+        angles.append(a)
+    return angles
+
+
 def json_option(p: argparse.ArgumentParser) -> None:
     """``--json``: print the command's result as JSON."""
     p.add_argument("--json", action="store_true", help="emit JSON")
@@ -59,3 +79,30 @@ def mitsuba_setup(args: argparse.Namespace) -> None:
     mitsuba(getattr(args, "variant", None))
     if getattr(args, "threads", None):
         set_threads(args.threads)
+
+
+def execution_options(p: argparse.ArgumentParser, resume: bool = True) -> None:
+    """``--workers``, ``--scheduler`` and ``--resume``: where a command's units of work run
+    (:mod:`lightlab.execution`)."""
+    g = p.add_argument_group("where the work runs")
+    g.add_argument("--workers", type=positive_int, metavar="N",
+                   help="local worker processes (default: one per core; 1 runs everything in this process, "
+                        "the way to reproduce a run bit for bit)")
+    g.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on Dask: a scheduler's address (tcp://host:8786) or local:N for a LocalCluster of N "
+                        "worker processes (needs pip install 'lightlab[distributed]')")
+    if resume:
+        g.add_argument("--resume", metavar="DIR",
+                       help="keep each finished unit of work in DIR, and skip those already there (rerun the same "
+                            "command with the same DIR after an interruption)")
+
+
+def execution_setup(args: argparse.Namespace, run: dict) -> tuple:
+    """``(backend, store)`` of ``--workers`` / ``--scheduler`` / ``--resume``: the backend
+    (:class:`lightlab.execution.Backend`) and the unit store of ``--resume DIR`` for the run that
+    ``run`` describes (its command and options; None without ``--resume``)."""
+    from lightlab.execution import UnitStore, backend_from_options
+
+    backend = backend_from_options(getattr(args, "workers", None), getattr(args, "scheduler", None))
+    resume = getattr(args, "resume", None)
+    return backend, (UnitStore(resume, run) if resume else None)

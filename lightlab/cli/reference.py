@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from lightlab.cli.options import REFS_HELP, mitsuba_options, mitsuba_setup, positive_int
+from lightlab.cli.options import REFS_HELP, execution_options, execution_setup, mitsuba_options, mitsuba_setup, positive_int
 from lightlab.errors import LightlabError
 
 
@@ -15,6 +15,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--spp", type=positive_int, help="samples per pixel (default: chosen for 0.5%% standard error)")
     p.add_argument("--refs", help=REFS_HELP)
     mitsuba_options(p)
+    execution_options(p)
     p.set_defaults(func=run)
 
 
@@ -31,24 +32,48 @@ def _scene_list(args: argparse.Namespace) -> list:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Regenerate Mitsuba references (images and probes) of the named scenes."""
+    """Regenerate Mitsuba references (images and probes) of the named scenes: one unit of work per
+    camera and one per scene's probes, rendered on the workers and written here, into the reference
+    cache, when every unit has finished (an interrupted run leaves the cache as it was)."""
     from lightlab.checks.validation import comparable_scene
-    from lightlab.mitsuba_bridge.references import ensure_probe_reference, make_reference, scene_refs_dir
-    from lightlab.mitsuba_bridge.translate import Untranslatable
+    from lightlab.execution import Unit, run_units
+    from lightlab.scene.checks import mitsuba_counterpart_missing
+    from lightlab.results.work import reference_unit, scene_source, store_references, worker_setup
 
     scenes = _scene_list(args)
+    sources = [scene_source(str(s.path)) if s.path is not None else s.name for s in scenes]
+    backend, store = execution_setup(args, {"command": "reference", "scenes": sources, "spp": args.spp,
+                                            "refs": args.refs, "variant": args.variant})
     mitsuba_setup(args)
-    for scene in scenes:
+    units, untranslatable = [], {}
+    for i, (scene, source) in enumerate(zip(scenes, sources)):
         comparable, _ = comparable_scene(scene)
-        try:
-            for camera in comparable.cameras:
-                ref = make_reference(comparable, camera, args.spp, args.refs, args.variant)
-                print(f"{ref.path}  ({ref.image.spp} spp, {ref.image.variant}, "
-                      f"{ref.image.seconds + ref.image.first_pass_seconds:.2f} s; {ref.status})")
-            if comparable.probes:
-                _, meta, status = ensure_probe_reference(comparable, True, args.refs, args.variant)
-                print(f"{scene_refs_dir(comparable, args.refs) / 'probes.json'}  ({len(comparable.probes)} probes, "
-                      f"{meta['seconds']:.2f} s)")
-        except Untranslatable as exc:
-            print(f"{scene.name}: no Mitsuba reference: {exc}")
-    return 0
+        missing = mitsuba_counterpart_missing(comparable)
+        if missing:
+            untranslatable[scene.name] = missing
+            continue
+        units += [Unit(f"reference/{i:03d} {scene.name}/{j:02d} {cam.name}", reference_unit,
+                       (source, cam.name, args.spp, args.refs, args.variant)) for j, cam in enumerate(comparable.cameras)]
+        if comparable.probes:
+            units.append(Unit(f"reference/{i:03d} {scene.name}/99 probes", reference_unit,
+                              (source, None, args.spp, args.refs, args.variant)))
+    outcome = run_units(units, backend, label="references", store=store,
+                        init=worker_setup(args.variant, backend.threads_per_worker(), True))
+    by_id = outcome.by_id()
+    for i, (scene, source) in enumerate(zip(scenes, sources)):
+        if scene.name in untranslatable:
+            print(f"{scene.name}: no Mitsuba reference: {untranslatable[scene.name]}")
+            continue
+        comparable, _ = comparable_scene(scene)
+        for u in units:
+            if not u.id.startswith(f"reference/{i:03d} "):
+                continue
+            record = by_id[u.id]
+            if "error" in record:
+                print(f"{scene.name}/{u.id.rpartition(' ')[2]}: failed: {record['error']}")
+            elif "untranslatable" in record["result"]:
+                print(f"{scene.name}: no Mitsuba reference: {record['result']['untranslatable']}")
+            else:
+                (path,) = store_references(source, record["result"]["references"], args.refs)
+                print(f"{path}  ({record['result']['line']})")
+    return 1 if outcome.errors else 0

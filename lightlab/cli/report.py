@@ -11,7 +11,7 @@ from pathlib import Path
 
 from lightlab.errors import LightlabError
 
-from lightlab.cli.options import mitsuba_options
+from lightlab.cli.options import execution_options, execution_setup, mitsuba_options
 
 DEFAULT_OUT = "reports/latest"
 """``--out`` when none is given: its folder (``reports/`` here) is created when missing."""
@@ -37,6 +37,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--bench", action="store_true", help="measure error against run time also with --quick "
                    "(full runs always do)")
     mitsuba_options(p)
+    execution_options(p)
     p.set_defaults(func=run)
 
 
@@ -91,6 +92,15 @@ def run(args: argparse.Namespace) -> int:
     create_parent = args.out is None  # the default's reports/ folder; a given --out's folder must exist
     out = Path(shown).resolve()
     check_destination(out, shown=shown, create_parent=create_parent)
+    backend = store = None
+    if not args.from_results:
+        backend, store = execution_setup(args, {
+            "command": "report", "scenes": args.scenes, "quick": args.quick, "sections": args.sections,
+            "brdfs": args.brdfs, "bench": args.bench, "variant": args.variant,
+            "refresh_references": args.refresh_references})
+    elif args.workers or args.scheduler or args.resume:
+        raise LightlabError("--from publishes a results document and runs no units: drop --workers, --scheduler "
+                            "and --resume")
     if args.from_results:
         doc = read_results(args.from_results)  # validated: its summary is the one its records give
         source = Path(args.from_results).resolve().parent
@@ -110,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
                 set_threads(args.threads)
             measured = run_suite(work, scenes, quick=args.quick, refresh=args.refresh_references,
                                  variant=args.variant, bench=True if args.bench else None, sections=sections,
-                                 brdfs=named)
+                                 brdfs=named, backend=backend, store=store)
             measured["options"]["threads"] = args.threads
         write_report(measured, work, artefacts_from=source)
         return measured

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from lightlab.cli.options import json_option, mitsuba_options, mitsuba_setup
+from lightlab.cli.options import execution_options, execution_setup, json_option, mitsuba_options, mitsuba_setup
 
 
 def add_parser(subparsers) -> None:
@@ -16,6 +16,7 @@ def add_parser(subparsers) -> None:
                    "faults are planted in the reference scenes among them, sensitivity is measured on all")
     p.add_argument("--no-mitsuba", action="store_true", help="lightlab's records only (Mitsuba faults not evaluated)")
     mitsuba_options(p)
+    execution_options(p)
     p.set_defaults(func=run)
 
 
@@ -34,7 +35,12 @@ def run(args: argparse.Namespace) -> int:
         from lightlab.scene import load_scene
 
         scenes = [load_scene(s) for s in args.scenes.split(",") if s]  # a bad name is one line, exit 2
-    doc = selftest(with_mitsuba=with_mitsuba, scenes=scenes)
+    from lightlab.results.work import worker_setup
+
+    backend, store = execution_setup(args, {"command": "selftest", "scenes": args.scenes, "no_mitsuba": args.no_mitsuba,
+                                            "variant": args.variant})
+    init = worker_setup(args.variant, backend.threads_per_worker(), with_mitsuba)
+    doc = selftest(with_mitsuba=with_mitsuba, scenes=scenes, backend=backend, store=store, init=init, progress=None)
     if args.json:
         print(json.dumps(jsonable(doc), indent=1))
     else:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from lightlab.cli.options import json_option, mitsuba_options, mitsuba_setup
+from lightlab.cli.options import execution_options, execution_setup, json_option, mitsuba_options, mitsuba_setup
 
 
 def add_parser(subparsers) -> None:
@@ -13,6 +13,7 @@ def add_parser(subparsers) -> None:
     json_option(p)
     p.add_argument("--no-mitsuba", action="store_true", help="lightlab's cases only")
     mitsuba_options(p)
+    execution_options(p)
     p.set_defaults(func=run)
 
 
@@ -21,9 +22,15 @@ def run(args: argparse.Namespace) -> int:
     from lightlab.checks.stability import run_stability, summary_lines
     from lightlab.results import jsonable
 
+    from lightlab.results.work import worker_setup
+
+    backend, store = execution_setup(args, {"command": "stability", "no_mitsuba": args.no_mitsuba,
+                                            "variant": args.variant})
     if not args.no_mitsuba:
         mitsuba_setup(args)
-    result = run_stability(with_mitsuba=not args.no_mitsuba)
+    init = worker_setup(args.variant, backend.threads_per_worker(), not args.no_mitsuba)
+    result = run_stability(with_mitsuba=not args.no_mitsuba, backend=backend, store=store, init=init,
+                           progress=None)
     if args.json:
         print(json.dumps(jsonable(result), indent=1))
     else:

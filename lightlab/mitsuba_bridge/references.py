@@ -41,9 +41,15 @@ A reference that cannot be read is an error naming the file (regenerate it with
 The sample budget is chosen to reach a requested standard error (:data:`RELATIVE_ERROR` of the
 pixel value, 95th percentile of lit pixels, from a 256-spp pilot), not hard-coded.
 
+On a worker of a distributed run (:mod:`lightlab.execution`) no reference is written where it
+belongs: inside :func:`deferred_writes` new references are collected as plain data, which the unit
+returns, and the client writes them into its own cache (:func:`write_references`), so no shared
+filesystem is assumed and an interrupted run leaves the cache as it was.
+
 - :func:`refs_dir`, :func:`scene_refs_dir`, :func:`is_shipped`, :func:`provenance`,
   :class:`Reference`, :func:`load_reference`, :func:`make_reference`, :func:`ensure_reference`,
-  :func:`load_probe_reference`, :func:`ensure_probe_reference`.
+  :func:`load_probe_reference`, :func:`ensure_probe_reference`, :func:`deferred_writes`,
+  :func:`write_references`.
 """
 
 from __future__ import annotations
@@ -52,6 +58,8 @@ import hashlib
 import json
 import os
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -69,7 +77,36 @@ from lightlab.scene.schema import Camera, Scene
 
 __all__ = ["refs_dir", "scene_refs_dir", "is_shipped", "SHIPPED_REFS_DIR", "provenance", "Reference", "load_reference",
            "make_reference", "ensure_reference", "load_probe_reference", "ensure_probe_reference", "RELATIVE_ERROR",
-           "MAX_SPP"]
+           "MAX_SPP", "deferred_writes", "write_references"]
+
+_DEFERRED: list[list[dict]] = []
+"""The collections of :func:`deferred_writes` now open (the innermost last)."""
+
+
+@contextmanager
+def deferred_writes() -> Iterator[list[dict]]:
+    """Collect the references rendered inside the block instead of writing them: yields the list
+    that receives, per new reference, ``{"kind": "image", "camera", "mean", "xyz", "var", "meta"}``
+    (arrays in W/(m^2 sr)) or ``{"kind": "probes", "probes", "meta"}``; give it to
+    :func:`write_references` where the cache lives."""
+    pending: list[dict] = []
+    _DEFERRED.append(pending)
+    try:
+        yield pending
+    finally:
+        _DEFERRED.remove(pending)
+
+
+def write_references(scene: Scene, pending: list[dict], root: str | Path | None = None) -> list[Path]:
+    """Write references collected by :func:`deferred_writes` for ``scene`` into its folder
+    (:func:`scene_refs_dir` here: the client's cache, whatever the worker's was); returns the files."""
+    out = []
+    for item in pending:
+        if item["kind"] == "image":
+            out.append(_write_image(scene, item["camera"], item["mean"], item["xyz"], item["var"], item["meta"], root))
+        else:
+            out.append(_write_probes(scene, item["probes"], item["meta"], root))
+    return out
 
 RELATIVE_ERROR = 0.005
 """Target standard error of a reference pixel, relative to its value."""
@@ -222,8 +259,9 @@ class Reference:
     """'cached' or 'rendered (<why>)'."""
 
 
-def _files(folder: Path, camera: Camera) -> dict[str, Path]:
-    stem = camera.name.replace("/", "_").replace(" ", "_")
+def _files(folder: Path, camera: Camera | str) -> dict[str, Path]:
+    name = camera if isinstance(camera, str) else camera.name
+    stem = name.replace("/", "_").replace(" ", "_")
     return {k: folder / f"{stem}.{k}.exr" for k in ("mean", "xyz", "var")}
 
 
@@ -320,16 +358,27 @@ def make_reference(scene: Scene, camera: Camera, spp: int | None = None, root: P
                                 "first_pass_seconds": image.first_pass_seconds, "wall_seconds": wall,
                                 "variant": image.variant, "threads": image.threads,
                                 "units": "radiance W/(m^2 sr)"}
+    if _DEFERRED:
+        _DEFERRED[-1].append({"kind": "image", "camera": camera.name, "mean": image.mean, "xyz": image.mean_xyz,
+                              "var": image.var_xyz, "meta": meta})
+        return Reference(image, meta, _files(scene_refs_dir(scene, root), camera)["mean"], f"rendered ({why})")
+    return Reference(image, meta, _write_image(scene, camera.name, image.mean, image.mean_xyz, image.var_xyz, meta, root),
+                     f"rendered ({why})")
+
+
+def _write_image(scene: Scene, camera: str, mean: np.ndarray, xyz: np.ndarray, var: np.ndarray, meta: dict,
+                 root: str | Path | None) -> Path:
+    """Write one camera's reference (three EXRs, the mean last: its presence completes the set)."""
     folder = scene_refs_dir(scene, root)
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise LightlabError(f"{folder}: cannot create the reference folder: {exc.strerror}") from None
     files = _files(folder, camera)
-    write_exr(files["xyz"], image.mean_xyz, meta | {"content": "mean XYZ"})
-    write_exr(files["var"], image.var_xyz, meta | {"content": "per-sample variance XYZ"})
-    write_exr(files["mean"], image.mean, meta | {"content": "mean RGB"})  # last: its presence completes the set
-    return Reference(image, meta, files["mean"], f"rendered ({why})")
+    write_exr(files["xyz"], xyz, meta | {"content": "mean XYZ"})
+    write_exr(files["var"], var, meta | {"content": "per-sample variance XYZ"})
+    write_exr(files["mean"], mean, meta | {"content": "mean RGB"})
+    return files["mean"]
 
 
 def ensure_reference(scene: Scene, camera: Camera, spp: int | None = None, refresh: bool = False,
@@ -401,12 +450,18 @@ def ensure_probe_reference(scene: Scene, refresh: bool = False, root: Path | Non
     meta = want | {"spp": results[0].spp if results else 0, "seconds": time.perf_counter() - t0}
     meta["variant"] = active_variant()
     probes = [r.to_dict() for r in results]
+    if _DEFERRED:
+        _DEFERRED[-1].append({"kind": "probes", "probes": probes, "meta": meta})
+    else:
+        _write_probes(scene, probes, meta, root)
+    return probes, meta, status
+
+
+def _write_probes(scene: Scene, probes: list[dict], meta: dict, root: str | Path | None) -> Path:
     path = _probe_path(scene, root)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise LightlabError(f"{path.parent}: cannot create the reference folder: {exc.strerror}") from None
-    text = json.dumps({"provenance": meta, "probes": probes}, indent=1)
-
-    write_text_atomically(path, text)
-    return probes, meta, status
+    write_text_atomically(path, json.dumps({"provenance": meta, "probes": probes}, indent=1))
+    return path

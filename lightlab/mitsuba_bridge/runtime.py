@@ -7,7 +7,8 @@ Imports Mitsuba lazily and sets its variant once per process: the variant asked 
 ``scalar_rgb`` otherwise, with one warning). An ``llvm_*`` variant is never set without that probe:
 a libLLVM that cannot lower the kernels would abort the process.
 
-- :func:`mitsuba` the module with its variant set; :func:`active_variant`; :func:`set_threads`.
+- :func:`mitsuba` the module with its variant set; :func:`active_variant`; :func:`set_threads`;
+  :func:`prepare_worker` (a worker process's set-up, :mod:`lightlab.execution`).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from lightlab.errors import LightlabError
 from lightlab.mitsuba_bridge.plugin import register
 from lightlab.mitsuba_bridge.variants import LLVM_FIX, preferred_variant, probe_llvm, probe_mitsuba, usable_variants
 
-__all__ = ["mitsuba", "active_variant", "set_threads", "choose_variant", "versions"]
+__all__ = ["mitsuba", "active_variant", "set_threads", "choose_variant", "versions", "prepare_worker"]
 
 _STATE: dict[str, Any] = {}
 
@@ -114,3 +115,15 @@ def threads() -> int:
 def versions() -> dict[str, str]:
     """Mitsuba and Dr.Jit versions (for reference provenance)."""
     return {"mitsuba": metadata.version("mitsuba"), "drjit": metadata.version("drjit")}
+
+
+def prepare_worker(variant: str | None, threads: int | None, load: bool) -> None:
+    """A worker process's set-up (run once per process by :mod:`lightlab.execution`): Dr.Jit's
+    thread count (``threads``, so that workers x threads <= cores; None keeps the worker's own
+    ``LIGHTLAB_THREADS`` or Dr.Jit's default) and, when the run renders with Mitsuba (``load``),
+    Mitsuba imported with ``variant`` set (None: the preferred one), so that no unit pays for it and
+    every worker renders in the client's variant."""
+    if threads is not None:
+        os.environ["LIGHTLAB_THREADS"] = str(int(threads))
+    if load:
+        mitsuba(variant)

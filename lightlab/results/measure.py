@@ -36,27 +36,23 @@ import numpy as np
 
 from lightlab.checks.audit import audit_brdf
 from lightlab.checks.colour_values import colour_document, colourless_surfaces
-from lightlab.checks.context import SceneRun
 from lightlab.checks.energy.engine import ENERGY_TOLERANCE, analyse_brdf
 from lightlab.checks.furnace import white_furnace
 from lightlab.checks.record import CheckRecord
-from lightlab.checks.registry import evaluate
 from lightlab.checks.selftest import selftest
 from lightlab.checks.stability import FEATURE_CASES, run_stability, scene_features
 from lightlab.checks.summary import summarise
-from lightlab.checks.validation import spectral_note
-from lightlab.io.exr import write_exr
-from lightlab.mitsuba_bridge.runtime import active_variant, choose_variant
-from lightlab.physics.brdfs import make_brdf
+from lightlab.mitsuba_bridge.runtime import active_variant
 from lightlab.errors import LightlabError
 from lightlab.progress import Phases, progress_bar
 from lightlab.render.spectral import scene_nodes
 from lightlab.results import SCHEMA_VERSION
 from lightlab.results.environment import inspect_environment
 from lightlab.scene import load_scene, reference_scene_paths
-from lightlab.scene.checks import mitsuba_counterpart_missing
 from lightlab.scene.schema import Scene
 from lightlab.results.bench import DEFAULT_SCENES, run_bench
+from lightlab.execution import Backend, RunOutcome, Unit, UnitStore, run_units
+from lightlab.results.work import energy_unit, furnace_unit, scene_source, scene_unit, store_references, worker_setup, write_artefacts
 
 __all__ = ["run_suite", "energy_table", "scene_energy", "ENERGY_CASES", "QUICK_ENERGY_CASES", "GLOBAL_SECTIONS",
            "IN_A_REPORT_OF_SCENES"]
@@ -118,12 +114,17 @@ silhouette and face edges, each integrated exactly)."""
 
 
 def energy_table(cases: list[tuple[str, dict]], angles: list[float] | None = None) -> list[dict]:
-    """Energy analysis of each case (see :mod:`lightlab.checks.energy.engine`)."""
-    out = []
-    for name, params in cases:
-        report = analyse_brdf(make_brdf(name, **params), angles_deg=angles)
-        out.append(report.to_dict())
-    return out
+    """Energy analysis of each case (see :mod:`lightlab.checks.energy.engine`), in this process."""
+    return [energy_unit(name, params, angles) for name, params in cases]
+
+
+def _units_or_raise(outcome: RunOutcome, what: str) -> list[dict]:
+    """The results of a phase whose every unit must succeed: a unit that failed is a bug of
+    lightlab's (the checks record their own failures), reported with its message."""
+    if outcome.errors:
+        e = outcome.errors[0]
+        raise RuntimeError(f"{what}: unit {e['id']} failed on {e.get('worker') or 'its worker'}: {e['error']}")
+    return outcome.results()
 
 
 def _brdf_key(name: str, params: dict) -> str:
@@ -218,6 +219,13 @@ def scene_energy(scenes: list[Scene], angles: list[float] | None = None, table: 
     return rows, left_out
 
 
+def _run_line(phase: str, outcome: RunOutcome) -> dict:
+    """A phase's execution record: its units, where they ran, how many failed or were resumed."""
+    return {"phase": phase.partition(" ")[2].partition(" ")[2] or phase, "units": len(outcome.records),
+            "worker_processes": len(outcome.workers), "failed": len(outcome.errors), "resumed": outcome.resumed,
+            "seconds": outcome.seconds}
+
+
 def _left_out_sections(wanted: set[str], energy: list[dict], features: dict[str, list[str]] | None,
                        stability_ran: bool) -> list[dict]:
     """``options.left_out`` entries of the global sections a report of given scenes did not run:
@@ -241,70 +249,6 @@ def _left_out_sections(wanted: set[str], energy: list[dict], features: dict[str,
             hint += " (or --bench)"
         out.append({"scene": label, "why": f"{why}; {hint}"})
     return out
-
-
-def _write_artefacts(out: Path, scene: str, camera: str, images: dict[str, np.ndarray]) -> dict[str, str]:
-    folder = out / "artefacts" / scene
-    folder.mkdir(parents=True, exist_ok=True)
-    stem = camera.replace(" ", "_").replace("/", "_")
-    rel = {}
-    for kind, img in images.items():
-        path = folder / f"{stem}.{kind}.exr"
-        write_exr(path, img, {"lightlab_scene": scene, "lightlab_camera": camera, "lightlab_content": kind})
-        rel[kind] = str(path.relative_to(out))
-    return rel
-
-
-def _scene_result(scene: Scene, out: Path, refresh: bool, variant: str | None, refs: Path | None,
-                  with_mitsuba: bool, mitsuba_reason: str) -> dict:
-    """Run the scene's declared checks (:func:`lightlab.checks.registry.evaluate`) on one shared
-    :class:`~lightlab.checks.context.SceneRun`, and write the images they made as artefacts."""
-    t0 = time.perf_counter()
-    run = SceneRun(scene, with_mitsuba=with_mitsuba, mitsuba_reason=mitsuba_reason, refresh=refresh, refs=refs,
-                   variant=variant)
-    records = evaluate(run)
-    missing = mitsuba_counterpart_missing(scene)
-    entry: dict[str, Any] = {"name": scene.name, "description": scene.description, "declared_checks": list(scene.checks),
-                             "images": [], "probes": [], "notes": list(run.comparable[2]), "analytic_only": missing}
-    if scene.is_spectral:
-        entry["spectral"] = True
-        entry["notes"].append(spectral_note(scene))
-        entry["spectral_info"] = {"nodes": len(scene_nodes(scene)), "step_nm": scene.spectral_step,
-                                  "image_method": "spectral terms (exact integrals)",
-                                  "mitsuba_variant": _spectral_variant(with_mitsuba and missing is None),
-                                  "note": "every colour is sent to Mitsuba as a spectrum (no RGB upsampling); Mitsuba's "
-                                          "spectral results divided by its CMF normalisation bias 1.0010"}
-    for r in records:
-        if r.name == "probes" and r.data.get("comparisons"):
-            entry["probes"] = r.data["comparisons"]
-    for cam in scene.cameras:
-        compared = cam.name in run._comparisons
-        images = {"lightlab": run.image(cam) if compared else run.image(cam, comparable=False)}
-        extra: dict[str, Any] = {}
-        if compared:
-            cmp = run.comparison(cam)
-            ref = run.reference(cam)
-            images |= {"mitsuba": ref.image.mean, "diff": cmp.diff, "z": cmp.z}
-            extra = {"reference": ref.status, "reference_spp": ref.image.spp,
-                     "mitsuba_s": ref.image.seconds + ref.image.first_pass_seconds, **cmp.to_dict()}
-        paths = _write_artefacts(out, scene.name, cam.name, images)
-        entry["images"].append({"camera": cam.name, **paths, "lightlab_s": run.image_seconds.get(cam.name, 0.0),
-                                **extra})
-    entry["checks"] = [r.to_dict() for r in records]
-    entry["timings"] = {"lightlab_s": run.timings["lightlab_s"], "mitsuba_s": run.timings["mitsuba_s"],
-                        "wall_s": time.perf_counter() - t0}
-    return entry
-
-
-def _spectral_variant(compared: bool) -> str | None:
-    """The Mitsuba variant that renders a spectral scene's references (None without Mitsuba)."""
-    if not compared:
-        return None
-
-    return choose_variant(None, spectral=True)
-
-
-"""Scenes whose error against run time a full report measures (the benchmark's default set)."""
 
 
 def _attach_bench(results: list[dict], bench: dict) -> dict | None:
@@ -424,7 +368,8 @@ def named_checks(rows: list[dict], furnace: list[dict], audits: list[dict]) -> l
 
 def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, refresh: bool = False,
               variant: str | None = None, refs: Path | None = None, progress: bool | None = None,
-              bench: bool | None = None, sections: list[str] | None = None, brdfs: list[Any] | None = None) -> dict:
+              bench: bool | None = None, sections: list[str] | None = None, brdfs: list[Any] | None = None,
+              backend: Backend | None = None, store: UnitStore | None = None) -> dict:
     """Measure everything and return the results document (artefacts written under ``out``).
 
     Parameters
@@ -442,6 +387,10 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     brdfs
         BRDFs named on the command line, ``[(spec, params, brdf)]`` (:func:`named_brdfs`): added to
         the energy section with their white furnace.
+    backend, store
+        Where the units of the scenes, the energy table, the white furnace, the stability suite and
+        the self-test run (:mod:`lightlab.execution`; default: this process), and the store of
+        finished units (``--resume``).
     """
     t_start = time.perf_counter()
     skipped = []
@@ -473,21 +422,32 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
                     "BRDFs named with --brdf" if brdfs else None,
                     "white furnace" if cases_wf else None, "stability" if features is None or features else None,
                     "colour", "self-test", "error vs time" if with_bench else None])
-    results = []
+    backend = backend or Backend("serial")
+    init = worker_setup(variant, backend.threads_per_worker(), with_mitsuba) if backend.kind != "serial" else None
+    runs: list[dict] = []
     t0 = time.perf_counter()
-    with progress_bar(phase("scenes"), len(loaded), progress) as update:
-        for i, scene in enumerate(loaded):
-            results.append(_scene_result(scene, out, refresh, variant, refs, with_mitsuba,
-                                          env.fix or "Mitsuba is not usable here (see 'lightlab doctor')"))
-            update(i + 1, len(loaded))
+    sources = [scene_source(p) for p in paths]
+    reason = env.fix or "Mitsuba is not usable here (see 'lightlab doctor')"
+    outcome = run_units([Unit(f"scenes/{i:03d} {scene.name}", scene_unit,
+                              (source, refresh, variant, str(refs) if refs else None, with_mitsuba, reason))
+                         for i, (scene, source) in enumerate(zip(loaded, sources))],
+                        backend, label=phase("scenes"), init=init, store=store, progress=progress)
+    runs.append(_run_line(phase("scenes"), outcome))
+    scene_outputs = _units_or_raise(outcome, "scenes")
+    for source, done in zip(sources, scene_outputs):  # written here, by the client, once every scene is done
+        store_references(source, done["references"], str(refs) if refs else None)
+        write_artefacts(out, done["artefacts"])
+    results = [done["entry"] for done in scene_outputs]
+    variants_used = [done["variant"] for done in scene_outputs if done["variant"]]
     t_scenes = time.perf_counter() - t0
     t0 = time.perf_counter()
     energy: list[dict] = []
     if cases:
-        with progress_bar(phase("energy"), len(cases), progress) as update:
-            for i, case in enumerate(cases):
-                energy += energy_table([case], QUICK_ANGLES if quick else None)
-                update(i + 1, len(cases))
+        outcome = run_units([Unit(f"energy/{i:03d} {_brdf_label(name, params)}", energy_unit,
+                                  (name, params, QUICK_ANGLES if quick else None)) for i, (name, params) in enumerate(cases)],
+                            backend, label=phase("energy"), init=init, store=store, progress=progress)
+        runs.append(_run_line(phase("energy"), outcome))
+        energy += _units_or_raise(outcome, "energy")
     energy_left_out: list[dict] = []
     if scenes:  # a report of given scenes: the energy of their own BRDFs (beside the table where named)
         with progress_bar(phase("energy of the scenes' BRDFs"), len(loaded), progress) as update:
@@ -510,21 +470,21 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
             energy_left_out.append({"scene": "white furnace of the BRDFs named with --brdf",
                                     "why": env.fix or "Mitsuba is not usable here (see 'lightlab doctor')"})
     if cases_wf:
-        with progress_bar(phase("white furnace"), len(cases_wf), progress) as update:
-            for i, (name, params) in enumerate(cases_wf):
-                for row in white_furnace(make_brdf(name, **params), spp=4096 if quick else 65536, variant=variant):
-                    furnace.append({"brdf": name, "params": params} | row.to_dict())
-                update(i + 1, len(cases_wf))
+        outcome = run_units([Unit(f"furnace/{i:03d} {_brdf_label(name, params)}", furnace_unit,
+                                  (name, params, 4096 if quick else 65536, variant))
+                             for i, (name, params) in enumerate(cases_wf)],
+                            backend, label=phase("white furnace"), init=init, store=store, progress=progress)
+        runs.append(_run_line(phase("white furnace"), outcome))
+        furnace += [row for done in _units_or_raise(outcome, "white furnace") for row in done["rows"]]
     t_energy = time.perf_counter() - t0
     t0 = time.perf_counter()
 
     stability_doc = None
     if features is None or features:
-        with progress_bar(phase("stability"), 1, progress) as update:
-            # quick runs keep Mitsuba's accumulation cases to one pass size (65536 spp)
-            stability_doc = run_stability(with_mitsuba=with_mitsuba, features=features,
-                                          **({"spp_list": (65536,)} if quick else {}))
-            update(1, 1)
+        # quick runs keep Mitsuba's accumulation cases to one pass size (65536 spp)
+        stability_doc = run_stability(with_mitsuba=with_mitsuba, features=features,
+                                      **({"spp_list": (65536,)} if quick else {}), backend=backend, store=store,
+                                      progress=progress, label=phase("stability"), init=init)
         if features is not None and not stability_doc["cases"]:
             stability_doc = None  # no case of theirs ran: the left-out entry says which features they have
     t_stability = time.perf_counter() - t0
@@ -536,11 +496,10 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     t_colour = time.perf_counter() - t0
     t0 = time.perf_counter()
 
-    with progress_bar(phase("self-test"), 1, progress) as update:
-        # full runs plant the whole fault matrix; quick runs measure the sensitivity table only
-        selftest_doc = selftest(with_mitsuba=with_mitsuba, scenes=[s for s in loaded if not s.is_spectral],
-                                matrix=not quick)
-        update(1, 1)
+    # full runs plant the whole fault matrix; quick runs measure the sensitivity table only
+    selftest_doc = selftest(with_mitsuba=with_mitsuba, scenes=[s for s in loaded if not s.is_spectral],
+                            matrix=not quick, backend=backend, store=store, progress=progress,
+                            label=phase("self-test"), init=init)
     t_selftest = time.perf_counter() - t0
     t0 = time.perf_counter()
     energy_curve = None
@@ -569,8 +528,10 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
                    "error_vs_time_s": t_bench, "selftest_s": t_selftest,
                    "total_s": time.perf_counter() - t_start},
     }
-    if with_mitsuba and active_variant() is not None:  # None: every reference was cached, Mitsuba never started
-        doc["options"]["variant_used"] = active_variant()
+    used = active_variant() or (variants_used[0] if variants_used else None)
+    if with_mitsuba and used is not None:  # None: every reference was cached, Mitsuba never started
+        doc["options"]["variant_used"] = used
+    doc["execution"] = {"backend": backend.to_dict(), "where": backend.describe(), "phases": runs}
     if energy_curve:
         doc["error_vs_time"] = energy_curve
     if furnace:

@@ -393,6 +393,34 @@ class Phases(TypedDict):
     selftest_s: NotRequired[float]
 
 
+class Backend(TypedDict):
+    """``execution.backend``: where the units ran (:class:`lightlab.execution.Backend`)."""
+
+    kind: Literal["serial", "processes", "dask"]
+    workers: int
+    address: str | None
+
+
+class ExecutionPhase(TypedDict):
+    """One phase's units: how many, on how many worker processes, failed, resumed, seconds."""
+
+    phase: str
+    units: int
+    worker_processes: int
+    failed: int
+    resumed: int
+    seconds: float
+
+
+class Execution(TypedDict):
+    """``execution``: where the run's units of work ran (:mod:`lightlab.execution`); like the
+    timings, the only part of a document that changes with the backend."""
+
+    backend: Backend
+    where: str
+    phases: list[ExecutionPhase]
+
+
 class SelfTest(TypedDict):
     """``selftest``: the planted-fault matrix and each check's smallest detected error
     (:mod:`lightlab.checks.selftest`)."""
@@ -421,6 +449,7 @@ class Document(TypedDict):
     brdf_checks: NotRequired[list[CheckRecord]]  # the --brdf BRDFs' verdicts, counted in the summary
     error_vs_time: NotRequired[ErrorVsTime]
     selftest: NotRequired[SelfTest]
+    execution: NotRequired[Execution]
 
 
 DEFINITIONS: dict[str, type] = {
@@ -431,7 +460,8 @@ DEFINITIONS: dict[str, type] = {
     "StabilityCaseSet": StabilityCaseSet, "StabilitySelection": StabilitySelection, "ColourItem": ColourItem,
     "PhotometryRow": PhotometryRow, "Photometry": Photometry,
     "Quantity": Quantity, "Colour": Colour, "FurnaceRow": FurnaceRow, "Audit": Audit, "CurvePoint": CurvePoint,
-    "ErrorVsTime": ErrorVsTime, "Phases": Phases, "SelfTest": SelfTest,
+    "ErrorVsTime": ErrorVsTime, "Phases": Phases, "SelfTest": SelfTest, "Backend": Backend,
+    "ExecutionPhase": ExecutionPhase, "Execution": Execution,
 }
 """``$defs`` name of results.schema.json (``"Document"``: its top level) -> the type here."""
 
