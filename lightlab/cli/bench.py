@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from lightlab.cli.options import json_option, mitsuba_options, mitsuba_setup, positive_int
+from lightlab.cli.options import execution_options, execution_setup, json_option, mitsuba_options, mitsuba_setup, positive_int
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser("bench", help="benchmark: error against run time, lightlab vs Mitsuba")
@@ -17,21 +17,26 @@ def add_parser(subparsers) -> None:
     p.add_argument("--seeds", type=positive_int, default=3, help="independent Mitsuba seeds per spp")
     p.add_argument("--tiny", action="store_true", help="a tiny budget (seconds): checks that it runs")
     mitsuba_options(p)
+    execution_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Error against run time for both renderers and the energy table (a benchmark, prints figures)."""
-    from lightlab.progress import progress_bar
+    from lightlab.execution import Backend
     from lightlab.results import jsonable
     from lightlab.results.bench import DEFAULT_SCENES, main_lines, run_bench
+    from lightlab.results.work import worker_setup
 
     scenes = [s for s in args.scenes.split(",") if s] if args.scenes else list(DEFAULT_SCENES)
+    backend, store = execution_setup(args, {"command": "bench", "scenes": scenes, "budget": args.budget,
+                                            "seeds": args.seeds, "tiny": args.tiny, "variant": args.variant})
+    if args.workers is None and args.scheduler is None:
+        backend = Backend("serial")  # a benchmark measures one thing at a time unless asked otherwise
     mitsuba_setup(args)
-    with progress_bar("bench", 1) as update:
-        result = run_bench(scenes=None if args.tiny and not args.scenes else scenes, budget_spp=args.budget,
-                           seeds=args.seeds,
-                           tiny=args.tiny, progress=update, variant=args.variant, threads=args.threads)
+    result = run_bench(scenes=None if args.tiny and not args.scenes else scenes, budget_spp=args.budget,
+                       seeds=args.seeds, tiny=args.tiny, variant=args.variant, threads=args.threads,
+                       backend=backend, store=store, init=worker_setup(args.variant, backend.threads_per_worker(), True))
     if args.json:
         print(json.dumps(jsonable(result), indent=1))
     else:

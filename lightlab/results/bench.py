@@ -87,6 +87,7 @@ from lightlab.checks.energy.engine import RULE_HIGH, closed_form_albedo, directi
 from lightlab.checks.statistics import fit_slope, positive_pairs
 from lightlab.checks.validation import comparable_scene
 from lightlab.errors import LightlabError
+from lightlab.execution import Backend, Unit, run_units
 from lightlab.mitsuba_bridge import translate
 from lightlab.mitsuba_bridge.bsdfs import albedo_sampler
 from lightlab.mitsuba_bridge.plugin import bsdf_object
@@ -913,7 +914,9 @@ DEFAULT_SCENES = ("lambert_sphere", "radiance_invariance", "spotlight", "area_li
 def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_spp: int = 4096, seeds: int = 3,
               tiny: bool = False, progress: Progress | None = None, *, truth_spp: int | None = None,
               energy: bool = True, energy_samples: Sequence[int] | None = None, repeats: int = 3,
-              variant: str | None = None, threads: int | None = None, environment: dict | None = None) -> dict:
+              variant: str | None = None, threads: int | None = None, environment: dict | None = None,
+              backend: Any = None, store: Any = None, init: Any = None, label: str = "bench",
+              show_progress: bool | None = None) -> dict:
     """Run the error-against-time benchmark.
 
     Parameters
@@ -932,7 +935,7 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
         converged, truth 1024 spp (the committed reference where fresh), two energy cases to 1e4
         samples.
     progress
-        Called as ``progress(done, total)`` after each measurement stage.
+        Called as ``progress(done, total)`` after each unit (a camera, the energy part).
     truth_spp
         Samples of the Mitsuba truth (default max(16 budget_spp, 65536)).
     energy
@@ -946,6 +949,10 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
     environment
         The run's environment (:meth:`lightlab.results.environment.Environment.to_dict`; default:
         :func:`~lightlab.results.environment.inspect_environment`'s), recorded as ``machine``.
+    backend, store, init, label, show_progress
+        Where the units run (one per camera, :func:`bench_image_unit`, and the energy part,
+        :func:`bench_energy_unit`; default: this process) and the progress bar over them (without a
+        ``progress`` callback).
 
     Returns
     -------
@@ -985,30 +992,46 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
         loaded.append((s, cams, notes))
     if tiny:
         loaded = loaded[:2]
-    stages_per_image = 2 + len(_spp_points(budget_spp)) + len(settings)
-    total = sum(len(c) for _, c, _ in loaded) * stages_per_image + (len(cases) if energy else 0)
-    done = [0]
-
-    def tick() -> None:
-        done[0] += 1
-        if progress:
-            progress(min(done[0], total), total)
-
-    images: dict[str, dict] = {}
+    # one unit of work per camera, and the energy part as one more (lightlab.execution): on several
+    # workers the units share the machine, so each unit's lightlab and Mitsuba times are measured side by
+    # side under the same load, with the Dr.Jit threads its worker has (recorded in "mitsuba")
+    work: list[tuple[Unit, str, Scene, list[str]]] = []
     for s, cams, notes in loaded:
         for cam in cams:
-            label = s.name if len(s.cameras) == 1 else f"{s.name}/{cam.name}"
-            try:
-                entry = bench_image(s, cam, budget_spp, seeds, truth_spp, settings, converged, repeats, variant, tick)
-            except Untranslatable as exc:
-                skipped[s.name] = f"no Mitsuba counterpart: {exc}"
-                done[0] += stages_per_image * len(cams)
-                break
+            name = s.name if len(s.cameras) == 1 else f"{s.name}/{cam.name}"
+            work.append((Unit(f"bench/{len(work):03d} {name}", bench_image_unit,
+                              (s, cam.name, budget_spp, seeds, truth_spp, tuple(map(tuple, settings)), tuple(converged),
+                               repeats, variant)), name, s, notes))
+    units = [w[0] for w in work] + ([Unit("bench/energy", bench_energy_unit,
+                                          (tuple(cases), tuple(esamples), seeds, tuple(orders), variant))] if energy else [])
+    done = [0]
+
+    def tick(record: dict) -> None:
+        done[0] += 1
+        if progress:
+            progress(done[0], len(units))
+
+    outcome = run_units(units, backend or Backend("serial"), label=label, init=init, store=store,
+                        progress=False if progress is not None else show_progress, on_result=tick,
+                        summary=progress is None and show_progress is not False)
+    by_id = outcome.by_id()
+    images: dict[str, dict] = {}
+    for unit, name, s, notes in work:
+        record = by_id[unit.id]
+        if "error" in record:
+            skipped[name] = f"failed: {record['error']}"
+        elif "untranslatable" in record["result"]:
+            skipped[s.name] = f"no Mitsuba counterpart: {record['result']['untranslatable']}"
+        else:
+            entry = record["result"]
             entry["notes"] = list(notes) + entry["notes"]
-            images[label] = entry
-    energy_result = bench_energy(cases, esamples, seeds, orders, variant, tick) if energy else None
-    if progress:
-        progress(total, total)  # stages skipped (a time cap, an untranslatable scene) count as done
+            images[name] = entry
+    energy_result = None
+    if energy:
+        record = by_id["bench/energy"]
+        if "error" in record:
+            raise RuntimeError(f"bench: the energy part failed: {record['error']}")
+        energy_result = record["result"]
     targets = {"images": {label: e["target"] for label, e in images.items()},
                "energy": energy_result["target"] if energy_result else None}
     met = [t["met"] for t in targets["images"].values()]
@@ -1020,7 +1043,8 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
     result = {
         "version": 1,
         "machine": dict(environment),
-        "mitsuba": {"variant": active_variant(), "threads": thread_count(), **versions()},
+        "mitsuba": {"variant": active_variant(), "threads": (backend.threads_per_worker() if backend is not None else None)
+                    or thread_count(), **versions()},
         "parameters": {"budget_spp": budget_spp, "seeds": seeds, "tiny": tiny,
                        "truth_spp": truth_spp or max(16 * budget_spp, 65536),
                        "lightlab_settings": [list(x) for x in settings], "lightlab_converged": list(converged),
@@ -1034,6 +1058,23 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
         "seconds": time.perf_counter() - start,
     }
     return _clean(result)
+
+
+def bench_image_unit(scene: Scene, camera: str, budget_spp: int, seeds: int, truth_spp: int | None,
+                     settings: Sequence[tuple[int, int]], converged: tuple[int, int], repeats: int,
+                     variant: str | None) -> dict:
+    """One camera's :func:`bench_image` (a unit of work), or ``{"untranslatable": why}``."""
+    cam = next(c for c in scene.cameras if c.name == camera)
+    try:
+        return bench_image(scene, cam, budget_spp, seeds, truth_spp, settings, converged, repeats, variant)
+    except Untranslatable as exc:
+        return {"untranslatable": str(exc)}
+
+
+def bench_energy_unit(cases: Sequence[tuple[str, dict, float]], samples: Sequence[int], seeds: int,
+                      orders: Sequence[int], variant: str | None) -> dict:
+    """The energy part, :func:`bench_energy` (a unit of work)."""
+    return bench_energy(cases, samples, seeds, orders, variant)
 
 
 # ---------------------------------------------------------------------------------------------

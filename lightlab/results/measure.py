@@ -504,9 +504,9 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     t0 = time.perf_counter()
     energy_curve = None
     if with_bench:
-        with progress_bar(phase("error vs time"), 1, progress) as update:
-            measured = run_bench(scenes=bench_scenes, budget_spp=1024, seeds=2, progress=update, variant=variant,
-                                 environment=env.to_dict())
+        measured = run_bench(scenes=bench_scenes, budget_spp=1024, seeds=2, variant=variant,
+                             environment=env.to_dict(), backend=backend, store=store, init=init,
+                             label=phase("error vs time"), show_progress=progress)
         energy_curve = _attach_bench(results, measured)
     t_bench = time.perf_counter() - t0
     doc = {
