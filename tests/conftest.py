@@ -39,6 +39,7 @@ MITSUBA_TIER: dict[str, str] = {
     "cli/test_report_cli.py": "whole reports (Mitsuba references, the white furnace)",
     "cli/test_validation_cli.py": "lightlab render/probe/compare/reference with Mitsuba",
     "cli/test_interrupt.py": "interrupted reports and references",
+    "execution/test_report_units.py": "reports and references on a Dask LocalCluster",
     "results/test_bench.py": "the benchmark's Mitsuba sweeps",
     "report/test_report_browser.py": "a real headless Chromium",
     "test_install.py": "a wheel built and run from a fresh virtual environment",

@@ -67,10 +67,13 @@ def run(args: argparse.Namespace) -> int:
         raise LightlabError(f"--out {out}: exists and is not a folder")
     if args.out is not None and not out.parent.is_dir():
         raise LightlabError(f"--out {out}: its folder {out.parent} does not exist")
-    units = sweep_units(args.brdf, axes, fixed, angles)
+    # a user BRDF's file by its absolute path: workers started elsewhere (a Dask cluster) find it there
+    target, sep, cls = args.brdf.rpartition(":")
+    spec = f"{Path(target).resolve()}:{cls}" if sep and target.endswith(".py") and Path(target).is_file() else args.brdf
+    units = sweep_units(spec, axes, fixed, angles)
     # the first and last points built here: a bad name or value is one line before any work is sent
     for _, _, params in (units[0], units[-1]):
-        load_brdf(args.brdf, {**fixed, **params})
+        load_brdf(spec, {**fixed, **params})
     backend, store = execution_setup(args, {"command": "sweep", "brdf": args.brdf, "grid": args.grid,
                                             "param": sorted(args.param or []), "angles": angles})
     outcome = run_units([u for u, _, _ in units], backend, label="sweep", store=store)

@@ -221,7 +221,10 @@ def call_unit(init: Init, fn: Callable[..., dict], args: tuple, kwargs: dict) ->
         if interrupt.interrupted() or _caused_by_interrupt(exc):
             raise KeyboardInterrupt from exc
         message = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-        return {"error": f"{type(exc).__name__}: {message}" if message else type(exc).__name__, "worker": where,
+        # a user's mistake (lightlab's one-line errors) as it is, anything else with its type
+        text = message if isinstance(exc, LightlabError) and message else (
+            f"{type(exc).__name__}: {message}" if message else type(exc).__name__)
+        return {"error": text, "worker": where,
                 "seconds": time.perf_counter() - t0}
     return {"result": result, "worker": where, "seconds": time.perf_counter() - t0}
 

@@ -33,9 +33,10 @@ class DaskPool:
     """A ``distributed.Client``'s executor as a pool: ``submit``, ``lost`` (never: Dask retries dead
     workers' units itself), ``restart`` (nothing to do) and ``where``."""
 
-    def __init__(self, client: Any, where: str):
+    def __init__(self, client: Any, where: str, workers: int):
         self.client = client
         self.where = where
+        self.workers = workers
         self._executor = client.get_executor(pure=False)
 
     def submit(self, fn: Any, *args: Any) -> Any:
@@ -66,6 +67,7 @@ def open_pool(backend: Any, init: Init) -> Iterator[DaskPool]:
                                                silence_logs=logging.CRITICAL)
             client = distributed.Client(cluster, timeout=SCHEDULER_TIMEOUT_S)
             where = f"a Dask LocalCluster of {backend.workers} worker processes"
+            n = backend.workers
         else:
             try:
                 client = distributed.Client(backend.address, timeout=SCHEDULER_TIMEOUT_S)
@@ -80,7 +82,7 @@ def open_pool(backend: Any, init: Init) -> Iterator[DaskPool]:
         try:
             if init is not None:  # each worker (and each one that joins or is restarted) runs it before any unit
                 client.register_plugin(_Setup(init))
-            yield DaskPool(client, where)
+            yield DaskPool(client, where, n)
         finally:
             client.close()
     finally:

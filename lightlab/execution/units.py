@@ -273,9 +273,6 @@ def run_units(units: Sequence[Unit], backend: Backend, *, label: str = "units", 
                     pending[pool.submit(call_unit, init if backend.kind != "serial" else None, u.fn, u.args,
                                         u.kwargs)] = u
 
-                for u in todo:
-                    submit(u)
-                    interrupt.check()
                 def collect(future: Any, u: Unit) -> bool:
                     """Record a finished unit; False when its worker died and it is to run again."""
                     nonlocal failed
@@ -302,7 +299,14 @@ def run_units(units: Sequence[Unit], backend: Backend, *, label: str = "units", 
                     update(len(records), len(units), failed)
                     return True
 
-                while pending:
+                # units in flight at once: one in a serial run (each is collected, and stored, as it
+                # ends), a few per worker elsewhere (a million-point sweep is not a million futures)
+                queue = list(todo)
+                limit = 1 if backend.kind == "serial" else max(8, 4 * max(1, getattr(pool, "workers", 1)))
+                while queue or pending:
+                    while queue and len(pending) < limit:
+                        submit(queue.pop(0))
+                        interrupt.check()
                     done, _ = cf.wait(list(pending), timeout=0.5, return_when=cf.FIRST_COMPLETED)
                     interrupt.check()
                     retry = [u for f in done if not collect(f, u := pending.pop(f))]
@@ -312,8 +316,7 @@ def run_units(units: Sequence[Unit], backend: Backend, *, label: str = "units", 
                         cf.wait(list(pending), timeout=60)
                         retry += [u for f in list(pending) if not collect(f, u := pending.pop(f))]
                         pool.restart()
-                        for u in retry:
-                            submit(u)
+                        queue[:0] = retry
     outcome = RunOutcome([records[i] for i in sorted(records)], where, workers, resumed, time.perf_counter() - t0)
     if summary and (progress is not False):
         print(f"lightlab: {label}: {outcome.summary()}", file=sys.stderr, flush=True)
