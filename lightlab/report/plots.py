@@ -14,6 +14,10 @@ blue circles, Mitsuba vermilion crosses, closed forms black lines.
 - :func:`to_svg`, :func:`power_label`; :func:`falloff`, :func:`cosine_law`, :func:`residuals`, :func:`radiance_invariance`,
   :func:`albedo_curves`, :func:`normalisations`, :func:`max_albedo`, :func:`shading`,
   :func:`error_vs_time`, :func:`error_vs_time_panels` (small multiples), :func:`chromaticity` (the CIE 1931 xy diagram); :data:`ZERO_FLOOR`.
+- Parameter sweeps (``lightlab sweep``): :func:`sweep_maps` (max albedo − 1 over two grid axes, the
+  energy-conserving boundary as a contour; small multiples over the other axes), :func:`sweep_argmax_maps`
+  (the incidence of the maximum), :func:`sweep_curve` (one axis: max albedo − 1 against the
+  parameter on a symmetric-log axis, a verdict strip, the incidence of the maximum).
 
 References
 ----------
@@ -28,6 +32,7 @@ import math
 import re
 from typing import Any, Iterator, Sequence
 
+import contourpy
 import matplotlib
 import numpy as np
 
@@ -35,12 +40,15 @@ matplotlib.use("Agg")
 
 from matplotlib.figure import Figure  # noqa: E402  (after the backend is chosen)
 from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib import patheffects  # noqa: E402
+from matplotlib.colors import ListedColormap, Normalize, SymLogNorm  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
-from matplotlib.ticker import FuncFormatter  # noqa: E402
+from matplotlib.ticker import FixedLocator, FuncFormatter  # noqa: E402
 
 __all__ = ["to_svg", "power_label", "falloff", "cosine_law", "residuals", "radiance_invariance", "albedo_curves",
            "normalisations", "max_albedo", "shading", "error_vs_time", "chromaticity", "ZERO_FLOOR", "LOCUS_TICKS_NM",
-           "LIGHTLAB", "MITSUBA", "colour_map"]
+           "LIGHTLAB", "MITSUBA", "colour_map", "sweep_maps", "sweep_argmax_maps", "sweep_curve", "signed_power_label",
+           "SWEEP_PANELS"]
 
 LIGHTLAB = "#0072B2"
 MITSUBA = "#D55E00"
@@ -589,3 +597,328 @@ def chromaticity(items: Sequence[dict], locus_xy: Sequence, locus_wavelengths: S
         ax.set_ylabel("y")
         ax.set_title(title)
         return to_svg(fig)
+
+
+# --- parameter sweeps ----------------------------------------------------------------------------
+
+GAINS_COLOUR, CONSERVES_COLOUR, FAILED_COLOUR = "#B2182B", "#2166AC", "#8C8C8C"
+"""A sweep's verdicts: the red and blue ends of the diverging map (RdBu_r), grey for failed points."""
+SWEEP_PANELS = 12
+"""Small multiples drawn at most (a grid of more than two axes: one panel per value of the others)."""
+BOUNDARY_LABEL = "energy-conserving boundary (max albedo = 1)"
+_HALO = [patheffects.withStroke(linewidth=3.8, foreground="white")]
+"""The boundary's white edge: a black line readable on dark red, dark blue and dark purple cells."""
+_RASTER_DPI = 216
+"""Resolution of the heat maps' cells, drawn as an image inside the SVG (three times the SVG's 72
+points per inch: crisp cell edges in the browser, no hairline seams between cells)."""
+
+
+def signed_power_label(value: float, _pos: object = None) -> str:
+    """A symmetric-log tick label: ``0``, ``10⁻⁴``, ``−10⁻²`` (a true minus sign).
+
+    Examples
+    --------
+    >>> signed_power_label(0.0), signed_power_label(1e-4), signed_power_label(-0.01), signed_power_label(-1.0)
+    ('0', '10⁻⁴', '−10⁻²', '−1')
+    """
+    if value == 0:
+        return "0"
+    text = power_label(abs(value))
+    return ("−" + text) if value < 0 and text else text
+
+
+def _grid_axis(axis: dict) -> tuple[np.ndarray, np.ndarray, list[str] | None]:
+    """(cell centres, cell edges, tick labels or None) of a sweep's grid axis (``{"name", "values",
+    "scale"}``): a log or linear axis at its values, the cells between the midpoints (geometric on a
+    log axis); a list axis evenly (0, 1, 2, ...) and labelled with its values (numbers or words).
+
+    Examples
+    --------
+    >>> c, e, t = _grid_axis({"name": "m", "values": [1.0, 100.0], "scale": "log"})
+    >>> [round(float(v), 6) for v in e], t
+    ([0.1, 10.0, 1000.0], None)
+    >>> _grid_axis({"name": "kd", "values": [0.0, 0.2], "scale": "list"})[2]
+    ['0', '0.2']
+    """
+    values = list(axis["values"])
+    numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+    if numeric and axis.get("scale") in ("log", "linear"):
+        centres = np.asarray(values, dtype=float)
+        if axis["scale"] == "log":
+            return centres, 10.0 ** _cell_edges(np.log10(centres)), None
+        return centres, _cell_edges(centres), None
+    centres = np.arange(len(values), dtype=float)
+    return centres, _cell_edges(centres), [v if isinstance(v, str) else f"{v:g}" for v in values]
+
+
+def _cell_edges(c: np.ndarray) -> np.ndarray:
+    if len(c) == 1:
+        return np.array([c[0] - 0.5, c[0] + 0.5])
+    mid = (c[1:] + c[:-1]) / 2
+    return np.concatenate([[2 * c[0] - mid[0]], mid, [2 * c[-1] - mid[-1]]])
+
+
+def _grid_scale(ax, which: str, axis: dict, ticks: list[str] | None, centres: np.ndarray) -> None:
+    """The plot axis of a grid axis: log (plain-text powers of ten), linear, or the list's values."""
+    if ticks is not None:
+        (ax.set_xticks if which == "x" else ax.set_yticks)(centres)
+        (ax.set_xticklabels if which == "x" else ax.set_yticklabels)(ticks, fontsize=7.5)
+        (ax.xaxis if which == "x" else ax.yaxis).set_minor_locator(FixedLocator([]))
+    elif axis.get("scale") == "log":
+        _log(ax, which)
+    (ax.set_xlabel if which == "x" else ax.set_ylabel)(str(axis["name"]))
+
+
+def _excess_norm(values: Sequence[np.ndarray], tolerance: float) -> tuple[SymLogNorm, list[float]]:
+    """The diverging colour scale of max albedo − 1: symmetric-log, linear within ±``tolerance`` (the
+    verdict's floor: a point inside it conserves energy), out to the power of ten above the largest
+    magnitude; and its ticks (0 and at most four powers of ten each side).
+
+    Examples
+    --------
+    >>> norm, ticks = _excess_norm([np.array([2e-6, -0.3])], 1e-7)
+    >>> norm.vmax, signed_power_label(ticks[0]), len(ticks)
+    (1.0, '−1', 9)
+    >>> round(float(norm(2e-6)), 3) > 0.55, float(norm(0.0))  # a gain of 2e-6 is well off the centre
+    (True, 0.5)
+    """
+    flat = np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in values]) if values else np.zeros(0)
+    flat = flat[np.isfinite(flat)]
+    big = max(float(np.max(np.abs(flat))) if flat.size else 0.0, 10.0 * tolerance)
+    top = 10.0 ** math.ceil(math.log10(big) - 1e-9)
+    return SymLogNorm(linthresh=tolerance, linscale=1.0, vmin=-top, vmax=top, base=10), _symlog_ticks(-top, top, tolerance)
+
+
+def _excess_cmap():
+    cmap = colour_map("RdBu_r")
+    return cmap.with_extremes(bad="#d0d0d0", over=cmap(1.0), under=cmap(0.0))
+
+
+def _panel_grid(fig: Figure, n: int, columns: int):
+    cols = max(1, min(columns, n))
+    rows = math.ceil(n / cols)
+    axes = fig.subplots(rows, cols, squeeze=False)
+    for k in range(n, rows * cols):
+        axes[k // cols][k % cols].set_visible(False)
+    return [axes[k // cols][k % cols] for k in range(n)]
+
+
+def _zero_contour(xc: np.ndarray, yc: np.ndarray, z: np.ndarray, xlog: bool, ylog: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The contour z = 0 of a grid (rows: ``yc``, columns: ``xc``; NaN: no value), interpolated
+    between the points in the plot's own coordinates (in log10 on a log axis, so that the line
+    crosses between two points where a straight line on the page would), as one polyline with NaN
+    between its pieces.
+
+    Examples
+    --------
+    >>> x, y = _zero_contour(np.array([1.0, 100.0]), np.array([0.0, 1.0]), np.array([[1.0, -1.0], [1.0, -1.0]]),
+    ...                      True, False)
+    >>> [round(float(v), 9) for v in x], [float(v) for v in y]
+    ([10.0, 10.0], [0.0, 1.0])
+    """
+    px = np.log10(xc) if xlog else xc
+    py = np.log10(yc) if ylog else yc
+    lines = contourpy.contour_generator(x=px, y=py, z=np.ma.masked_invalid(z), line_type="Separate").lines(0.0)
+    xs, ys = [], []
+    for piece in lines:
+        if xs:
+            xs.append([np.nan])
+            ys.append([np.nan])
+        xs.append(10.0 ** piece[:, 0] if xlog else piece[:, 0])
+        ys.append(10.0 ** piece[:, 1] if ylog else piece[:, 1])
+    return (np.concatenate(xs), np.concatenate(ys)) if xs else (np.zeros(0), np.zeros(0))
+
+
+def _mark_failed(ax, xc: np.ndarray, yc: np.ndarray, failed: np.ndarray) -> bool:
+    """Grey crosses on the cells of failed points (``failed``: (ny, nx) booleans); True if any."""
+    iy, ix = np.nonzero(failed)
+    if len(ix):
+        ax.plot(xc[ix], yc[iy], "x", color="#444444", ms=4.5, mew=1.0, ls="none", zorder=4)
+    return bool(len(ix))
+
+
+def _map_figure(x: dict, y: dict, panels: Sequence[dict], key: str, cmap, norm, colourbar: dict,
+                contour_key: str | None, columns: int, note: str | None, gid: str, boundary_gid: str) -> str:
+    """The heat maps of :func:`sweep_maps` and :func:`sweep_argmax_maps`: one panel per entry, a
+    shared colour bar, the failed points crossed, the zero contour of ``contour_key`` where it has
+    both signs."""
+    xc, xe, xt = _grid_axis(x)
+    yc, ye, yt = _grid_axis(y)
+    n = len(panels)
+    single = n == 1
+    cols = max(1, min(columns, n))
+    rows = math.ceil(n / cols)
+    width, height = (5.6, 4.0) if single else (2.55 * cols + 1.1, 2.25 * rows + 0.8)
+    with _figure(width, height) as fig:
+        fig.set_dpi(_RASTER_DPI)
+        axes = _panel_grid(fig, n, columns)
+        mesh = None
+        contoured = failed_any = False
+        for k, (ax, panel) in enumerate(zip(axes, panels)):
+            z = np.ma.masked_invalid(np.asarray(panel[key], dtype=float))
+            mesh = ax.pcolormesh(xe, ye, z, cmap=cmap, norm=norm, shading="flat", zorder=1)
+            ax.set_gid(f"{gid}-{k}" if not single else gid)  # the axes: a rasterized mesh drops its own id
+            mesh.set_rasterized(True)  # an image inside the SVG: no hairline seams between cells, one element
+            ax.set_facecolor("#d0d0d0")  # what shows through a failed point's (masked) cell
+            if contour_key is not None:
+                m = np.asarray(panel[contour_key], dtype=float)
+                finite = m[np.isfinite(m)]
+                if len(xc) > 1 and len(yc) > 1 and finite.size and finite.min() <= 0 < finite.max():
+                    bx, by = _zero_contour(xc, yc, m, x.get("scale") == "log" and xt is None,
+                                           y.get("scale") == "log" and yt is None)
+                    (line,) = ax.plot(bx, by, "-", color=CLOSED, lw=1.9, zorder=3, path_effects=_HALO)
+                    line.set_gid(f"{boundary_gid}-{k}" if not single else boundary_gid)
+                    contoured = True
+            failed_any |= _mark_failed(ax, xc, yc, ~np.isfinite(np.asarray(panel[key], dtype=float)))
+            _grid_scale(ax, "x", x, xt, xc)
+            _grid_scale(ax, "y", y, yt, yc)
+            ax.grid(False)
+            ax.set_xlim(xe[0], xe[-1])
+            ax.set_ylim(ye[0], ye[-1])
+            ax.set_title(panel.get("title", ""), fontsize=9 if single else 8)
+            if not single:
+                ax.tick_params(labelsize=7)
+                if k % cols:
+                    ax.set_ylabel("")
+                if k < n - cols:
+                    ax.set_xlabel("")
+        bar = fig.colorbar(mesh, ax=axes, **colourbar, shrink=0.95 if single else 0.8, pad=0.02)
+        bar.ax.tick_params(labelsize=7.5)
+        handles = []
+        if contoured:
+            handles.append(Line2D([], [], color=CLOSED, lw=1.9, label=BOUNDARY_LABEL, path_effects=_HALO))
+        if failed_any:
+            handles.append(Line2D([], [], marker="x", color="#444444", mfc="#d0d0d0", ls="none", ms=5,
+                                  label="failed point (grey: see the table)"))
+        if handles:
+            fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=7.5)
+        if note:
+            fig.suptitle(note, fontsize=8, color="#5b6670")
+        return to_svg(fig)
+
+
+def sweep_maps(x: dict, y: dict, panels: Sequence[dict], tolerance: float, columns: int = 3,
+               note: str | None = None) -> str:
+    """The heat map of a sweep: max albedo − 1 over the plane of two grid axes.
+
+    Parameters
+    ----------
+    x, y
+        The grid axes, ``{"name", "values", "scale"}`` (a ``"log"`` axis on a log scale, a
+        ``"list"`` axis evenly, labelled with its values).
+    panels
+        One heat map each (small multiples: one per value of the other axes), ``{"title",
+        "excess": (len(y), len(x)) max albedo − 1 (NaN: the point failed), "margin": the same less
+        each point's tolerance (positive: the point gains energy)}``.
+    tolerance
+        The verdict's floor (1e-7): the colour scale is linear within it and logarithmic beyond, so
+        that a gain of 2e-6 is coloured and a conserving point near 1 is not.
+    note
+        A line above the panels (e.g. that panels were left out).
+
+    A diverging scale centred on max albedo = 1 (red gains, blue conserves), the contour margin = 0
+    (the energy-conserving boundary, where the panel has points on both sides), failed points as
+    grey cells with a cross. SVG ids: ``sweep-heat-map`` and ``sweep-boundary`` (one panel), else
+    ``sweep-heat-map-K`` and ``sweep-boundary-K``.
+    """
+    norm, ticks = _excess_norm([p["excess"] for p in panels], tolerance)
+    return _map_figure(x, y, panels, "excess", _excess_cmap(), norm,
+                       {"label": "max albedo − 1", "ticks": ticks, "format": FuncFormatter(signed_power_label),
+                        "extend": "neither"}, "margin", columns, note, "sweep-heat-map", "sweep-boundary")
+
+
+def sweep_argmax_maps(x: dict, y: dict, panels: Sequence[dict], columns: int = 3, note: str | None = None) -> str:
+    """The worst direction of a sweep: the incidence θi of the maximum albedo over two grid axes,
+    ``panels`` as :func:`sweep_maps` with ``"argmax"`` (degrees, NaN: failed) and ``"margin"`` (the
+    boundary drawn again, where the panel has it); 0 to 90°, sequential. SVG ids ``sweep-argmax-map``,
+    ``sweep-argmax-boundary`` (``-K`` per panel)."""
+    return _map_figure(x, y, panels, "argmax", colour_map("viridis").with_extremes(bad="#d0d0d0"),
+                       Normalize(0.0, 90.0), {"label": "θi of the maximum (°)", "ticks": [0, 15, 30, 45, 60, 75, 90]},
+                       "margin", columns, note, "sweep-argmax-map", "sweep-argmax-boundary")
+
+
+def sweep_curve(x: dict, excess: Sequence[float], margin: Sequence[float], argmax: Sequence[float], tolerance: float,
+                title: str) -> str:
+    """A sweep over one axis: max albedo − 1 against the parameter on a symmetric-log y axis (linear
+    within ±``tolerance``), the energy-conserving boundary at 0, the gain region (above the
+    tolerance) shaded; below it a strip of the points coloured by verdict and the incidence θi of
+    each maximum. ``excess``/``argmax`` NaN: the point failed (a grey cross); ``margin``: excess
+    less the point's tolerance (positive: gains). SVG ids ``sweep-curve``, ``sweep-boundary``,
+    ``sweep-strip``, ``sweep-argmax``."""
+    xc, xe, xt = _grid_axis(x)
+    e = np.asarray(excess, dtype=float)
+    m = np.asarray(margin, dtype=float)
+    t = np.asarray(argmax, dtype=float)
+    ok = np.isfinite(e)
+    gains = ok & (m > 0)
+    keeps = ok & ~gains
+    norm, _ = _excess_norm([e], tolerance)
+    lo = -norm.vmax if np.any(e[ok] < -tolerance) else -10.0 * tolerance
+    ms = 4.0 if len(e) <= 60 else 2.6
+    with _figure(5.6, 4.7) as fig:
+        fig.set_dpi(_RASTER_DPI)
+        top, strip, low = fig.subplots(3, 1, sharex=True, height_ratios=[3.0, 0.3, 1.5])
+        top.set_yscale("symlog", linthresh=tolerance, linscale=1.0, base=10)
+        top.axhspan(tolerance, norm.vmax, color=GAINS_COLOUR, alpha=0.07, lw=0, zorder=0,
+                    label="gain region (max albedo − 1 above the tolerance)")
+        boundary = top.axhline(0.0, color=CLOSED, lw=1.1, label=BOUNDARY_LABEL, zorder=2)
+        boundary.set_gid("sweep-boundary")
+        (line,) = top.plot(xc[ok], e[ok], "-", color="#777777", lw=0.8, zorder=2)
+        line.set_gid("sweep-curve")
+        if gains.any():
+            top.plot(xc[gains], e[gains], "o", color=GAINS_COLOUR, ms=ms, ls="none", zorder=3, label="gains energy")
+        if keeps.any():
+            top.plot(xc[keeps], e[keeps], "o", color=CONSERVES_COLOUR, mfc="white", ms=ms, ls="none", zorder=3,
+                     label="conserves energy")
+        if (~ok).any():
+            top.plot(xc[~ok], np.zeros(int((~ok).sum())), "x", color=FAILED_COLOUR, ms=5, mew=1.2, ls="none", zorder=4,
+                     label="failed (see the table)")
+        top.set_ylim(lo, norm.vmax)
+        top.yaxis.set_major_locator(FixedLocator(_symlog_ticks(lo, norm.vmax, tolerance)))
+        top.yaxis.set_major_formatter(FuncFormatter(signed_power_label))
+        top.yaxis.set_minor_locator(FixedLocator([]))
+        top.set_ylabel("max albedo − 1")
+        top.set_title(title)
+        codes = np.where(~ok, 2, np.where(gains, 1, 0)).astype(float)[None, :]
+        cells = strip.pcolormesh(xe, [0.0, 1.0], codes, cmap=ListedColormap([CONSERVES_COLOUR, GAINS_COLOUR, FAILED_COLOUR]),
+                                 vmin=-0.5, vmax=2.5, shading="flat")
+        strip.set_gid("sweep-strip")
+        cells.set_rasterized(True)  # one row: an image, free of seams between the cells
+        strip.set_yticks([])
+        strip.set_ylabel("verdict", rotation=0, ha="right", va="center", fontsize=7.5)
+        strip.grid(False)
+        for side in ("left", "bottom"):
+            strip.spines[side].set_visible(False)
+        strip.tick_params(axis="x", which="both", length=0)
+        (pts,) = low.plot(xc[ok], t[ok], "o", color=LIGHTLAB, mfc="none", ms=ms, ls="none")
+        pts.set_gid("sweep-argmax")
+        low.set_ylim(-5, 95)
+        low.set_yticks([0, 30, 60, 90])
+        low.set_ylabel("θi of the max (°)")
+        _grid_scale(low, "x", x, xt, xc)
+        low.set_xlim(xe[0], xe[-1])
+        handles, labels = top.get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside lower center", ncols=2, fontsize=7)
+        return to_svg(fig)
+
+
+def _symlog_ticks(lo: float, hi: float, tolerance: float) -> list[float]:
+    """Ticks of a symmetric-log axis from ``lo`` to ``hi`` (linear within ±``tolerance``): 0 and at
+    most four powers of ten each side.
+
+    Examples
+    --------
+    >>> _symlog_ticks(-1e-6, 0.1, 1e-7)
+    [-1e-06, -1e-07, 0.0, 1e-07, 1e-05, 0.001, 0.1]
+    """
+    out = [0.0]
+    low_exp = math.floor(math.log10(tolerance) + 1e-9)
+    for sign, end in ((1.0, hi), (-1.0, -lo)):
+        if end <= 0:
+            continue
+        top_exp = math.floor(math.log10(end) + 1e-9)
+        if top_exp < low_exp:
+            continue
+        step = max(1, math.ceil((top_exp - low_exp) / 4))
+        out += [sign * 10.0 ** k for k in range(top_exp, low_exp - 1, -step)]
+    return sorted(out)
