@@ -232,7 +232,7 @@ def call_unit(init: Init, fn: Callable[..., dict], args: tuple, kwargs: dict) ->
 class SerialPool:
     """Units run at once in this process (``submit`` returns a finished future)."""
 
-    where = "this process"
+    where = "this process (serial)"
 
     def submit(self, fn: Callable, *args: Any) -> cf.Future:
         future: cf.Future = cf.Future()

@@ -11,16 +11,24 @@ executor the Client hands out; Dask itself retries the units of a worker that di
 ``allowed-failures``, 3 by default) and reports a unit that killed its worker every time as
 ``KilledWorker``, which the run records as that unit's error.
 
+A LocalCluster is started without Dask's default ``MALLOC_TRIM_THRESHOLD_=65536`` for its workers
+(``distributed.nanny.pre-spawn-environ``): glibc then returns freed memory to the system after every
+large numpy temporary, and the energy engine's units ran 1.5x slower with it (3.66 s against 2.41 s
+for 8 sweep points, measured on this project's 2-core machines). Dask's nannies set those variables
+in the process that starts them: this process's environment is restored when the cluster closes.
+
 - :func:`open_pool`.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+import dask
 import distributed
 
 from lightlab.errors import LightlabError
@@ -60,11 +68,13 @@ def open_pool(backend: Any, init: Init) -> Iterator[DaskPool]:
         No scheduler answered at the address within :data:`SCHEDULER_TIMEOUT_S`.
     """
     cluster = None
+    environ = dict(os.environ)
     try:
         if backend.address is None:
-            cluster = distributed.LocalCluster(n_workers=backend.workers, threads_per_worker=1, processes=True,
-                                               host="127.0.0.1", dashboard_address=None,
-                                               silence_logs=logging.CRITICAL)
+            with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+                cluster = distributed.LocalCluster(n_workers=backend.workers, threads_per_worker=1, processes=True,
+                                                   host="127.0.0.1", dashboard_address=None,
+                                                   silence_logs=logging.CRITICAL)
             client = distributed.Client(cluster, timeout=SCHEDULER_TIMEOUT_S)
             where = f"a Dask LocalCluster of {backend.workers} worker processes"
             n = backend.workers
@@ -88,6 +98,8 @@ def open_pool(backend: Any, init: Init) -> Iterator[DaskPool]:
     finally:
         if cluster is not None:
             cluster.close()
+            os.environ.clear()
+            os.environ.update(environ)
 
 
 class _Setup(distributed.WorkerPlugin):

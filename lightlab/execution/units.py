@@ -16,7 +16,7 @@ the number of workers or the order of completion, the records come back sorted b
 unit draws its random numbers from :func:`unit_seed` of its id, so a run's document is the same.
 
 - :class:`Unit`, :func:`unit_seed`, :class:`UnitStore`, :func:`run_units`, :class:`RunOutcome`,
-  :data:`MAX_ATTEMPTS`.
+  :data:`MAX_ATTEMPTS`, :func:`empty_unit`.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ from lightlab.execution.backends import Backend, Init, call_unit
 from lightlab.io import replace_atomically, write_text_atomically
 from lightlab.progress import progress_bar
 
-__all__ = ["Unit", "unit_seed", "UnitStore", "run_units", "RunOutcome", "MAX_ATTEMPTS"]
+__all__ = ["Unit", "unit_seed", "UnitStore", "run_units", "RunOutcome", "MAX_ATTEMPTS", "empty_unit"]
 
 MAX_ATTEMPTS = 3
 """Times a unit is submitted when its worker process dies under it (Dask's ``allowed-failures``
@@ -56,6 +56,15 @@ def unit_seed(unit_id: str) -> int:
     (3017286111, False)
     """
     return int.from_bytes(hashlib.sha256(unit_id.encode("utf-8")).digest()[:4], "little")
+
+
+def empty_unit(unit_id: str) -> dict:
+    """A unit that does nothing: what a backend costs per unit, measured (``benchmarks/scale.py``).
+
+    >>> empty_unit("overhead/1")
+    {'id': 'overhead/1'}
+    """
+    return {"id": unit_id}
 
 
 @dataclass(frozen=True)
