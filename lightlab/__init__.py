@@ -11,6 +11,8 @@ layers before it (``tests/test_layers.py`` walks the imports and fails on an arr
 - :mod:`lightlab.physics`        closed forms and models: radiometry, photometry, colour, lights,
   fog, the Phong illumination model, the BRDFs (knows no scene)
 - :mod:`lightlab.io`             EXR and PNG files
+- :mod:`lightlab.execution`      units of work on this process, local worker processes or a Dask
+  cluster (knows no physics: what a worker sets up is handed in)
 - :mod:`lightlab.scene`          scene files: schema, loader, meshes, the checks' names and needs
 - :mod:`lightlab.render`         lightlab's renderer: camera, intersection, film, spectral rendering
 - :mod:`lightlab.mitsuba_bridge` the only importer of mitsuba and drjit: translation, renders,

@@ -48,14 +48,20 @@ MITSUBA_TIER: dict[str, str] = {
 them out, each for the reason given; ``make test`` (CI) runs everything."""
 
 
+FULL_TIER_TESTS: dict[str, str] = {
+    "report/test_sweep_page.py::test_the_page_fits_the_window_and_shows_its_heat_map": "a real headless Chromium",
+}
+"""Single tests of the full tier only (file::name), in files whose other tests are fast, each with its reason."""
+
+
 def pytest_collection_modifyitems(config, items):
-    """Mark the tests of :data:`MITSUBA_TIER` files ``mitsuba``."""
+    """Mark the tests of :data:`MITSUBA_TIER` files and of :data:`FULL_TIER_TESTS` ``mitsuba``."""
     for item in items:
         try:
             rel = Path(str(item.fspath)).resolve().relative_to(TESTS).as_posix()
         except ValueError:
             continue
-        if rel in MITSUBA_TIER:
+        if rel in MITSUBA_TIER or f"{rel}::{item.originalname}" in FULL_TIER_TESTS:
             item.add_marker(pytest.mark.mitsuba)
 
 

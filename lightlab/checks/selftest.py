@@ -23,14 +23,13 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from typing import Any
 
 from lightlab.checks.compare import detectable_bias
 from lightlab.checks.context import SceneRun
 from lightlab.checks.faults import FAULTS, SCALE_FAULTS, Fault
 from lightlab.checks.record import Status
 from lightlab.checks.registry import REGISTRY, evaluate
-from lightlab.execution import Backend, Unit, run_units
+from lightlab.execution import Session, Unit
 from lightlab.scene import load_scene, reference_scene_paths
 from lightlab.scene.schema import Scene
 
@@ -138,13 +137,12 @@ def sensitivity(scenes: list[Scene], with_mitsuba: bool = True) -> list[dict]:
 
 
 def selftest(with_mitsuba: bool = True, scenes: list[Scene] | None = None, matrix: bool = True,
-             backend: Any = None, store: Any = None, progress: bool | None = False, label: str = "self-test",
-             init: Any = None) -> dict:
+             session: Session | None = None, progress: bool | None = False, label: str = "self-test") -> dict:
     """The matrix (faults planted in the shipped scenes among ``scenes``) and the sensitivity table
     of ``scenes`` (default: every RGB reference scene) — ``lightlab selftest --json``'s document.
     Each fault and each (scene, check) of the table is a unit of work (:func:`fault_row`,
-    :func:`sensitivity_row`), run on ``backend`` (default: this process) as
-    :func:`lightlab.execution.run_units` runs them."""
+    :func:`sensitivity_row`), run by ``session`` (:class:`lightlab.execution.Session`; default: in
+    this process)."""
     t0 = time.perf_counter()
     if scenes is None:
         scenes = [load_scene(p) for p in reference_scene_paths() if not p.stem.startswith("spectral")]
@@ -155,8 +153,7 @@ def selftest(with_mitsuba: bool = True, scenes: list[Scene] | None = None, matri
     units = ([Unit(f"selftest/faults/{i:03d} {f.name}", fault_row, (f.name, with_mitsuba)) for i, f in enumerate(faults)]
              + [Unit(f"selftest/sensitivity/{i:03d} {scene.name} {check}", sensitivity_row, (scene, check, with_mitsuba))
                 for i, (scene, check) in enumerate(cases)])
-    outcome = run_units(units, backend or Backend("serial"), label=label, init=init, store=store, progress=progress,
-                        summary=progress is not False)
+    outcome = (session or Session()).run(units, label, progress=progress)
     if outcome.errors:
         e = outcome.errors[0]
         raise RuntimeError(f"self-test: {e['id']}: {e['error']}")

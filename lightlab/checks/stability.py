@@ -96,7 +96,7 @@ import mpmath
 import numpy as np
 
 from lightlab.checks.energy.engine import directional_albedo
-from lightlab.execution import Backend, Unit, run_units
+from lightlab.execution import Session, Unit
 from lightlab.mitsuba_bridge.cpu import cpu_features
 from lightlab.mitsuba_bridge.render import PASS_SPP, render_image
 from lightlab.physics.brdfs import BRDFS, make_brdf
@@ -1775,8 +1775,8 @@ def stability_unit(kind: str, name: str, families: tuple[str, ...], spp_list: tu
 
 
 def run_stability(with_mitsuba: bool = True, spp_list: tuple[int, ...] = ACCUMULATION_SPP,
-                  with_float32: bool = True, features: Any = None, backend: Any = None, store: Any = None,
-                  progress: bool | None = False, label: str = "stability", init: Any = None) -> dict:
+                  with_float32: bool = True, features: Any = None, session: Session | None = None,
+                  progress: bool | None = False, label: str = "stability") -> dict:
     """Run the suite: ``{"cases": [...], "summary": {...}}`` (JSON-ready), and ``"selection"`` when
     ``features`` chose the cases.
 
@@ -1800,10 +1800,10 @@ def run_stability(with_mitsuba: bool = True, spp_list: tuple[int, ...] = ACCUMUL
                             "selected_by": [features], "cases": number run}]}
 
         (``cases`` is 0 for a set left out: Mitsuba skipped or unusable, float32 off).
-    backend, store, progress, label, init
+    session, progress, label
         Where the suite's units run (:func:`stability_unit`: lightlab's float64 cases, its float32
-        cases, and each part of Mitsuba's, :data:`MITSUBA_PARTS`; with ``features``, each case set)
-        and how (:func:`lightlab.execution.run_units`); default: this process, no progress.
+        cases, and each part of Mitsuba's, :data:`MITSUBA_PARTS`; with ``features``, each case set:
+        :class:`lightlab.execution.Session`; default: this process) and their progress bar (default none).
 
     Raises
     ------
@@ -1838,9 +1838,9 @@ def run_stability(with_mitsuba: bool = True, spp_list: tuple[int, ...] = ACCUMUL
             parts.append(("stability/1 float32", "float32", "float32", ()))
         if with_mitsuba:
             parts += [(f"stability/2.{i} Mitsuba {name}", "mitsuba", name, ()) for i, name in enumerate(MITSUBA_PARTS)]
-    outcome = run_units([Unit(uid, stability_unit, (kind, name, families, spp_list)) for uid, kind, name, families in parts],
-                        backend or Backend("serial"), label=label, init=init, store=store, progress=progress,
-                        summary=progress is not False)
+    outcome = (session or Session()).run(
+        [Unit(uid, stability_unit, (kind, name, families, spp_list)) for uid, kind, name, families in parts], label,
+        progress=progress)
     by_part: dict[str, list[dict]] = {}
     for (uid, kind, name, _), record in zip(sorted(parts), outcome.records):
         if "error" in record:

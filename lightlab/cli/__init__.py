@@ -30,6 +30,10 @@ argument included) prints one line and exits with status 2; ``--debug`` shows th
   the validation report (results.json + a self-contained index.html; publishing is
   :mod:`lightlab.report.publish`).
 
+The long commands (report, reference, bench, stability, selftest, sweep) also take ``--workers N``,
+``--scheduler ADDRESS|local:N``, ``--batch K`` and ``--resume DIR``: where their units of work run
+(:mod:`lightlab.execution`, :func:`lightlab.cli.options.execution_options`).
+
 This package holds the parser (:func:`build_parser`, :func:`main`) and, in
 :mod:`lightlab.cli.options`, the options several commands share. The command modules import only
 argparse and the standard library at module level; what a command needs is imported when it runs,

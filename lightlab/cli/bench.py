@@ -23,7 +23,7 @@ def add_parser(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Error against run time for both renderers and the energy table (a benchmark, prints figures)."""
-    from lightlab.execution import Backend
+    from lightlab.execution import Backend, Session
     from lightlab.results import jsonable
     from lightlab.results.bench import DEFAULT_SCENES, main_lines, run_bench
     from lightlab.results.work import worker_setup
@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     mitsuba_setup(args)
     result = run_bench(scenes=None if args.tiny and not args.scenes else scenes, budget_spp=args.budget,
                        seeds=args.seeds, tiny=args.tiny, variant=args.variant, threads=args.threads,
-                       backend=backend, store=store, init=worker_setup(args.variant, backend.threads_per_worker(), True))
+                       session=Session(backend, worker_setup(args.variant, backend.threads_per_worker(), True), store))
     if args.json:
         print(json.dumps(jsonable(result), indent=1))
     else:

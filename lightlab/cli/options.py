@@ -91,6 +91,9 @@ def execution_options(p: argparse.ArgumentParser, resume: bool = True) -> None:
     g.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on Dask: a scheduler's address (tcp://host:8786) or local:N for a LocalCluster of N "
                         "worker processes (needs pip install 'lightlab[distributed]')")
+    g.add_argument("--batch", type=positive_int, metavar="K",
+                   help="units of work sent to a worker as one task (default 1; a few hundred on a large cluster, "
+                        "where each task costs the scheduler about a millisecond)")
     if resume:
         g.add_argument("--resume", metavar="DIR",
                        help="keep each finished unit of work in DIR, and skip those already there (rerun the same "
@@ -103,6 +106,7 @@ def execution_setup(args: argparse.Namespace, run: dict) -> tuple:
     ``run`` describes (its command and options; None without ``--resume``)."""
     from lightlab.execution import UnitStore, backend_from_options
 
-    backend = backend_from_options(getattr(args, "workers", None), getattr(args, "scheduler", None))
+    backend = backend_from_options(getattr(args, "workers", None), getattr(args, "scheduler", None),
+                                   getattr(args, "batch", None))
     resume = getattr(args, "resume", None)
     return backend, (UnitStore(resume, run) if resume else None)

@@ -111,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
     def build(work: Path) -> dict:
         measured = doc
         if measured is None:
+            from lightlab.execution import Session
             from lightlab.results.measure import run_suite
 
             scenes = [s for s in args.scenes.split(",") if s] if args.scenes else None
@@ -120,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
                 set_threads(args.threads)
             measured = run_suite(work, scenes, quick=args.quick, refresh=args.refresh_references,
                                  variant=args.variant, bench=True if args.bench else None, sections=sections,
-                                 brdfs=named, backend=backend, store=store)
+                                 brdfs=named, session=Session(backend, store=store))
             measured["options"]["threads"] = args.threads
         write_report(measured, work, artefacts_from=source)
         return measured

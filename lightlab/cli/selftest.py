@@ -35,12 +35,14 @@ def run(args: argparse.Namespace) -> int:
         from lightlab.scene import load_scene
 
         scenes = [load_scene(s) for s in args.scenes.split(",") if s]  # a bad name is one line, exit 2
+    from lightlab.execution import Session
     from lightlab.results.work import worker_setup
 
     backend, store = execution_setup(args, {"command": "selftest", "scenes": args.scenes, "no_mitsuba": args.no_mitsuba,
                                             "variant": args.variant})
-    init = worker_setup(args.variant, backend.threads_per_worker(), with_mitsuba)
-    doc = selftest(with_mitsuba=with_mitsuba, scenes=scenes, backend=backend, store=store, init=init, progress=None)
+    session = Session(backend, worker_setup(args.variant, backend.threads_per_worker(), with_mitsuba), store)
+    with session.opened():
+        doc = selftest(with_mitsuba=with_mitsuba, scenes=scenes, session=session, progress=None)
     if args.json:
         print(json.dumps(jsonable(doc), indent=1))
     else:

@@ -22,15 +22,15 @@ def run(args: argparse.Namespace) -> int:
     from lightlab.checks.stability import run_stability, summary_lines
     from lightlab.results import jsonable
 
+    from lightlab.execution import Session
     from lightlab.results.work import worker_setup
 
     backend, store = execution_setup(args, {"command": "stability", "no_mitsuba": args.no_mitsuba,
                                             "variant": args.variant})
     if not args.no_mitsuba:
         mitsuba_setup(args)
-    init = worker_setup(args.variant, backend.threads_per_worker(), not args.no_mitsuba)
-    result = run_stability(with_mitsuba=not args.no_mitsuba, backend=backend, store=store, init=init,
-                           progress=None)
+    session = Session(backend, worker_setup(args.variant, backend.threads_per_worker(), not args.no_mitsuba), store)
+    result = run_stability(with_mitsuba=not args.no_mitsuba, session=session, progress=None)
     if args.json:
         print(json.dumps(jsonable(result), indent=1))
     else:

@@ -24,7 +24,8 @@ by unit id (:func:`run_units`), writing one file per finished unit atomically
 (:class:`UnitStore`) so that ``--resume DIR`` skips the units already done.
 
 - :class:`Backend`, :func:`backend_from_options`, :func:`default_backend`, :func:`usable_cores`;
-  :class:`Unit`, :func:`unit_seed`, :class:`UnitStore`, :func:`run_units`, :class:`RunOutcome`.
+  :class:`Unit`, :func:`unit_seed`, :class:`UnitStore`, :func:`run_units`, :class:`RunOutcome`;
+  :class:`Session` (one run's backend, set-up, store, shared pool and journal).
 
 May import: :mod:`lightlab.errors`, :mod:`lightlab.progress`, :mod:`lightlab.interrupt`,
 :mod:`lightlab.io`. What a worker must set up (Mitsuba) is handed in by the caller.
@@ -32,6 +33,7 @@ May import: :mod:`lightlab.errors`, :mod:`lightlab.progress`, :mod:`lightlab.int
 
 from lightlab.execution.backends import Backend, backend_from_options, default_backend, usable_cores
 from lightlab.execution.units import RunOutcome, Unit, UnitStore, run_units, unit_seed
+from lightlab.execution.session import Session
 
 __all__ = ["Backend", "backend_from_options", "default_backend", "usable_cores", "Unit", "unit_seed", "UnitStore",
-           "run_units", "RunOutcome"]
+           "run_units", "RunOutcome", "Session"]

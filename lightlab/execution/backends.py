@@ -9,12 +9,13 @@ a failed future means its worker process died, so the unit is worth retrying), `
 here; Dask's is :mod:`lightlab.execution.dask_cluster`.
 
 - :class:`Backend`, :func:`backend_from_options`, :func:`default_backend`, :func:`usable_cores`,
-  :func:`call_unit` (what a worker runs).
+  :func:`call_unit` and :func:`call_units` (what a worker runs).
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import dataclasses
 import multiprocessing
 import os
 import signal
@@ -29,7 +30,7 @@ from typing import Any
 from lightlab import interrupt
 from lightlab.errors import LightlabError
 
-__all__ = ["Backend", "backend_from_options", "default_backend", "usable_cores", "call_unit", "Init",
+__all__ = ["Backend", "backend_from_options", "default_backend", "usable_cores", "call_unit", "call_units", "Init",
            "SCHEDULER_TIMEOUT_S", "INSTALL_DASK"]
 
 Init = tuple[Callable[..., None], tuple] | None
@@ -68,6 +69,8 @@ class Backend:
     address
         Dask only: the scheduler's address (``tcp://host:8786``), or None for a ``LocalCluster``
         of ``workers`` processes on this machine.
+    batch
+        Units sent to a worker as one task (``--batch``; see :func:`lightlab.execution.run_units`).
 
     Examples
     --------
@@ -82,6 +85,7 @@ class Backend:
     kind: str = "serial"
     workers: int = 1
     address: str | None = None
+    batch: int = 1
 
     def describe(self) -> str:
         """In words, for progress lines and the results document."""
@@ -102,8 +106,8 @@ class Backend:
         return max(1, (cores or usable_cores()) // max(1, self.workers))
 
     def to_dict(self) -> dict:
-        """``{"kind", "workers", "address"}`` for the results document."""
-        return {"kind": self.kind, "workers": self.workers, "address": self.address}
+        """``{"kind", "workers", "address", "batch"}`` for the results document."""
+        return {"kind": self.kind, "workers": self.workers, "address": self.address, "batch": self.batch}
 
     @contextmanager
     def open(self, init: Init = None) -> Iterator[Any]:
@@ -135,8 +139,9 @@ def default_backend() -> Backend:
     return Backend("processes", cores)
 
 
-def backend_from_options(workers: int | None = None, scheduler: str | None = None) -> Backend:
-    """The backend of ``--workers N`` / ``--scheduler ADDRESS|local[:N]`` (neither: :func:`default_backend`).
+def backend_from_options(workers: int | None = None, scheduler: str | None = None, batch: int | None = None) -> Backend:
+    """The backend of ``--workers N`` / ``--scheduler ADDRESS|local[:N]`` (neither: :func:`default_backend`)
+    and ``--batch K``.
 
     Raises
     ------
@@ -146,12 +151,17 @@ def backend_from_options(workers: int | None = None, scheduler: str | None = Non
     Examples
     --------
     >>> backend_from_options(1), backend_from_options(3)
-    (Backend(kind='serial', workers=1, address=None), Backend(kind='processes', workers=3, address=None))
-    >>> backend_from_options(scheduler="local:2")
-    Backend(kind='dask', workers=2, address=None)
+    (Backend(kind='serial', workers=1, address=None, batch=1), Backend(kind='processes', workers=3, address=None, batch=1))
+    >>> backend_from_options(scheduler="local:2", batch=50)
+    Backend(kind='dask', workers=2, address=None, batch=50)
     >>> backend_from_options(scheduler="10.0.0.5:8786").address
     'tcp://10.0.0.5:8786'
     """
+    chosen = _backend(workers, scheduler)
+    return dataclasses.replace(chosen, batch=batch) if batch and batch > 1 else chosen
+
+
+def _backend(workers: int | None, scheduler: str | None) -> Backend:
     if scheduler is not None and workers is not None:
         raise LightlabError("--workers and --scheduler: give one (a Dask cluster brings its own workers; "
                             "--scheduler local:N starts N on this machine)")
@@ -227,6 +237,11 @@ def call_unit(init: Init, fn: Callable[..., dict], args: tuple, kwargs: dict) ->
         return {"error": text, "worker": where,
                 "seconds": time.perf_counter() - t0}
     return {"result": result, "worker": where, "seconds": time.perf_counter() - t0}
+
+
+def call_units(init: Init, units: list[tuple[Callable[..., dict], tuple, dict]]) -> list[dict]:
+    """Run several units on a worker as one task (``--batch``): :func:`call_unit`'s record of each."""
+    return [call_unit(init, fn, args, kwargs) for fn, args, kwargs in units]
 
 
 class SerialPool:

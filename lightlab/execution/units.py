@@ -29,6 +29,7 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,7 +38,7 @@ import numpy as np
 
 from lightlab import interrupt
 from lightlab.errors import LightlabError
-from lightlab.execution.backends import Backend, Init, call_unit
+from lightlab.execution.backends import Backend, Init, call_unit, call_units
 from lightlab.io import replace_atomically, write_text_atomically
 from lightlab.progress import progress_bar
 
@@ -113,7 +114,7 @@ class RunOutcome:
         parts = [f"{len(self.records)} units: {ran} ran on {self.where}"
                  + (f" ({n} worker process{'es' if n != 1 else ''}"
                     + (": " + ", ".join(str(c) for _, c in sorted(self.workers.items())) if n > 1 else "") + ")"
-                    if n else "")]
+                    if n and not self.where.startswith("this process") else "")]
         if self.resumed:
             parts[0] += f", {self.resumed} from --resume"
         parts.append(f"{len(self.errors)} failed")
@@ -222,7 +223,7 @@ def _decode(x: Any, folder: Path) -> Any:
 
 def run_units(units: Sequence[Unit], backend: Backend, *, label: str = "units", init: Init = None,
               store: UnitStore | None = None, progress: bool | None = None,
-              on_result: Callable[[dict], None] | None = None, summary: bool = True) -> RunOutcome:
+              on_result: Callable[[dict], None] | None = None, summary: bool = True, batch: int | None = None, pool: Any = None) -> RunOutcome:
     """Run ``units`` on ``backend`` and return their records sorted by id.
 
     Parameters
@@ -243,6 +244,14 @@ def run_units(units: Sequence[Unit], backend: Backend, *, label: str = "units", 
         Called in this process with each record as it arrives (including those read from the store).
     summary
         Print the final line (:meth:`RunOutcome.summary`) on stderr.
+    batch
+        Units per task sent to a worker (default: the backend's ``batch``, ``--batch``; not in a serial run): on a cluster, where a
+        task costs the scheduler about a millisecond, a few hundred short units per task keep it
+        from being the bottleneck. Each unit still gets its own record (and its own file in the
+        store); a task whose worker died is run again whole.
+    pool
+        A pool already open on ``backend`` (``backend.open(init)``), shared by the phases of one run
+        so that its workers start once; default: one opened (and closed) here.
 
     Returns
     -------
@@ -272,45 +281,59 @@ def run_units(units: Sequence[Unit], backend: Backend, *, label: str = "units", 
     with progress_bar(label, len(units), progress) as update:
         update(len(records), len(units))
         if todo:
-            with backend.open(init if backend.kind != "serial" else None) as pool:
+            opened = nullcontext(pool) if pool is not None else backend.open(init if backend.kind != "serial" else None)
+            with opened as pool:
                 where = pool.where
                 attempts: Counter = Counter()
-                pending: dict[Any, Unit] = {}
+                pending: dict[Any, list[Unit]] = {}
+                setup = init if backend.kind != "serial" else None
 
-                def submit(u: Unit) -> None:
-                    attempts[u.id] += 1
-                    pending[pool.submit(call_unit, init if backend.kind != "serial" else None, u.fn, u.args,
-                                        u.kwargs)] = u
+                def submit(task: list[Unit]) -> None:
+                    for u in task:
+                        attempts[u.id] += 1
+                    if len(task) == 1:
+                        u = task[0]
+                        future = pool.submit(call_unit, setup, u.fn, u.args, u.kwargs)
+                    else:
+                        future = pool.submit(call_units, setup, [(u.fn, u.args, u.kwargs) for u in task])
+                    pending[future] = task
 
-                def collect(future: Any, u: Unit) -> bool:
-                    """Record a finished unit; False when its worker died and it is to run again."""
+                def record(u: Unit, out: dict) -> None:
                     nonlocal failed
-                    try:
-                        out = future.result()
-                    except cf.CancelledError:
-                        out = {"error": "cancelled", "worker": None, "seconds": 0.0}
-                    except Exception as exc:  # the worker died, or the unit could not be sent or returned
-                        if pool.lost(exc) and attempts[u.id] < MAX_ATTEMPTS:
-                            return False
-                        why = (f"its worker process died {attempts[u.id]} times while running it"
-                               if pool.lost(exc) else f"{type(exc).__name__}: {exc}".strip())
-                        out = {"error": why, "worker": None, "seconds": 0.0}
-                    record = {"id": u.id, **out, "attempts": attempts[u.id]}
+                    rec = {"id": u.id, **out, "attempts": attempts[u.id]}
                     if out.get("worker"):
                         workers[out["worker"]] += 1
-                    if "error" in record:
+                    if "error" in rec:
                         failed += 1
                     elif store is not None:
-                        store.put(record)
-                    records[u.id] = record
+                        store.put(rec)
+                    records[u.id] = rec
                     if on_result is not None:
-                        on_result(record)
-                    update(len(records), len(units), failed)
-                    return True
+                        on_result(rec)
 
-                # units in flight at once: one in a serial run (each is collected, and stored, as it
-                # ends), a few per worker elsewhere (a million-point sweep is not a million futures)
-                queue = list(todo)
+                def collect(future: Any, task: list[Unit]) -> list[Unit]:
+                    """Record a finished task's units; returns those to run again (their worker died)."""
+                    try:
+                        outs = future.result()
+                        outs = [outs] if len(task) == 1 else outs
+                    except cf.CancelledError:
+                        outs = [{"error": "cancelled", "worker": None, "seconds": 0.0}] * len(task)
+                    except Exception as exc:  # the worker died, or the task could not be sent or returned
+                        if pool.lost(exc) and attempts[task[0].id] < MAX_ATTEMPTS:
+                            return task
+                        why = (f"its worker process died {attempts[task[0].id]} times while running it"
+                               if pool.lost(exc) else f"{type(exc).__name__}: {exc}".strip())
+                        outs = [{"error": why, "worker": None, "seconds": 0.0}] * len(task)
+                    for u, out in zip(task, outs):
+                        record(u, out)
+                    update(len(records), len(units), failed)
+                    return []
+
+                # tasks of `batch` units each; tasks in flight at once: one in a serial run (each unit is
+                # collected, and stored, as it ends), a few per worker elsewhere (a million-point sweep
+                # is not a million futures at once)
+                size = 1 if backend.kind == "serial" else max(1, int(batch or backend.batch))
+                queue = [todo[i:i + size] for i in range(0, len(todo), size)]
                 limit = 1 if backend.kind == "serial" else max(8, 4 * max(1, getattr(pool, "workers", 1)))
                 while queue or pending:
                     while queue and len(pending) < limit:
@@ -318,12 +341,12 @@ def run_units(units: Sequence[Unit], backend: Backend, *, label: str = "units", 
                         interrupt.check()
                     done, _ = cf.wait(list(pending), timeout=0.5, return_when=cf.FIRST_COMPLETED)
                     interrupt.check()
-                    retry = [u for f in done if not collect(f, u := pending.pop(f))]
+                    retry = [t for f in done if (t := collect(f, pending.pop(f)))]
                     if retry:
-                        # a dead worker breaks the whole local pool: every unit still in flight on it
+                        # a dead worker breaks the whole local pool: every task still in flight on it
                         # fails as well (or had finished): collect them all, then start a fresh pool
                         cf.wait(list(pending), timeout=60)
-                        retry += [u for f in list(pending) if not collect(f, u := pending.pop(f))]
+                        retry += [t for f in list(pending) if (t := collect(f, pending.pop(f)))]
                         pool.restart()
                         queue[:0] = retry
     outcome = RunOutcome([records[i] for i in sorted(records)], where, workers, resumed, time.perf_counter() - t0)

@@ -87,7 +87,7 @@ from lightlab.checks.energy.engine import RULE_HIGH, closed_form_albedo, directi
 from lightlab.checks.statistics import fit_slope, positive_pairs
 from lightlab.checks.validation import comparable_scene
 from lightlab.errors import LightlabError
-from lightlab.execution import Backend, Unit, run_units
+from lightlab.execution import Session, Unit
 from lightlab.mitsuba_bridge import translate
 from lightlab.mitsuba_bridge.bsdfs import albedo_sampler
 from lightlab.mitsuba_bridge.plugin import bsdf_object
@@ -915,8 +915,7 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
               tiny: bool = False, progress: Progress | None = None, *, truth_spp: int | None = None,
               energy: bool = True, energy_samples: Sequence[int] | None = None, repeats: int = 3,
               variant: str | None = None, threads: int | None = None, environment: dict | None = None,
-              backend: Any = None, store: Any = None, init: Any = None, label: str = "bench",
-              show_progress: bool | None = None) -> dict:
+              session: Session | None = None, label: str = "bench", show_progress: bool | None = None) -> dict:
     """Run the error-against-time benchmark.
 
     Parameters
@@ -949,10 +948,10 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
     environment
         The run's environment (:meth:`lightlab.results.environment.Environment.to_dict`; default:
         :func:`~lightlab.results.environment.inspect_environment`'s), recorded as ``machine``.
-    backend, store, init, label, show_progress
+    session, label, show_progress
         Where the units run (one per camera, :func:`bench_image_unit`, and the energy part,
-        :func:`bench_energy_unit`; default: this process) and the progress bar over them (without a
-        ``progress`` callback).
+        :func:`bench_energy_unit`: :class:`lightlab.execution.Session`; default: this process) and the
+        progress bar over them (without a ``progress`` callback).
 
     Returns
     -------
@@ -1011,9 +1010,9 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
         if progress:
             progress(done[0], len(units))
 
-    outcome = run_units(units, backend or Backend("serial"), label=label, init=init, store=store,
-                        progress=False if progress is not None else show_progress, on_result=tick,
-                        summary=progress is None and show_progress is not False)
+    session = session or Session()
+    outcome = session.run(units, label, progress=False if progress is not None else show_progress, on_result=tick,
+                          summary=progress is None and show_progress is not False)
     by_id = outcome.by_id()
     images: dict[str, dict] = {}
     for unit, name, s, notes in work:
@@ -1043,8 +1042,7 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
     result = {
         "version": 1,
         "machine": dict(environment),
-        "mitsuba": {"variant": active_variant(), "threads": (backend.threads_per_worker() if backend is not None else None)
-                    or thread_count(), **versions()},
+        "mitsuba": {"variant": active_variant(), "threads": session.threads_per_worker() or thread_count(), **versions()},
         "parameters": {"budget_spp": budget_spp, "seeds": seeds, "tiny": tiny,
                        "truth_spp": truth_spp or max(16 * budget_spp, 65536),
                        "lightlab_settings": [list(x) for x in settings], "lightlab_converged": list(converged),

@@ -51,7 +51,7 @@ from lightlab.results.environment import inspect_environment
 from lightlab.scene import load_scene, reference_scene_paths
 from lightlab.scene.schema import Scene
 from lightlab.results.bench import DEFAULT_SCENES, run_bench
-from lightlab.execution import Backend, RunOutcome, Unit, UnitStore, run_units
+from lightlab.execution import RunOutcome, Session, Unit
 from lightlab.results.work import energy_unit, furnace_unit, scene_source, scene_unit, store_references, worker_setup, write_artefacts
 
 __all__ = ["run_suite", "energy_table", "scene_energy", "ENERGY_CASES", "QUICK_ENERGY_CASES", "GLOBAL_SECTIONS",
@@ -369,7 +369,7 @@ def named_checks(rows: list[dict], furnace: list[dict], audits: list[dict]) -> l
 def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, refresh: bool = False,
               variant: str | None = None, refs: Path | None = None, progress: bool | None = None,
               bench: bool | None = None, sections: list[str] | None = None, brdfs: list[Any] | None = None,
-              backend: Backend | None = None, store: UnitStore | None = None) -> dict:
+              session: Session | None = None) -> dict:
     """Measure everything and return the results document (artefacts written under ``out``).
 
     Parameters
@@ -387,10 +387,10 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     brdfs
         BRDFs named on the command line, ``[(spec, params, brdf)]`` (:func:`named_brdfs`): added to
         the energy section with their white furnace.
-    backend, store
-        Where the units of the scenes, the energy table, the white furnace, the stability suite and
-        the self-test run (:mod:`lightlab.execution`; default: this process), and the store of
-        finished units (``--resume``).
+    session
+        How the units of the scenes, the energy table, the white furnace, the stability suite, the
+        self-test and the benchmark run (:class:`lightlab.execution.Session`: backend, store of
+        ``--resume``; default: this process); its pool is opened once for every phase.
     """
     t_start = time.perf_counter()
     skipped = []
@@ -422,17 +422,26 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
                     "BRDFs named with --brdf" if brdfs else None,
                     "white furnace" if cases_wf else None, "stability" if features is None or features else None,
                     "colour", "self-test", "error vs time" if with_bench else None])
-    backend = backend or Backend("serial")
-    init = worker_setup(variant, backend.threads_per_worker(), with_mitsuba) if backend.kind != "serial" else None
-    runs: list[dict] = []
+    session = session or Session()
+    if session.backend.kind != "serial" and session.init is None:
+        session.init = worker_setup(variant, session.threads_per_worker(), with_mitsuba)
+    with session.opened():  # one pool for every phase: its workers start (and load Mitsuba) once
+        return _measure(session, out, loaded, paths, skipped, quick, refresh, variant, refs, progress, brdfs, env,
+                        with_mitsuba, wanted, cases, cases_wf, features, bench_scenes, with_bench, phase, scenes,
+                        t_start)
+
+
+def _measure(session: Session, out: Path, loaded: list, paths: list, skipped: list, quick: bool, refresh: bool,
+             variant: str | None, refs: Path | None, progress: bool | None, brdfs: list | None, env: Any,
+             with_mitsuba: bool, wanted: set, cases: list, cases_wf: list, features: Any, bench_scenes: list,
+             with_bench: bool, phase: Phases, scenes: list[str] | None, t_start: float) -> dict:
+    """:func:`run_suite`'s phases once it has decided what to run: each phase's units run by ``session``."""
     t0 = time.perf_counter()
     sources = [scene_source(p) for p in paths]
     reason = env.fix or "Mitsuba is not usable here (see 'lightlab doctor')"
-    outcome = run_units([Unit(f"scenes/{i:03d} {scene.name}", scene_unit,
-                              (source, refresh, variant, str(refs) if refs else None, with_mitsuba, reason))
-                         for i, (scene, source) in enumerate(zip(loaded, sources))],
-                        backend, label=phase("scenes"), init=init, store=store, progress=progress)
-    runs.append(_run_line(phase("scenes"), outcome))
+    outcome = session.run([Unit(f"scenes/{i:03d} {scene.name}", scene_unit,
+                                (source, refresh, variant, str(refs) if refs else None, with_mitsuba, reason))
+                           for i, (scene, source) in enumerate(zip(loaded, sources))], phase("scenes"), progress=progress)
     scene_outputs = _units_or_raise(outcome, "scenes")
     for source, done in zip(sources, scene_outputs):  # written here, by the client, once every scene is done
         store_references(source, done["references"], str(refs) if refs else None)
@@ -443,10 +452,9 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     t0 = time.perf_counter()
     energy: list[dict] = []
     if cases:
-        outcome = run_units([Unit(f"energy/{i:03d} {_brdf_label(name, params)}", energy_unit,
-                                  (name, params, QUICK_ANGLES if quick else None)) for i, (name, params) in enumerate(cases)],
-                            backend, label=phase("energy"), init=init, store=store, progress=progress)
-        runs.append(_run_line(phase("energy"), outcome))
+        outcome = session.run([Unit(f"energy/{i:03d} {_brdf_label(name, params)}", energy_unit,
+                                    (name, params, QUICK_ANGLES if quick else None))
+                               for i, (name, params) in enumerate(cases)], phase("energy"), progress=progress)
         energy += _units_or_raise(outcome, "energy")
     energy_left_out: list[dict] = []
     if scenes:  # a report of given scenes: the energy of their own BRDFs (beside the table where named)
@@ -470,11 +478,9 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
             energy_left_out.append({"scene": "white furnace of the BRDFs named with --brdf",
                                     "why": env.fix or "Mitsuba is not usable here (see 'lightlab doctor')"})
     if cases_wf:
-        outcome = run_units([Unit(f"furnace/{i:03d} {_brdf_label(name, params)}", furnace_unit,
-                                  (name, params, 4096 if quick else 65536, variant))
-                             for i, (name, params) in enumerate(cases_wf)],
-                            backend, label=phase("white furnace"), init=init, store=store, progress=progress)
-        runs.append(_run_line(phase("white furnace"), outcome))
+        outcome = session.run([Unit(f"furnace/{i:03d} {_brdf_label(name, params)}", furnace_unit,
+                                    (name, params, 4096 if quick else 65536, variant))
+                               for i, (name, params) in enumerate(cases_wf)], phase("white furnace"), progress=progress)
         furnace += [row for done in _units_or_raise(outcome, "white furnace") for row in done["rows"]]
     t_energy = time.perf_counter() - t0
     t0 = time.perf_counter()
@@ -483,8 +489,8 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     if features is None or features:
         # quick runs keep Mitsuba's accumulation cases to one pass size (65536 spp)
         stability_doc = run_stability(with_mitsuba=with_mitsuba, features=features,
-                                      **({"spp_list": (65536,)} if quick else {}), backend=backend, store=store,
-                                      progress=progress, label=phase("stability"), init=init)
+                                      **({"spp_list": (65536,)} if quick else {}), session=session,
+                                      progress=progress, label=phase("stability"))
         if features is not None and not stability_doc["cases"]:
             stability_doc = None  # no case of theirs ran: the left-out entry says which features they have
     t_stability = time.perf_counter() - t0
@@ -498,15 +504,14 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
 
     # full runs plant the whole fault matrix; quick runs measure the sensitivity table only
     selftest_doc = selftest(with_mitsuba=with_mitsuba, scenes=[s for s in loaded if not s.is_spectral],
-                            matrix=not quick, backend=backend, store=store, progress=progress,
-                            label=phase("self-test"), init=init)
+                            matrix=not quick, session=session, progress=progress, label=phase("self-test"))
     t_selftest = time.perf_counter() - t0
     t0 = time.perf_counter()
     energy_curve = None
     if with_bench:
         measured = run_bench(scenes=bench_scenes, budget_spp=1024, seeds=2, variant=variant,
-                             environment=env.to_dict(), backend=backend, store=store, init=init,
-                             label=phase("error vs time"), show_progress=progress)
+                             environment=env.to_dict(), session=session, label=phase("error vs time"),
+                             show_progress=progress)
         energy_curve = _attach_bench(results, measured)
     t_bench = time.perf_counter() - t0
     doc = {
@@ -531,7 +536,8 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     used = active_variant() or (variants_used[0] if variants_used else None)
     if with_mitsuba and used is not None:  # None: every reference was cached, Mitsuba never started
         doc["options"]["variant_used"] = used
-    doc["execution"] = {"backend": backend.to_dict(), "where": backend.describe(), "phases": runs}
+    doc["execution"] = {"backend": session.backend.to_dict(), "where": session.backend.describe(),
+                        "phases": [_run_line(label, o) for label, o in session.journal]}
     if energy_curve:
         doc["error_vs_time"] = energy_curve
     if furnace:

@@ -399,6 +399,7 @@ class Backend(TypedDict):
     kind: Literal["serial", "processes", "dask"]
     workers: int
     address: str | None
+    batch: NotRequired[int]
 
 
 class ExecutionPhase(TypedDict):

@@ -229,3 +229,23 @@ def test_a_sweep_interrupted_and_resumed_gives_the_same_document(tmp_path):
     b = json.loads((tmp_path / "resumed" / "sweep.json").read_text())
     assert without_run(a) == without_run(b)
     assert b["execution"]["resumed"] == done
+
+
+# ---- batches: several units per task --------------------------------------------------------
+@pytest.mark.parametrize("backend", [Backend("processes", 2, batch=3), Backend("dask", 2, batch=4)],
+                         ids=["processes", "dask"])
+def test_batched_units_give_the_serial_records_and_survive_a_killed_worker(backend, tmp_path):
+    marker = tmp_path / "crashed"
+    fixed = {"crash_at": 0.5, "crash_marker": str(marker), "raise_at": 0.2}
+    axes, units = points(FAULTY, ["kd=0.1:0.9:lin:9"], fixed)
+    marker.touch()  # disarmed for the serial run: it would end this test's own process
+    serial = run_units([u for u, _, _ in units], Backend("serial"), progress=False, summary=False)
+    marker.unlink()  # armed: the batched run's worker dies at kd = 0.5, once
+    batched = run_units([u for u, _, _ in units], backend, progress=False, summary=False)
+    assert marker.exists(), "the planted crash did not happen"
+
+    def strip(records):
+        return [{k: v for k, v in r.items() if k in ("id", "result", "error")} for r in records]
+
+    assert strip(batched.records) == strip(serial.records)
+    assert len(batched.errors) == 1 and "planted failure at kd = 0.2" in batched.errors[0]["error"]

@@ -42,7 +42,7 @@ def test_report_on_a_localcluster_gives_the_checks_and_verdicts_of_a_serial_repo
     assert verdicts(a) and verdicts(a) == verdicts(b)
     assert a["summary"] == b["summary"]
     assert [c["verdict"] for c in a["stability"]["cases"]] == [c["verdict"] for c in b["stability"]["cases"]]
-    assert b["execution"]["backend"] == {"kind": "dask", "workers": 2, "address": None}
+    assert b["execution"]["backend"] == {"kind": "dask", "workers": 2, "address": None, "batch": 1}
     assert {p["phase"]: p["worker_processes"] for p in b["execution"]["phases"]}["scenes"] == 2
     # the artefacts were written by the client from the arrays the workers returned
     for s in b["scenes"]:
