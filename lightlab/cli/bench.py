@@ -23,20 +23,21 @@ def add_parser(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Error against run time for both renderers and the energy table (a benchmark, prints figures)."""
-    from lightlab.execution import Backend, Session
+    from lightlab.execution import Backend
     from lightlab.results import jsonable
     from lightlab.results.bench import DEFAULT_SCENES, main_lines, run_bench
     from lightlab.results.work import worker_setup
 
     scenes = [s for s in args.scenes.split(",") if s] if args.scenes else list(DEFAULT_SCENES)
-    backend, store = execution_setup(args, {"command": "bench", "scenes": scenes, "budget": args.budget,
+    session = execution_setup(args, {"command": "bench", "scenes": scenes, "budget": args.budget,
                                             "seeds": args.seeds, "tiny": args.tiny, "variant": args.variant})
     if args.workers is None and args.scheduler is None:
-        backend = Backend("serial")  # a benchmark measures one thing at a time unless asked otherwise
+        session.backend = Backend("serial")  # a benchmark measures one thing at a time unless asked otherwise
+    session.init = worker_setup(args.variant, session.threads_per_worker(), True)
     mitsuba_setup(args)
     result = run_bench(scenes=None if args.tiny and not args.scenes else scenes, budget_spp=args.budget,
                        seeds=args.seeds, tiny=args.tiny, variant=args.variant, threads=args.threads,
-                       session=Session(backend, worker_setup(args.variant, backend.threads_per_worker(), True), store))
+                       session=session)
     if args.json:
         print(json.dumps(jsonable(result), indent=1))
     else:

@@ -6,7 +6,7 @@ The argument types (:func:`positive_int`, :func:`dtype_name`), the options sever
 (:func:`json_option`, :func:`mitsuba_options`, :func:`execution_options`, the help of a scene
 argument and of ``--refs``), :func:`mitsuba_setup`, which applies ``--variant`` and ``--threads``
 before a command asks Mitsuba for anything, and :func:`execution_setup`, which turns ``--workers``,
-``--scheduler`` and ``--resume`` into a backend and a unit store (:mod:`lightlab.execution`). Cheap to import: argparse only; Mitsuba is imported when a command sets it up.
+``--scheduler``, ``--batch`` and ``--resume`` into a session (:class:`lightlab.execution.Session`). Cheap to import: argparse only; Mitsuba is imported when a command sets it up.
 """
 
 from __future__ import annotations
@@ -100,13 +100,16 @@ def execution_options(p: argparse.ArgumentParser, resume: bool = True) -> None:
                             "command with the same DIR after an interruption)")
 
 
-def execution_setup(args: argparse.Namespace, run: dict) -> tuple:
-    """``(backend, store)`` of ``--workers`` / ``--scheduler`` / ``--resume``: the backend
-    (:class:`lightlab.execution.Backend`) and the unit store of ``--resume DIR`` for the run that
-    ``run`` describes (its command and options; None without ``--resume``)."""
-    from lightlab.execution import UnitStore, backend_from_options
+def execution_setup(args: argparse.Namespace, run: dict):
+    """The :class:`lightlab.execution.Session` of ``--workers`` / ``--scheduler`` / ``--batch`` /
+    ``--resume`` for the run that ``run`` describes (its command and options, the ``--resume``
+    folder's manifest), with the units' seconds of earlier runs on this machine (the longest start
+    first: ``unit-seconds.json`` in lightlab's cache). The caller sets the workers' set-up."""
+    from lightlab.execution import Session, UnitStore, UnitTimes, backend_from_options
+    from lightlab.mitsuba_bridge.variants import cache_dir
 
     backend = backend_from_options(getattr(args, "workers", None), getattr(args, "scheduler", None),
                                    getattr(args, "batch", None))
     resume = getattr(args, "resume", None)
-    return backend, (UnitStore(resume, run) if resume else None)
+    return Session(backend, store=UnitStore(resume, run) if resume else None,
+                   times=UnitTimes(cache_dir() / "unit-seconds.json"))

@@ -36,13 +36,13 @@ def run(args: argparse.Namespace) -> int:
     camera and one per scene's probes, rendered on the workers and written here, into the reference
     cache, when every unit has finished (an interrupted run leaves the cache as it was)."""
     from lightlab.checks.validation import comparable_scene
-    from lightlab.execution import Unit, run_units
+    from lightlab.execution import Unit
     from lightlab.scene.checks import mitsuba_counterpart_missing
     from lightlab.results.work import reference_unit, scene_source, store_references, worker_setup
 
     scenes = _scene_list(args)
     sources = [scene_source(str(s.path)) if s.path is not None else s.name for s in scenes]
-    backend, store = execution_setup(args, {"command": "reference", "scenes": sources, "spp": args.spp,
+    session = execution_setup(args, {"command": "reference", "scenes": sources, "spp": args.spp,
                                             "refs": args.refs, "variant": args.variant})
     mitsuba_setup(args)
     units, untranslatable = [], {}
@@ -57,8 +57,8 @@ def run(args: argparse.Namespace) -> int:
         if comparable.probes:
             units.append(Unit(f"reference/{i:03d} {scene.name}/99 probes", reference_unit,
                               (source, None, args.spp, args.refs, args.variant)))
-    outcome = run_units(units, backend, label="references", store=store,
-                        init=worker_setup(args.variant, backend.threads_per_worker(), True))
+    session.init = worker_setup(args.variant, session.threads_per_worker(), True)
+    outcome = session.run(units, "references")
     by_id = outcome.by_id()
     for i, (scene, source) in enumerate(zip(scenes, sources)):
         if scene.name in untranslatable:

@@ -92,9 +92,9 @@ def run(args: argparse.Namespace) -> int:
     create_parent = args.out is None  # the default's reports/ folder; a given --out's folder must exist
     out = Path(shown).resolve()
     check_destination(out, shown=shown, create_parent=create_parent)
-    backend = store = None
+    session = None
     if not args.from_results:
-        backend, store = execution_setup(args, {
+        session = execution_setup(args, {
             "command": "report", "scenes": args.scenes, "quick": args.quick, "sections": args.sections,
             "brdfs": args.brdfs, "bench": args.bench, "variant": args.variant,
             "refresh_references": args.refresh_references})
@@ -111,7 +111,6 @@ def run(args: argparse.Namespace) -> int:
     def build(work: Path) -> dict:
         measured = doc
         if measured is None:
-            from lightlab.execution import Session
             from lightlab.results.measure import run_suite
 
             scenes = [s for s in args.scenes.split(",") if s] if args.scenes else None
@@ -121,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
                 set_threads(args.threads)
             measured = run_suite(work, scenes, quick=args.quick, refresh=args.refresh_references,
                                  variant=args.variant, bench=True if args.bench else None, sections=sections,
-                                 brdfs=named, session=Session(backend, store=store))
+                                 brdfs=named, session=session)
             measured["options"]["threads"] = args.threads
         write_report(measured, work, artefacts_from=source)
         return measured

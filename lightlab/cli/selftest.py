@@ -35,12 +35,11 @@ def run(args: argparse.Namespace) -> int:
         from lightlab.scene import load_scene
 
         scenes = [load_scene(s) for s in args.scenes.split(",") if s]  # a bad name is one line, exit 2
-    from lightlab.execution import Session
     from lightlab.results.work import worker_setup
 
-    backend, store = execution_setup(args, {"command": "selftest", "scenes": args.scenes, "no_mitsuba": args.no_mitsuba,
-                                            "variant": args.variant})
-    session = Session(backend, worker_setup(args.variant, backend.threads_per_worker(), with_mitsuba), store)
+    session = execution_setup(args, {"command": "selftest", "scenes": args.scenes, "no_mitsuba": args.no_mitsuba,
+                                     "variant": args.variant})
+    session.init = worker_setup(args.variant, session.threads_per_worker(), with_mitsuba)
     with session.opened():
         doc = selftest(with_mitsuba=with_mitsuba, scenes=scenes, session=session, progress=None)
     if args.json:

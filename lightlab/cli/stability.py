@@ -22,14 +22,12 @@ def run(args: argparse.Namespace) -> int:
     from lightlab.checks.stability import run_stability, summary_lines
     from lightlab.results import jsonable
 
-    from lightlab.execution import Session
     from lightlab.results.work import worker_setup
 
-    backend, store = execution_setup(args, {"command": "stability", "no_mitsuba": args.no_mitsuba,
-                                            "variant": args.variant})
+    session = execution_setup(args, {"command": "stability", "no_mitsuba": args.no_mitsuba, "variant": args.variant})
     if not args.no_mitsuba:
         mitsuba_setup(args)
-    session = Session(backend, worker_setup(args.variant, backend.threads_per_worker(), not args.no_mitsuba), store)
+    session.init = worker_setup(args.variant, session.threads_per_worker(), not args.no_mitsuba)
     result = run_stability(with_mitsuba=not args.no_mitsuba, session=session, progress=None)
     if args.json:
         print(json.dumps(jsonable(result), indent=1))

@@ -52,7 +52,6 @@ def default_out(spec: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from lightlab.checks.energy.sweep import parse_axis, sweep_document, sweep_units
-    from lightlab.execution import run_units
     from lightlab.io import write_text_atomically
     from lightlab.physics.brdfs.user import load_brdf, parse_params, parse_value
 
@@ -74,11 +73,11 @@ def run(args: argparse.Namespace) -> int:
     # the first and last points built here: a bad name or value is one line before any work is sent
     for _, _, params in (units[0], units[-1]):
         load_brdf(spec, {**fixed, **params})
-    backend, store = execution_setup(args, {"command": "sweep", "brdf": args.brdf, "grid": args.grid,
+    session = execution_setup(args, {"command": "sweep", "brdf": args.brdf, "grid": args.grid,
                                             "param": sorted(args.param or []), "angles": angles})
-    outcome = run_units([u for u, _, _ in units], backend, label="sweep", store=store)
+    outcome = session.run([u for u, _, _ in units], "sweep")
     doc = sweep_document(args.brdf, axes, fixed, angles, outcome.by_id(), units,
-                         {"backend": backend.to_dict(), "where": outcome.where, "worker_processes": len(outcome.workers),
+                         {"backend": session.backend.to_dict(), "where": outcome.where, "worker_processes": len(outcome.workers),
                           "resumed": outcome.resumed, "seconds": outcome.seconds})
     from lightlab.report.sweep_page import render_sweep_page
 

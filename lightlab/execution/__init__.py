@@ -32,8 +32,8 @@ May import: :mod:`lightlab.errors`, :mod:`lightlab.progress`, :mod:`lightlab.int
 """
 
 from lightlab.execution.backends import Backend, backend_from_options, default_backend, usable_cores
-from lightlab.execution.units import RunOutcome, Unit, UnitStore, run_units, unit_seed
+from lightlab.execution.units import RunOutcome, Unit, UnitStore, UnitTimes, run_units, unit_seed
 from lightlab.execution.session import Session
 
 __all__ = ["Backend", "backend_from_options", "default_backend", "usable_cores", "Unit", "unit_seed", "UnitStore",
-           "run_units", "RunOutcome", "Session"]
+           "UnitTimes", "run_units", "RunOutcome", "Session"]

@@ -196,9 +196,30 @@ def _initialise(init: Init) -> None:
         _READY.add(key)
 
 
+@contextmanager
+def _sigint_held() -> Iterator[None]:
+    """SIGINT blocked for the block, in this thread: a process started inside inherits the blocked
+    signal across exec (a Ctrl-C cannot reach it before its initializer ignores it), and a Ctrl-C
+    that arrives meanwhile is held, not lost: it is delivered when the block ends."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _nothing_to_do() -> None:
+    return None
+
+
 def _worker_start(init: Init) -> None:
     """A local worker's initializer: Ctrl-C is the client's to handle (it stops the workers), then ``init``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):  # born with SIGINT blocked (ProcessPool._start): now ignored instead
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     _initialise(init)
 
 
@@ -272,8 +293,17 @@ class ProcessPool:
         self._executor = self._start()
 
     def _start(self) -> cf.ProcessPoolExecutor:
-        return cf.ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                      initializer=_worker_start, initargs=(self.init,))
+        """A pool with all its worker processes started, each born with Ctrl-C blocked (then ignored
+        by its initializer): a terminal's Ctrl-C reaches the whole process group, and a worker still
+        starting up would print a KeyboardInterrupt traceback. The client stops the workers itself
+        (:meth:`close`)."""
+        executor = cf.ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                          initializer=_worker_start, initargs=(self.init,))
+        with _sigint_held():
+            warm = [executor.submit(_nothing_to_do) for _ in range(self.workers)]  # one process spawned per submit
+        interrupt.check()
+        cf.wait(warm)
+        return executor
 
     def submit(self, fn: Callable, *args: Any) -> cf.Future:
         return self._executor.submit(fn, *args)

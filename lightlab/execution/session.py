@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from lightlab.execution.backends import Backend, Init
-from lightlab.execution.units import RunOutcome, Unit, UnitStore, run_units
+from lightlab.execution.units import RunOutcome, Unit, UnitStore, UnitTimes, run_units
 
 __all__ = ["Session"]
 
@@ -37,6 +37,9 @@ class Session:
         The workers' set-up, ``(function, arguments)`` (:data:`lightlab.execution.backends.Init`).
     store
         Finished units kept and reused (``--resume``), or None.
+    times
+        The units' seconds of earlier runs (:class:`~lightlab.execution.units.UnitTimes`): the
+        longest start first.
 
     Examples
     --------
@@ -51,6 +54,7 @@ class Session:
     backend: Backend = field(default_factory=Backend)
     init: Init = None
     store: UnitStore | None = None
+    times: UnitTimes | None = None
     pool: Any = None
     journal: list[tuple[str, RunOutcome]] = field(default_factory=list)
 
@@ -77,6 +81,6 @@ class Session:
         :attr:`journal`; ``summary`` defaults to printing the final line when progress is shown."""
         outcome = run_units(units, self.backend, label=label, init=self.init, store=self.store, progress=progress,
                             on_result=on_result, summary=progress is not False if summary is None else summary,
-                            pool=self.pool)
+                            pool=self.pool, times=self.times)
         self.journal.append((label, outcome))
         return outcome

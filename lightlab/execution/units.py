@@ -15,8 +15,8 @@ to: ``--resume DIR`` reads the units already done and runs only the others. What
 the number of workers or the order of completion, the records come back sorted by id, and each
 unit draws its random numbers from :func:`unit_seed` of its id, so a run's document is the same.
 
-- :class:`Unit`, :func:`unit_seed`, :class:`UnitStore`, :func:`run_units`, :class:`RunOutcome`,
-  :data:`MAX_ATTEMPTS`, :func:`empty_unit`.
+- :class:`Unit`, :func:`unit_seed`, :class:`UnitStore`, :class:`UnitTimes` (the longest units
+  first), :func:`run_units`, :class:`RunOutcome`, :data:`MAX_ATTEMPTS`, :func:`empty_unit`.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ from lightlab.execution.backends import Backend, Init, call_unit, call_units
 from lightlab.io import replace_atomically, write_text_atomically
 from lightlab.progress import progress_bar
 
-__all__ = ["Unit", "unit_seed", "UnitStore", "run_units", "RunOutcome", "MAX_ATTEMPTS", "empty_unit"]
+__all__ = ["Unit", "unit_seed", "UnitStore", "UnitTimes", "run_units", "RunOutcome", "MAX_ATTEMPTS", "empty_unit"]
 
 MAX_ATTEMPTS = 3
 """Times a unit is submitted when its worker process dies under it (Dask's ``allowed-failures``
@@ -123,6 +123,55 @@ class RunOutcome:
 
 
 _ARRAY = "__ndarray__"
+
+
+class UnitTimes:
+    """How long each unit took when it last ran on this machine (``unit-seconds.json`` in lightlab's
+    cache), so that the next run starts the longest units first: a phase lasts at least as long as
+    its longest unit, and that unit started last makes the phase last longer still (a scene unit of
+    63 s submitted 14th of 17 held the full report's scenes phase at 85 s on 2 workers). Only the
+    order of submission changes; the results are merged by id as always.
+
+    Units are known by their id without the position number (``scenes/013 shading_models`` ->
+    ``scenes/shading_models``), so that a report of other scenes still finds them. A missing or
+    unreadable file is an empty history (the first run submits in id order).
+
+    >>> import tempfile, pathlib
+    >>> t = UnitTimes(pathlib.Path(tempfile.mkdtemp()) / "unit-seconds.json")
+    >>> t.record([{"id": "scenes/000 a", "result": {}, "seconds": 1.0}, {"id": "scenes/001 b", "result": {}, "seconds": 9.0}])
+    >>> [u.id for u in t.order([Unit("scenes/000 a", empty_unit), Unit("scenes/001 b", empty_unit),
+    ...                         Unit("scenes/002 c", empty_unit)])]
+    ['scenes/001 b', 'scenes/000 a', 'scenes/002 c']
+    """
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        try:
+            data = json.loads(self.path.read_text())
+            self.seconds = {str(k): float(v) for k, v in data.items()} if isinstance(data, dict) else {}
+        except (OSError, ValueError, TypeError):
+            self.seconds = {}
+
+    @staticmethod
+    def key(unit_id: str) -> str:
+        return re.sub(r"^([^/]*(?:/[^/ ]*)*?)/[0-9.]+ ", r"\1/", unit_id)
+
+    def order(self, units: Sequence[Unit]) -> list[Unit]:
+        """Known units longest first, then the unknown ones in their given order."""
+        known = [u for u in units if self.key(u.id) in self.seconds]
+        known.sort(key=lambda u: -self.seconds[self.key(u.id)])
+        return known + [u for u in units if self.key(u.id) not in self.seconds]
+
+    def record(self, records: Sequence[dict]) -> None:
+        """Remember the seconds of the units that ran (atomically; an unwritable cache costs only the order)."""
+        for r in records:
+            if "result" in r and r.get("seconds") is not None:
+                self.seconds[self.key(r["id"])] = float(r["seconds"])
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            write_text_atomically(self.path, json.dumps(self.seconds, indent=0, sort_keys=True) + "\n")
+        except OSError:
+            pass
 
 
 class UnitStore:
@@ -223,7 +272,8 @@ def _decode(x: Any, folder: Path) -> Any:
 
 def run_units(units: Sequence[Unit], backend: Backend, *, label: str = "units", init: Init = None,
               store: UnitStore | None = None, progress: bool | None = None,
-              on_result: Callable[[dict], None] | None = None, summary: bool = True, batch: int | None = None, pool: Any = None) -> RunOutcome:
+              on_result: Callable[[dict], None] | None = None, summary: bool = True, batch: int | None = None, pool: Any = None,
+              times: UnitTimes | None = None) -> RunOutcome:
     """Run ``units`` on ``backend`` and return their records sorted by id.
 
     Parameters
@@ -252,6 +302,9 @@ def run_units(units: Sequence[Unit], backend: Backend, *, label: str = "units", 
     pool
         A pool already open on ``backend`` (``backend.open(init)``), shared by the phases of one run
         so that its workers start once; default: one opened (and closed) here.
+    times
+        The units' seconds of earlier runs (:class:`UnitTimes`): the longest known units are
+        submitted first, and this run's seconds are remembered.
 
     Returns
     -------
@@ -276,6 +329,8 @@ def run_units(units: Sequence[Unit], backend: Backend, *, label: str = "units", 
         else:
             todo.append(u)
     resumed = len(records)
+    if times is not None and backend.kind != "serial":
+        todo = times.order(todo)
     failed = 0
     where = "this process (serial)"
     with progress_bar(label, len(units), progress) as update:
@@ -350,6 +405,8 @@ def run_units(units: Sequence[Unit], backend: Backend, *, label: str = "units", 
                         pool.restart()
                         queue[:0] = retry
     outcome = RunOutcome([records[i] for i in sorted(records)], where, workers, resumed, time.perf_counter() - t0)
+    if times is not None:
+        times.record([r for r in outcome.records if r.get("worker")])
     if summary and (progress is not False):
         print(f"lightlab: {label}: {outcome.summary()}", file=sys.stderr, flush=True)
     return outcome

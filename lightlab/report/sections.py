@@ -17,7 +17,7 @@ the page leaves that section out.
 - :func:`colour` chromaticity diagram of the run's light and surface colours, sRGB gamut flags,
   photometry per light, the radiometric/photometric quantities, published-value checks (present
   only when the document has ``colour``); :func:`spectral_info` the badge text of spectral scenes.
-- :func:`environment` versions, variant, LLVM, CPU, threads, phases, options.
+- :func:`environment` versions, variant, LLVM, CPU, threads, phases, units of work, options.
 - :func:`fmt` the page's number format; :func:`as_float`.
 
 Image comparisons need the artefacts as well as the document: :mod:`lightlab.report.page`.
@@ -851,7 +851,13 @@ def environment(doc: dict) -> dict:
                         "mitsuba": mitsuba if not sc.get("analytic_only") else None,
                         "mitsuba_note": "analytic only" if sc.get("analytic_only") else
                         ("cached reference" if compared and not mitsuba else None)})
-    return {"rows": rows, "phases": phases,
+    execution = doc.get("execution") or {}
+    add("where the work ran", execution.get("where"))
+    units = [{"phase": p.get("phase", "?"), "units": p.get("units"), "workers": p.get("worker_processes"),
+              "failed": p.get("failed"), "resumed": p.get("resumed"), "wall": p.get("seconds"), "work": p.get("work_s"),
+              "slowest": ((p.get("slowest") or {}).get("unit") or "").partition(" ")[2] or (p.get("slowest") or {}).get("unit"), "slowest_s": (p.get("slowest") or {}).get("seconds")}
+             for p in execution.get("phases") or []]
+    return {"rows": rows, "phases": phases, "units": units,
             "options": [(_OPTIONS.get(k, k.replace("_", " ")), _option_text(v)) for k, v in opts.items()
                         if k != "left_out"],
             "created": doc.get("created"), "version": doc.get("version"), "timings": timings}

@@ -221,9 +221,12 @@ def scene_energy(scenes: list[Scene], angles: list[float] | None = None, table: 
 
 def _run_line(phase: str, outcome: RunOutcome) -> dict:
     """A phase's execution record: its units, where they ran, how many failed or were resumed."""
+    timed = [r for r in outcome.records if r.get("seconds") is not None]
+    slowest = max(timed, key=lambda r: r["seconds"], default=None)
     return {"phase": phase.partition(" ")[2].partition(" ")[2] or phase, "units": len(outcome.records),
             "worker_processes": len(outcome.workers), "failed": len(outcome.errors), "resumed": outcome.resumed,
-            "seconds": outcome.seconds}
+            "seconds": outcome.seconds, "work_s": sum(r["seconds"] for r in timed),
+            "slowest": {"unit": slowest["id"], "seconds": slowest["seconds"]} if slowest else None}
 
 
 def _left_out_sections(wanted: set[str], energy: list[dict], features: dict[str, list[str]] | None,

@@ -411,6 +411,8 @@ class ExecutionPhase(TypedDict):
     failed: int
     resumed: int
     seconds: float
+    work_s: NotRequired[float]  # the units' own seconds, summed (on whatever worker ran them)
+    slowest: NotRequired[dict[str, Any] | None]  # the longest unit: {"unit": its id, "seconds"}
 
 
 class Execution(TypedDict):

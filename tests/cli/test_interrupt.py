@@ -66,14 +66,26 @@ def report_dir(first_report, tmp_path) -> Path:
     return out
 
 
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
 @needs_mitsuba
-def test_sigint_while_measuring_keeps_the_previous_report(report_dir):
+@pytest.mark.parametrize("backend", [[], ["--workers", "2"], ["--scheduler", "local:2"]],
+                         ids=["this process", "2 local processes", "Dask LocalCluster"])
+def test_sigint_while_measuring_keeps_the_previous_report(report_dir, backend):
+    """Ctrl-C as a terminal sends it: SIGINT to the whole process group (the command and its worker
+    processes). The command stops with 130, its workers are gone, the previous report is unchanged."""
     before = snapshot(report_dir)
     # a child started from a background job inherits SIGINT ignored (POSIX): give it the default, as a
-    # terminal's Ctrl-C finds it
+    # terminal's Ctrl-C finds it; its own session, so that its process group is its own
     proc = subprocess.Popen([sys.executable, "-m", "lightlab", "report", "--quick", "--scenes", SCENES,
-                             "--out", str(report_dir)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ), preexec_fn=_default_sigint)
+                             "--out", str(report_dir), *backend], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=dict(os.environ), preexec_fn=_default_sigint, start_new_session=True)
     try:
         # wait until the run has made its temporary folder (it is measuring), then interrupt
         deadline = time.monotonic() + 20
@@ -82,12 +94,19 @@ def test_sigint_while_measuring_keeps_the_previous_report(report_dir):
         if proc.poll() is not None:
             pytest.fail(f"the report finished before it could be interrupted: {proc.returncode}")
         time.sleep(1.0)
-        proc.send_signal(signal.SIGINT)
+        os.killpg(proc.pid, signal.SIGINT)
         out, err = proc.communicate(timeout=60)
+        deadline = time.monotonic() + 20
+        while _group_alive(proc.pid) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        workers_left = _group_alive(proc.pid)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+        if _group_alive(proc.pid):
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert not workers_left, "worker processes outlived the interrupted run"
     assert proc.returncode != 0, (out, err)
     assert proc.returncode == 130, (proc.returncode, err[-2000:])
     assert "Traceback" not in err, err[-2000:]

@@ -249,3 +249,17 @@ def test_batched_units_give_the_serial_records_and_survive_a_killed_worker(backe
 
     assert strip(batched.records) == strip(serial.records)
     assert len(batched.errors) == 1 and "planted failure at kd = 0.2" in batched.errors[0]["error"]
+
+
+def test_scheduler_without_dask_says_how_to_install_it(tmp_path):
+    """Dask is an optional extra: hidden from the command (a None entry in sys.modules makes its import
+    fail, as when it is not installed), --scheduler is one line naming the extra, exit 2."""
+    hide = "import sys; sys.modules['distributed'] = None; from lightlab.cli import main; sys.exit(main())"
+    r = subprocess.run([sys.executable, "-c", hide, "sweep", "lambert", "--grid", "kd=0.1,0.2", "--scheduler",
+                        "local:2", "--out", str(tmp_path / "o")], capture_output=True, text=True, timeout=120,
+                       cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip().splitlines() == [
+        "lightlab: error: --scheduler: Dask is not installed; pip install 'lightlab[distributed]' (the README's "
+        "set-up, make setup, installs it)"], r.stderr
+    assert not (tmp_path / "o").exists()
