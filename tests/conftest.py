@@ -61,7 +61,7 @@ def pytest_collection_modifyitems(config, items):
             rel = Path(str(item.fspath)).resolve().relative_to(TESTS).as_posix()
         except ValueError:
             continue
-        if rel in MITSUBA_TIER or f"{rel}::{item.originalname}" in FULL_TIER_TESTS:
+        if rel in MITSUBA_TIER or f"{rel}::{getattr(item, 'originalname', item.name)}" in FULL_TIER_TESTS:
             item.add_marker(pytest.mark.mitsuba)
 
 

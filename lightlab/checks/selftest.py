@@ -56,12 +56,13 @@ def _verdict(records) -> str:
     return "pass" if all(r.status is Status.PASS for r in records) else "not_evaluated"
 
 
-def fault_row(fault: Fault | str, with_mitsuba: bool = True) -> dict:
-    """One fault's row (a unit of work; ``fault`` a :class:`Fault` or the name of one of
-    :data:`FAULTS`): the unperturbed verdict, the planted one, and whether it was detected."""
+def fault_row(fault: Fault | int, with_mitsuba: bool = True) -> dict:
+    """One fault's row (a unit of work; ``fault`` a :class:`Fault`, or its position in
+    :data:`FAULTS`: a fault holds functions, which do not travel to another process, and two
+    faults may share a name): the unperturbed verdict, the planted one, and whether it was detected."""
     t0 = time.perf_counter()
-    if isinstance(fault, str):
-        fault = next(f for f in FAULTS if f.name == fault)
+    if isinstance(fault, int):
+        fault = FAULTS[fault]
     scene = load_scene(fault.scene)
     row = {"fault": fault.name, "scene": fault.scene, "check": fault.check, "renderer": fault.renderer}
     if fault.mitsuba and not with_mitsuba:
@@ -148,9 +149,10 @@ def selftest(with_mitsuba: bool = True, scenes: list[Scene] | None = None, matri
         scenes = [load_scene(p) for p in reference_scene_paths() if not p.stem.startswith("spectral")]
     shipped = {p.stem: p.resolve() for p in reference_scene_paths()}
     planted_in = {s.name for s in scenes if s.path is not None and shipped.get(s.name) == s.path}
-    faults = tuple(f for f in FAULTS if f.scene in planted_in) if matrix else ()
+    faults = tuple(i for i, f in enumerate(FAULTS) if f.scene in planted_in) if matrix else ()
     cases = _sensitivity_cases(scenes)
-    units = ([Unit(f"selftest/faults/{i:03d} {f.name}", fault_row, (f.name, with_mitsuba)) for i, f in enumerate(faults)]
+    units = ([Unit(f"selftest/faults/{i:03d} {FAULTS[i].scene} {FAULTS[i].name}", fault_row, (i, with_mitsuba))
+              for i in faults]
              + [Unit(f"selftest/sensitivity/{i:03d} {scene.name} {check}", sensitivity_row, (scene, check, with_mitsuba))
                 for i, (scene, check) in enumerate(cases)])
     outcome = (session or Session()).run(units, label, progress=progress)

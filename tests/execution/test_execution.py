@@ -263,3 +263,18 @@ def test_scheduler_without_dask_says_how_to_install_it(tmp_path):
         "lightlab: error: --scheduler: Dask is not installed; pip install 'lightlab[distributed]' (the README's "
         "set-up, make setup, installs it)"], r.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_the_self_tests_units_plant_each_fault_of_its_scenes_once():
+    """Faults hold functions (they do not travel to a worker) and several share a name ("a light 1 %
+    brighter" is planted in five scenes): each unit must plant its own fault, found by position."""
+    from lightlab.checks.faults import FAULTS
+    from lightlab.checks.selftest import selftest
+    from lightlab.scene import load_scene
+
+    scenes = [load_scene("inverse_square"), load_scene("fog_linear")]
+    doc = selftest(with_mitsuba=False, scenes=scenes, matrix=True)
+    expected = [(f.scene, f.check, f.name) for f in FAULTS if f.scene in ("inverse_square", "fog_linear")]
+    assert [(r["scene"], r["check"], r["fault"]) for r in doc["faults"]] == expected
+    assert len({f.name for f in FAULTS}) < len(FAULTS)  # names repeat: a lookup by name would plant the wrong one
+    assert all(r["detected"] for r in doc["faults"] if r["clean"] != "not_evaluated")
