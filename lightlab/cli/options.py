@@ -93,7 +93,7 @@ def execution_options(p: argparse.ArgumentParser, resume: bool = True) -> None:
                         "worker processes (needs pip install 'lightlab[distributed]')")
     g.add_argument("--batch", type=positive_int, metavar="K",
                    help="units of work sent to a worker as one task (default 1; a few hundred on a large cluster, "
-                        "where each task costs the scheduler about a millisecond)")
+                        "where each task costs the scheduler a few milliseconds)")
     if resume:
         g.add_argument("--resume", metavar="DIR",
                        help="keep each finished unit of work in DIR, and skip those already there (rerun the same "

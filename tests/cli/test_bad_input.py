@@ -109,6 +109,15 @@ def _brdf(tmp: Path, cls: str) -> str:
     return f"{tmp / 'mybrdfs.py'}:{cls}"
 
 
+def _other_store(tmp: Path) -> list[str]:
+    """A --resume folder made by another sweep (another grid), and a sweep that names it."""
+    from lightlab.execution import UnitStore
+
+    UnitStore(tmp / "store", {"command": "sweep", "brdf": "lambert", "grid": ["kd=0.1,0.2"], "param": [],
+                              "angles": None})
+    return ["sweep", "lambert", "--grid", "kd=0.3", "--resume", str(tmp / "store")]
+
+
 def _results(tmp: Path, doc) -> str:
     p = tmp / "results.json"
     p.write_text(doc if isinstance(doc, str) else json.dumps(doc))
@@ -158,6 +167,26 @@ CASES = {
     "param-unknown": (lambda t: ["energy", "lambert", "--param", "exponent=3"], ("exponent",)),
     "param-negative": (lambda t: ["energy", "phong", "--param", "exponent=-1"], ()),
     "unknown-brdf": (lambda t: ["energy", "cook-torrance"], ()),
+    # lightlab sweep and the options of where the work runs (the sweep writes into t / "out" / "s")
+    "sweep-log-zero": (lambda t: ["sweep", "phong", "--grid", "exponent=0:10:log:3", "--out", str(t / "out" / "s")],
+                       ("--grid exponent=0:10:log:3", "start > 0")),
+    "sweep-grid-no-equals": (lambda t: ["sweep", "phong", "--grid", "exponent", "--out", str(t / "out" / "s")],
+                             ("--grid exponent",)),
+    "sweep-grid-bad-count": (lambda t: ["sweep", "phong", "--grid", "exponent=1:10:log:many", "--out",
+                                        str(t / "out" / "s")], ("N must be a positive whole number",)),
+    "sweep-grid-unknown-param": (lambda t: ["sweep", "lambert", "--grid", "exponent=1,2", "--out", str(t / "out" / "s")],
+                                 ("unknown parameter 'exponent'",)),
+    "sweep-grid-and-param": (lambda t: ["sweep", "phong", "--grid", "exponent=1,2", "--param", "exponent=3", "--out",
+                                        str(t / "out" / "s")], ("--param exponent", "--grid")),
+    "sweep-two-axes-one-name": (lambda t: ["sweep", "phong", "--grid", "exponent=1,2", "--grid", "exponent=3,4",
+                                           "--out", str(t / "out" / "s")], ("two axes",)),
+    "workers-and-scheduler": (lambda t: ["sweep", "lambert", "--grid", "kd=0.1", "--workers", "2", "--scheduler",
+                                         "local:2", "--out", str(t / "out" / "s")], ("--workers and --scheduler",)),
+    "workers-zero": (lambda t: ["sweep", "lambert", "--grid", "kd=0.1", "--workers", "0", "--out", str(t / "out" / "s")],
+                     ("--workers",)),
+    "scheduler-local-zero": (lambda t: ["sweep", "lambert", "--grid", "kd=0.1", "--scheduler", "local:0", "--out",
+                                        str(t / "out" / "s")], ("local:N",)),
+    "resume-another-run": (lambda t: _other_store(t) + ["--out", str(t / "out" / "s")], ("holds the units of another run",)),
     "unknown-variant": (lambda t: ["render", "lambert_sphere", "--renderer", "mitsuba", "--variant", "cuda_bogus_rgb",
                                    "--out", str(t / "out" / "x.exr")], ("cuda_bogus_rgb",)),
     # render creates the missing folders of --out (tests/cli/test_render_cli.py); a file in the way is refused
