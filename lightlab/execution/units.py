@@ -144,6 +144,11 @@ class UnitTimes:
     ['scenes/001 b', 'scenes/000 a', 'scenes/002 c']
     """
 
+    WORTH_S = 0.5
+    """Units shorter than this (seconds) are not remembered: where they start changes little."""
+    KEEP = 5000
+    """The longest units remembered, at most."""
+
     def __init__(self, path: str | Path):
         self.path = Path(path)
         try:
@@ -166,7 +171,12 @@ class UnitTimes:
         """Remember the seconds of the units that ran (atomically; an unwritable cache costs only the order)."""
         for r in records:
             if "result" in r and r.get("seconds") is not None:
-                self.seconds[self.key(r["id"])] = float(r["seconds"])
+                if float(r["seconds"]) >= self.WORTH_S:
+                    self.seconds[self.key(r["id"])] = float(r["seconds"])
+                else:  # short units keep no place in the file (a million-point sweep would fill it)
+                    self.seconds.pop(self.key(r["id"]), None)
+        if len(self.seconds) > self.KEEP:
+            self.seconds = dict(sorted(self.seconds.items(), key=lambda kv: -kv[1])[:self.KEEP])
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             write_text_atomically(self.path, json.dumps(self.seconds, indent=0, sort_keys=True) + "\n")
