@@ -512,8 +512,11 @@ def _measure(session: Session, out: Path, loaded: list, paths: list, skipped: li
     t0 = time.perf_counter()
     energy_curve = None
     if with_bench:
+        # in this process, whatever the backend: a benchmark's times mean the same only when each
+        # measurement has the machine (and Mitsuba its usual threads) to itself, as in 'lightlab bench'
+        alone = Session(store=session.store, times=session.times, journal=session.journal)
         measured = run_bench(scenes=bench_scenes, budget_spp=1024, seeds=2, variant=variant,
-                             environment=env.to_dict(), session=session, label=phase("error vs time"),
+                             environment=env.to_dict(), session=alone, label=phase("error vs time"),
                              show_progress=progress)
         energy_curve = _attach_bench(results, measured)
     t_bench = time.perf_counter() - t0
