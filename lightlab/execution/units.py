@@ -27,7 +27,7 @@ import json
 import re
 import sys
 import time
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable, Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass, field
@@ -163,9 +163,9 @@ class UnitTimes:
 
     def order(self, units: Sequence[Unit]) -> list[Unit]:
         """Known units longest first, then the unknown ones in their given order."""
-        known = [u for u in units if self.key(u.id) in self.seconds]
-        known.sort(key=lambda u: -self.seconds[self.key(u.id)])
-        return known + [u for u in units if self.key(u.id) not in self.seconds]
+        seconds = [self.seconds.get(self.key(u.id)) for u in units]
+        known = sorted((i for i, t in enumerate(seconds) if t is not None), key=lambda i: -seconds[i])
+        return [units[i] for i in known] + [u for u, t in zip(units, seconds) if t is None]
 
     def record(self, records: Sequence[dict]) -> None:
         """Remember the seconds of the units that ran (atomically; an unwritable cache costs only the order)."""
@@ -346,12 +346,11 @@ def run_units(units: Sequence[Unit], backend: Backend, *, label: str = "units", 
     with progress_bar(label, len(units), progress) as update:
         update(len(records), len(units))
         if todo:
-            opened = nullcontext(pool) if pool is not None else backend.open(init if backend.kind != "serial" else None)
-            with opened as pool:
+            setup = init if backend.kind != "serial" else None  # a serial run sets nothing up: it is the client
+            with nullcontext(pool) if pool is not None else backend.open(setup) as pool:
                 where = pool.where
                 attempts: Counter = Counter()
                 pending: dict[Any, list[Unit]] = {}
-                setup = init if backend.kind != "serial" else None
 
                 def submit(task: list[Unit]) -> None:
                     for u in task:
@@ -398,11 +397,11 @@ def run_units(units: Sequence[Unit], backend: Backend, *, label: str = "units", 
                 # collected, and stored, as it ends), a few per worker elsewhere (a million-point sweep
                 # is not a million futures at once)
                 size = 1 if backend.kind == "serial" else max(1, int(batch or backend.batch))
-                queue = [todo[i:i + size] for i in range(0, len(todo), size)]
+                queue = deque(todo[i:i + size] for i in range(0, len(todo), size))
                 limit = 1 if backend.kind == "serial" else max(8, 4 * max(1, getattr(pool, "workers", 1)))
                 while queue or pending:
                     while queue and len(pending) < limit:
-                        submit(queue.pop(0))
+                        submit(queue.popleft())
                         interrupt.check()
                     done, _ = cf.wait(list(pending), timeout=0.5, return_when=cf.FIRST_COMPLETED)
                     interrupt.check()
@@ -413,7 +412,7 @@ def run_units(units: Sequence[Unit], backend: Backend, *, label: str = "units", 
                         cf.wait(list(pending), timeout=60)
                         retry += [t for f in list(pending) if (t := collect(f, pending.pop(f)))]
                         pool.restart()
-                        queue[:0] = retry
+                        queue.extendleft(reversed(retry))
     outcome = RunOutcome([records[i] for i in sorted(records)], where, workers, resumed, time.perf_counter() - t0)
     if times is not None:
         times.record([r for r in outcome.records if r.get("worker")])

@@ -21,7 +21,7 @@ from lightlab.io import write_text_atomically
 from lightlab.report import plots
 from lightlab.report.sections import fmt, largest, param_label
 
-__all__ = ["build_energy_page", "render_energy_page", "STYLESHEET"]
+__all__ = ["build_energy_page", "render_energy_page", "write_page", "STYLESHEET"]
 
 STYLESHEET = Path(__file__).with_name("templates") / "report.css"
 """The report's stylesheet, inlined into the energy pages (and the pytest plugin's index of them)."""
@@ -112,7 +112,18 @@ def build_energy_page(doc: dict, path: Path) -> Path:
     LightlabError
         The folder of ``path`` does not exist.
     """
+    return write_page(path, render_energy_page(doc), f"--html {path}")
+
+
+def write_page(path: Path, page: str, named: str) -> Path:
+    """Write a standalone page (this one, or the sweep's) atomically into an existing folder.
+
+    Raises
+    ------
+    LightlabError
+        The folder of ``path`` does not exist (``named``: how the message names the page).
+    """
     path = Path(path)
     if not path.parent.is_dir():
-        raise LightlabError(f"--html {path}: folder {path.parent} does not exist")
-    return write_text_atomically(path, render_energy_page(doc))
+        raise LightlabError(f"{named}: folder {path.parent} does not exist")
+    return write_text_atomically(path, page)

@@ -28,10 +28,8 @@ from typing import Any
 import numpy as np
 
 from lightlab.checks.energy.engine import ENERGY_TOLERANCE
-from lightlab.errors import LightlabError
-from lightlab.io import write_text_atomically
 from lightlab.report import plots
-from lightlab.report.energy_page import STYLESHEET
+from lightlab.report.energy_page import STYLESHEET, write_page
 from lightlab.report.sections import as_float, fmt, fmt_level, param_label
 
 __all__ = ["render_sweep_page", "build_sweep_page", "SHOWN_ROWS"]
@@ -344,7 +342,4 @@ def build_sweep_page(doc: dict, path: Path) -> Path:
     LightlabError
         The folder of ``path`` does not exist.
     """
-    path = Path(path)
-    if not path.parent.is_dir():
-        raise LightlabError(f"{path}: folder {path.parent} does not exist")
-    return write_text_atomically(path, render_sweep_page(doc))
+    return write_page(path, render_sweep_page(doc), str(path))
