@@ -47,6 +47,9 @@ def add_parser(subparsers) -> None:
                    "blinn-phong-exact, beckmann) or path/to/file.py:ClassName or package.module:ClassName")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="a BRDF parameter (repeatable)")
     p.add_argument("--angles", help="incidence angles in degrees, comma-separated (default: a dense sweep)")
+    p.add_argument("--hemispherical", action="store_true",
+                   help="also compute the hemispherical albedo (the verdict does not need it: about as much work "
+                   "again as the curve)")
     json_option(p)
     p.add_argument("--html", help="also write a small HTML page with the albedo curve")
     p.add_argument("--furnace", action="store_true", help="also render the BRDF in Mitsuba's white furnace (at "
@@ -68,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
     if args.furnace and isinstance(brdf, UserBRDF) and brdf.numpy_only:
         raise LightlabError(f"--furnace: {brdf.numpy_only} (write eval(self, wi, wo, xp) against the array "
                             "namespace: see lightlab energy --help)")
-    report = analyse_brdf(brdf, angles_deg=angles, dtype=args.dtype)
+    report = analyse_brdf(brdf, angles_deg=angles, dtype=args.dtype, hemispherical=args.hemispherical)
     doc = report.to_dict()
     if args.furnace:
         from lightlab.checks.furnace import white_furnace

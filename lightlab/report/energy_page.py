@@ -57,7 +57,9 @@ def render_energy_page(doc: dict) -> str:
                 f"{'below' if excess <= 0 else 'above'} 1 by {fmt(abs(excess))}")
     figures = [("max albedo − 1", fmt(doc["excess"]), "positive: the BRDF reflects more than it receives"),
                ("at incidence θi", f"{fmt(doc['argmax_deg'])}°", ""),
-               ("hemispherical albedo", fmt(doc["hemispherical_albedo"]), "cosine-weighted mean over incidence"),
+               ("hemispherical albedo", fmt(doc["hemispherical_albedo"]), "cosine-weighted mean over incidence")
+               if doc.get("hemispherical_albedo") is not None else
+               ("hemispherical albedo", "not computed", "lightlab energy --hemispherical computes it"),
                ("reciprocity error", f"{fmt(doc['reciprocity_error'])} 1/sr", "largest |f(ωi, ωo) − f(ωo, ωi)|"),
                ("smallest f", f"{fmt(doc['min_value'])} 1/sr", "negative: not a BRDF"),
                ("quadrature error", fmt(max(largest(e) for e in doc["albedo_error_estimate"])),

@@ -510,7 +510,7 @@ class TestReciprocityPositivity:
 # The report
 # ---------------------------------------------------------------------------------------------
 KEYS = ["brdf", "params", "angles_deg", "albedo", "albedo_error_estimate", "max_albedo", "argmax_deg",
-        "hemispherical_albedo", "reciprocity_error", "min_value", "min_at", "verdict", "excess", "seconds"]
+        "reciprocity_error", "min_value", "min_at", "verdict", "excess", "seconds", "hemispherical_albedo"]
 
 
 class TestReport:

@@ -17,7 +17,8 @@ LOBES = HERE / "user_brdfs" / "brdf_lobes.py"
 BROKEN = HERE / "user_brdfs" / "brdf_broken.py"
 
 KEYS = {"brdf", "params", "angles_deg", "albedo", "albedo_error_estimate", "max_albedo", "argmax_deg",
-        "hemispherical_albedo", "reciprocity_error", "min_value", "min_at", "verdict", "excess", "seconds"}
+        "reciprocity_error", "min_value", "min_at", "verdict", "excess", "seconds"}
+"""What ``lightlab energy --json`` prints; ``--hemispherical`` adds ``hemispherical_albedo``."""
 
 
 def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
@@ -34,6 +35,17 @@ def test_builtin_conserving_json_exit_0():
     assert doc["verdict"] == "conserving" and doc["angles_deg"] == [0.0, 30.0, 60.0, 89.0]
     # Giesen's exact normalisation: albedo 1 at normal incidence (closed form), to the engine's 1e-7
     assert abs(doc["albedo"][0] - 1.0) <= 1e-7
+
+
+def test_hemispherical_albedo_only_when_asked():
+    """Lambert kd = 0.4: rho_hh = kd (closed form); without the flag the key is absent and the text
+    says how to ask for it."""
+    res = run("energy", "lambert", "--param", "kd=0.4", "--angles", "0,45", "--json", "--hemispherical")
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert set(doc) == KEYS | {"hemispherical_albedo"} and abs(doc["hemispherical_albedo"] - 0.4) <= 1e-14
+    text = run("energy", "lambert", "--param", "kd=0.4", "--angles", "0,45")
+    assert text.returncode == 0 and "hemispherical albedo: not computed (ask with --hemispherical)" in text.stdout
 
 
 def test_seed_normalisation_gains_energy_exit_1():

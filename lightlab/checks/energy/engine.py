@@ -183,8 +183,10 @@ END_LEVELS = 10
 MERGE = 1e-13
 """Breaks closer than this (rad) are one break."""
 
-CHUNK = 1_500_000
-"""Quadrature nodes evaluated per numpy pass (memory and cache)."""
+CHUNK = 32_768
+"""Quadrature nodes evaluated per numpy pass: small enough that a pass's temporaries stay in the
+CPU's caches (32768 nodes: 2.2x faster than 1.5 million on the development machine, identical
+sums, since each angle's nodes are summed whole within one pass)."""
 
 ROUNDING = 64 * float(np.finfo(float).eps)
 """Rounding floor added to every error estimate, relative to the albedo (a sum of ~1e4 terms)."""
@@ -216,7 +218,14 @@ HEMI_ORDERS = (8, 5)
 """Gauss-Legendre nodes per mu-panel of the hemispherical albedo and of its check."""
 
 BRENT_XTOL_DEG = 1e-4
-"""Brent's search for the maximising incidence stops at this bracket (degrees)."""
+"""The search for the maximising incidence stops at this bracket (degrees)."""
+
+REFINE_POINTS = 8
+"""Incidences evaluated at once (one vectorised quadrature) per round of the maximum's bracket
+refinement: each round shrinks the bracket by (REFINE_POINTS + 1) / 2."""
+
+REFINE_ROUNDS = 12
+"""At most this many rounds (a 2 degree bracket reaches :data:`BRENT_XTOL_DEG` in 7)."""
 
 RECIPROCITY_DIRECTIONS = 256
 """Spherical-Fibonacci directions whose every ordered pair is checked for reciprocity and sign."""
@@ -475,14 +484,22 @@ def _lobe_albedo_fixed(brdf: Any, layout: LobeLayout, ti: np.ndarray, panels: tu
     lo, hi, pl, pr = panels
     splits = sorted(((layout.switch_theta,) if layout.switch_theta is not None else ()) + layout.ring_splits)
     first = n_g1 if layout.ring_varies else n_ring
-    per_angle = lo.shape[1] * na * (first + n_g1 * len(splits))
-    chunk = max(1, CHUNK // per_angle)
     channels = None  # 3 once a chromatic lobe (a tuple of three) is seen
     out = np.zeros((ti.size, 3), dtype=dt)
-    for start in range(0, ti.size, chunk):
-        sl = slice(start, start + chunk)
+    # angles in order of their panel count, each chunk trimmed to its own largest count: the
+    # zero-length padding panels (up to 40 % of the nodes) are never evaluated
+    real = hi > lo
+    count = np.where(real.any(axis=1), real.shape[1] - np.argmax(real[:, ::-1], axis=1), 1)  # through the last real panel
+    order = np.argsort(count, kind="stable")
+    start = 0
+    while start < ti.size:
+        per_angle = int(count[order[start]]) * na * (first + n_g1 * len(splits))
+        stop = start + max(1, CHUNK // per_angle)
+        sl = order[start:stop]
+        P = int(count[sl].max())
+        start = stop
         t = ti[sl].astype(dt, copy=False)
-        a, wa = (x.astype(dt, copy=False) for x in _radial_nodes(lo[sl], hi[sl], pl[sl], pr[sl], na))  # (T, N)
+        a, wa = (x.astype(dt, copy=False) for x in _radial_nodes(lo[sl, :P], hi[sl, :P], pl[sl, :P], pr[sl, :P], na))
         st, ct = np.sin(t)[:, None], np.cos(t)[:, None]
         ca, sa = np.cos(a), np.sin(a)
         phi0 = _ratio_arccos(-ca * ct, sa * st)
@@ -998,60 +1015,17 @@ class AlbedoMaximum:
     error_estimate: float
 
 
-def _brent_max(fun: Any, lo: float, hi: float, xtol: float) -> tuple[float, float]:
-    """Maximiser and maximum of fun on [lo, hi] by Brent's method (golden section + parabolas)."""
-    golden = 0.5 * (3.0 - math.sqrt(5.0))
-    a, b = lo, hi
-    x = w = v = a + golden * (b - a)
-    fx = fw = fv = -fun(x)
-    d = e = 0.0
-    for _ in range(100):
-        m = 0.5 * (a + b)
-        tol = xtol / 3.0 + 1e-12 * abs(x)
-        if abs(x - m) <= 2.0 * tol - 0.5 * (b - a):
-            break
-        if abs(e) > tol:
-            r = (x - w) * (fx - fv)
-            q = (x - v) * (fx - fw)
-            p = (x - v) * q - (x - w) * r
-            q = 2.0 * (q - r)
-            if q > 0:
-                p = -p
-            q = abs(q)
-            if abs(p) < abs(0.5 * q * e) and q * (a - x) < p < q * (b - x):
-                e, d = d, p / q
-                u = x + d
-                if u - a < 2 * tol or b - u < 2 * tol:
-                    d = tol if x < m else -tol
-            else:
-                e = (b - x) if x < m else (a - x)
-                d = golden * e
-        else:
-            e = (b - x) if x < m else (a - x)
-            d = golden * e
-        u = x + (d if abs(d) >= tol else (tol if d > 0 else -tol))
-        fu = -fun(u)
-        if fu <= fx:
-            if u < x:
-                b = x
-            else:
-                a = x
-            v, w, x = w, x, u
-            fv, fw, fx = fw, fx, fu
-        else:
-            if u < x:
-                a = u
-            else:
-                b = u
-            if fu <= fw or w == x:
-                v, w, fv, fw = w, u, fw, fu
-            elif fu <= fv or v == x or v == w:
-                v, fv = u, fu
-    return x, -fx
+def albedo_maximum(brdf: Any, angles_deg: Any = None, dtype: Any = np.float64,
+                   sweep: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> AlbedoMaximum:
+    """The maximum of rho over incidence: a dense sweep, then a bracket refinement around its best angle.
 
-
-def albedo_maximum(brdf: Any, angles_deg: Any = None, dtype: Any = np.float64) -> AlbedoMaximum:
-    """The maximum of rho over incidence: a dense sweep, then Brent's method around the best angle.
+    The sweep is :data:`DEFAULT_ANGLES_DEG` with ``angles_deg`` added. Each refinement round
+    evaluates :data:`REFINE_POINTS` incidences inside the bracket (the best node's neighbours) in
+    one vectorised quadrature and moves the bracket to the neighbours of the new best node. It
+    stops when the bracket is :data:`BRENT_XTOL_DEG` wide, or when a round raised the maximum by no
+    more than the quadrature's error estimate there (near a smooth maximum each round's gain is
+    about ((REFINE_POINTS + 1) / 2)^-2 = 1/20 of the previous one, so what is left is below that
+    estimate; a maximum at 0 or 89.9 degrees that the first round does not beat stops there).
 
     Parameters
     ----------
@@ -1061,6 +1035,9 @@ def albedo_maximum(brdf: Any, angles_deg: Any = None, dtype: Any = np.float64) -
         Extra sweep angles (degrees) besides :data:`DEFAULT_ANGLES_DEG`.
     dtype
         ``np.float64`` (default) or ``np.float32``: the precision of every albedo evaluated.
+    sweep
+        ``(angles_deg, rho, error)`` already computed for the sweep (sorted angles, (T, 3) arrays):
+        what :func:`analyse_brdf` passes so that the requested curve and the sweep cost one pass.
 
     Examples
     --------
@@ -1071,28 +1048,49 @@ def albedo_maximum(brdf: Any, angles_deg: Any = None, dtype: Any = np.float64) -
     """
     dt = float_dtype(dtype)
     b = _as_analysable(brdf)
-    sweep = sorted(set(DEFAULT_ANGLES_DEG) | {float(x) for x in np.atleast_1d(angles_deg if angles_deg is not None else [])
-                                               if float(x) <= GRAZING_LIMIT_DEG})
-    sweep_arr = np.asarray(sweep)
-    rho, err = _rgb_albedo(b, np.radians(sweep_arr), dt)
+    if sweep is None:
+        sweep_arr = sweep_angles(angles_deg)
+        rho, err = _rgb_albedo(b, np.radians(sweep_arr), dt)
+    else:
+        sweep_arr, rho, err = sweep
+        keep = sweep_arr <= GRAZING_LIMIT_DEG
+        sweep_arr, rho, err = sweep_arr[keep], rho[keep], err[keep]
     best = np.unravel_index(int(np.argmax(rho)), rho.shape)
     k, c = int(best[0]), int(best[1])
     value, theta, e = float(rho[k, c]), float(sweep_arr[k]), float(err[k, c])
-    lo = sweep_arr[max(k - 1, 0)]
-    hi = sweep_arr[min(k + 1, len(sweep) - 1)]
-    if hi > lo:
-        def channel_max(deg: float) -> float:
-            r, _ = _rgb_albedo(b, np.radians([deg]), dt)
-            return float(np.max(r))
-
-        x, fx = _brent_max(channel_max, float(lo), float(hi), BRENT_XTOL_DEG)
-        if fx > value:
-            r, er = _rgb_albedo(b, np.radians([x]), dt)
-            c = int(np.argmax(r[0]))
-            value, theta, e = float(r[0, c]), float(x), float(er[0, c])
+    lo = float(sweep_arr[max(k - 1, 0)])
+    hi = float(sweep_arr[min(k + 1, len(sweep_arr) - 1)])
+    for _ in range(REFINE_ROUNDS):
+        if hi - lo <= BRENT_XTOL_DEG:
+            break
+        x = np.linspace(lo, hi, REFINE_POINTS + 2)
+        r, er = _rgb_albedo(b, np.radians(x[1:-1]), dt)
+        peak = r.max(axis=1)
+        j = int(np.argmax(peak))
+        gain = float(peak[j]) - value
+        if gain > 0:
+            c = int(np.argmax(r[j]))
+            value, theta, e = float(r[j, c]), float(x[j + 1]), float(er[j, c])
+        i = int(np.searchsorted(x, theta))  # the best node's place among the bracket's nodes
+        lo, hi = float(x[max(i - 1, 0)]), float(x[min(i + 1, x.size - 1)])
+        if gain <= e:
+            break
     if _is_achromatic(b):
         c = 1
     return AlbedoMaximum(value=value, theta_deg=theta, channel=c, error_estimate=e)
+
+
+def sweep_angles(angles_deg: Any = None) -> np.ndarray:
+    """The incidences (degrees, sorted) searched for the maximum: :data:`DEFAULT_ANGLES_DEG` and
+    the given ones up to :data:`GRAZING_LIMIT_DEG`.
+
+    Examples
+    --------
+    >>> sweep_angles([30.5, 90.0]).size, float(sweep_angles()[-1])
+    (92, 89.9)
+    """
+    extra = np.atleast_1d(np.asarray(angles_deg if angles_deg is not None else [], dtype=float))
+    return np.asarray(sorted(set(DEFAULT_ANGLES_DEG) | {float(x) for x in extra if float(x) <= GRAZING_LIMIT_DEG}))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1333,7 +1331,7 @@ class EnergyReport:
     max_albedo, argmax_deg, max_channel, max_error_estimate
         The maximum over incidence (:func:`albedo_maximum`).
     hemispherical_albedo, hemispherical_error_estimate
-        rho_hh (:func:`hemispherical_albedo`).
+        rho_hh (:func:`hemispherical_albedo`); None when not asked for.
     reciprocity_error, reciprocity_relative, reciprocity_at
         :func:`reciprocity`.
     min_value, min_at
@@ -1391,14 +1389,14 @@ class EnergyReport:
             "albedo_error_estimate": list(self.albedo_error_estimate),
             "max_albedo": self.max_albedo,
             "argmax_deg": self.argmax_deg,
-            "hemispherical_albedo": self.hemispherical_albedo,
             "reciprocity_error": self.reciprocity_error,
             "min_value": self.min_value,
             "min_at": dict(self.min_at),
             "verdict": self.verdict,
             "excess": self.excess,
             "seconds": self.seconds,
-        } | ({} if self.dtype == "float64" else {"dtype": self.dtype})
+        } | ({} if self.hemispherical_albedo is None else {"hemispherical_albedo": self.hemispherical_albedo}) \
+          | ({} if self.dtype == "float64" else {"dtype": self.dtype})
 
     def to_text(self) -> str:
         """The same as :meth:`summary`."""
@@ -1433,8 +1431,11 @@ class EnergyReport:
             es = f"{e:.1e}" if not isinstance(e, list) else ", ".join(f"{x:.1e}" for x in e)
             lines.append(f"  {a:13.6g}   {rs:30s}  {es}")
         h = self.hemispherical_albedo
-        hs = f"{h:.12f}" if not isinstance(h, list) else ", ".join(f"{x:.9f}" for x in h)
-        lines.append(f"  hemispherical albedo: {hs}")
+        if h is None:
+            lines.append("  hemispherical albedo: not computed (ask with --hemispherical)")
+        else:
+            hs = f"{h:.12f}" if not isinstance(h, list) else ", ".join(f"{x:.9f}" for x in h)
+            lines.append(f"  hemispherical albedo: {hs}")
         at = self.reciprocity_at
         lines.append(f"  reciprocity: max |f(wi,wo) - f(wo,wi)| = {self.reciprocity_error:.3g} 1/sr "
                      f"(relative {self.reciprocity_relative:.3g}, worst at theta_i {at['theta_i_deg']:g}, "
@@ -1476,9 +1477,15 @@ def parse_angles(text: str) -> list[float]:
     return angles
 
 
-def analyse_brdf(brdf: Any, angles_deg: Any = None, dtype: Any = np.float64) -> EnergyReport:
+def analyse_brdf(brdf: Any, angles_deg: Any = None, dtype: Any = np.float64,
+                 hemispherical: bool = True) -> EnergyReport:
     """Energy analysis of a BRDF: albedo per angle, maximum over incidence, hemispherical albedo,
     reciprocity, positivity, closed-form checks and the verdict.
+
+    The requested curve and the maximum's sweep are one quadrature pass over their union; the
+    verdict needs only the maximum, so the hemispherical albedo (about as much work again) is
+    computed only when ``hemispherical`` (``lightlab energy --hemispherical``; the report's energy
+    table shows it).
 
     Parameters
     ----------
@@ -1510,9 +1517,13 @@ def analyse_brdf(brdf: Any, angles_deg: Any = None, dtype: Any = np.float64) -> 
     angles = np.asarray(DEFAULT_ANGLES_DEG if angles_deg is None else angles_deg, dtype=float).ravel()
     _check_angles(angles, "deg")
     grey = _is_achromatic(b)
-    rho, err = _rgb_albedo(b, np.radians(angles), dt)
-    mx = albedo_maximum(b, angles, dt)
-    h, h_err = hemispherical_albedo(b, dt)
+    # one quadrature pass for the requested curve and the maximum's sweep (their union)
+    nodes = np.union1d(sweep_angles(angles), angles)
+    rho_all, err_all = _rgb_albedo(b, np.radians(nodes), dt)
+    at = np.searchsorted(nodes, angles)
+    rho, err = rho_all[at], err_all[at]
+    mx = albedo_maximum(b, dtype=dt, sweep=(nodes, rho_all, err_all))
+    h, h_err = hemispherical_albedo(b, dt) if hemispherical else (None, None)
     values = _pair_values(b, dt)
     rec = reciprocity(b, values)
     pos = positivity(b, values)
@@ -1536,8 +1547,8 @@ def analyse_brdf(brdf: Any, angles_deg: Any = None, dtype: Any = np.float64) -> 
         argmax_deg=mx.theta_deg,
         max_channel=mx.channel,
         max_error_estimate=mx.error_estimate,
-        hemispherical_albedo=_number_or_rgb(h, grey),
-        hemispherical_error_estimate=_number_or_rgb(h_err, grey),
+        hemispherical_albedo=None if h is None else _number_or_rgb(h, grey),
+        hemispherical_error_estimate=None if h_err is None else _number_or_rgb(h_err, grey),
         reciprocity_error=rec.absolute,
         reciprocity_relative=rec.relative,
         reciprocity_at=rec.at,
