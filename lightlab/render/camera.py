@@ -21,6 +21,7 @@ directions are then float32 and computed in float32 (the rule's nodes are rounde
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -40,7 +41,14 @@ def footprint_rule(spp: int) -> tuple[np.ndarray, np.ndarray]:
     >>> x.round(6).tolist(), float(w.sum())
     ([0.211325, 0.788675], 1.0)
     """
-    k = max(1, math.ceil(math.sqrt(spp) - 1e-9))
+    x, w = _gauss_legendre(max(1, math.ceil(math.sqrt(spp) - 1e-9)))
+    return x.copy(), w.copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _gauss_legendre(k: int) -> tuple[np.ndarray, np.ndarray]:
+    """k Gauss-Legendre nodes and weights on [0, 1] (computed once per k: leggauss costs more
+    than a small render's arithmetic)."""
     x, w = np.polynomial.legendre.leggauss(k)
     return 0.5 * (x + 1.0), 0.5 * w
 

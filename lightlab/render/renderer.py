@@ -80,8 +80,13 @@ added to a cone, the absolute sphere margin (m), and the relative shortening of 
 float32's: 1e-5 (about 170 of its ulps) where float64's 1e-9 would round away."""
 
 TILE = (8, 8)
-"""Rows x columns of pixels traced at once: small tiles give narrow cones of rays, which cull
-triangles well, and bound memory."""
+"""Rows x columns of pixels traced at once in a scene with meshes: small tiles give narrow cones
+of rays, which cull triangles well, and bound memory."""
+
+RAYS_PER_PASS = 32768
+"""Rays traced at once in a scene without meshes (no culling to gain from small tiles): whole rows
+of pixels up to this many footprint nodes, so a small image is one vectorised pass and the fixed
+cost of a render is a few dozen numpy calls, not a few dozen per 8 x 8 tile."""
 
 EDGE_SUBPIXELS = 8
 """Cells per axis of a pixel holding a discontinuity (see :meth:`Renderer._refine`)."""
@@ -612,21 +617,33 @@ class Renderer:
         return L.reshape(*u.shape, 3), key.reshape(u.shape)
 
     def _refine(self, camera: Camera, img: np.ndarray, rough: np.ndarray, n: int) -> None:
-        """Integrate the rough pixels of img over their footprint, edges resolved exactly.
+        """Integrate the rough pixels of img over their footprint, edges resolved exactly
+        (:meth:`refine_pixels`); a pixel whose corner grid sees one surface keeps img's value."""
+        rr, cc = np.nonzero(rough)
+        value, uniform = self.refine_pixels(camera, rr, cc, n)
+        img[rr[~uniform], cc[~uniform]] = value[~uniform]
+
+    def refine_pixels(self, camera: Camera, rr: np.ndarray, cc: np.ndarray, n: int,
+                      bisections: int = EDGE_BISECTIONS) -> tuple[np.ndarray, np.ndarray]:
+        """Footprint integrals of pixels (rows rr, columns cc) with their edges resolved.
+
+        Returns the (P, 3) values and a (P,) mask of the pixels whose (n+1)^2 corner grid sees one
+        surface only (their value is then the grid's trapezoid rule, and a Gauss rule does better).
 
         Each pixel is cut into n x n cells and traced at the cells' corners (a pixel whose corners
         all see one surface keeps its Gauss value). A cell whose corners
         see one surface takes the mean of its corner radiances (trapezoid rule). A cell crossed
         by one discontinuity (two of its sides join corners that see different surfaces) has the
-        crossing points located by bisection along those sides (EDGE_BISECTIONS steps); the
+        crossing points located by bisection along those sides (``bisections`` steps); the
         straight segment between them splits the cell into two polygons whose areas weight the
         radiance at their centroids (exact where the radiance is linear over the polygon). For a
         straight edge this coverage is exact to 2^-steps; a curved one errs by its sagitta,
         (cell size)^2 / (8 radius). Any other mixed cell (a corner
         of a shape, three surfaces) is resampled by an EDGE_SUBSUBPIXELS^2 midpoint grid.
         """
-        rr, cc = np.nonzero(rough)
         W, H = camera.width, camera.height
+        values = np.zeros((rr.size, 3), dtype=self.dtype)
+        uniforms = np.zeros(rr.size, dtype=bool)
         dt = self.dtype
         g = (np.arange(n + 1) / n).astype(dt, copy=False)
         group = max(1, min(EDGE_GROUP, 65536 // ((n + 1) ** 2)))
@@ -649,7 +666,8 @@ class Renderer:
             split = mixed & (ncross == 2)
             other = mixed & ~split
             if split.any():
-                cell[split] = self._split_cells(camera, r, c, n, np.nonzero(split), K[split], Lk[split], cross[split])
+                cell[split] = self._split_cells(camera, r, c, n, np.nonzero(split), K[split], Lk[split], cross[split],
+                                                bisections)
             if other.any():
                 m = EDGE_SUBSUBPIXELS
                 p, j, i = np.nonzero(other)
@@ -660,12 +678,12 @@ class Renderer:
                 vv = (r[p][:, None] + (fj[:, None] + gv.ravel()[None, :]) / n) / H
                 Lm, _ = self._film_radiance(camera, uu, vv)
                 cell[p, j, i] = Lm.mean(axis=1)
-            value = cell.reshape(len(r), n * n, 3).mean(axis=1)
-            pr, pc = rr[i0:i0 + group], cc[i0:i0 + group]
-            img[pr[~uniform], pc[~uniform]] = value[~uniform]
+            values[i0:i0 + group] = cell.reshape(len(r), n * n, 3).mean(axis=1)
+            uniforms[i0:i0 + group] = uniform
+        return values, uniforms
 
     def _split_cells(self, camera: Camera, r: np.ndarray, c: np.ndarray, n: int, where: tuple,
-                     K: np.ndarray, Lk: np.ndarray, cross: np.ndarray) -> np.ndarray:
+                     K: np.ndarray, Lk: np.ndarray, cross: np.ndarray, bisections: int = EDGE_BISECTIONS) -> np.ndarray:
         """Values of cells split by one straight discontinuity (see :meth:`_refine`)."""
         p, j, i = where
         W, H = camera.width, camera.height
@@ -679,7 +697,7 @@ class Renderer:
         a = corners[side].copy()
         b = corners[(side + 1) % 4].copy()
         ka = K[cell_of, side]
-        for _ in range(EDGE_BISECTIONS):
+        for _ in range(bisections):
             mid = 0.5 * (a + b)
             uu = (c[p[cell_of]] + (i[cell_of] + mid[:, 0]) / n) / W
             vv = (r[p[cell_of]] + (j[cell_of] + mid[:, 1]) / n) / H
@@ -690,7 +708,7 @@ class Renderer:
         x = 0.5 * (a + b)  # crossing points, two per cell, in side order
         # a crossing within the bisection's resolution of a corner is that corner (an edge that runs
         # through a cell corner leaves no sliver)
-        eps = 2.0 ** (1 - EDGE_BISECTIONS)
+        eps = 2.0 ** (1 - bisections)
         x = np.where(x < eps, 0.0, np.where(x > 1.0 - eps, 1.0, x))
         x = x.reshape(-1, 2, 2)
         s = side.reshape(-1, 2)
@@ -768,10 +786,11 @@ class Renderer:
         kmin = np.zeros((camera.height, camera.width), dtype=np.int64)
         kmax = np.zeros_like(kmin)
         k2 = 0
-        for r0 in range(0, camera.height, TILE[0]):
-            rows = slice(r0, min(r0 + TILE[0], camera.height))
-            for c0 in range(0, camera.width, TILE[1]):
-                cols = slice(c0, min(c0 + TILE[1], camera.width))
+        tile_rows, tile_cols = self._tile(camera, spp)
+        for r0 in range(0, camera.height, tile_rows):
+            rows = slice(r0, min(r0 + tile_rows, camera.height))
+            for c0 in range(0, camera.width, tile_cols):
+                cols = slice(c0, min(c0 + tile_cols, camera.width))
                 img[rows, cols], kmin[rows, cols], kmax[rows, cols], k2 = self._render_tile(camera, spp, rows, cols)
             if progress:
                 progress(rows.stop, camera.height)
@@ -789,6 +808,14 @@ class Renderer:
                     rough |= (nmin != kmin) | (nmax != kmax)
             self._refine(camera, img, rough, edge_subpixels)
         return img, k2
+
+    def _tile(self, camera: Camera, spp: int | None) -> tuple[int, int]:
+        """Rows and columns of pixels traced at once: :data:`TILE` with meshes, else whole rows
+        up to :data:`RAYS_PER_PASS` footprint nodes."""
+        if any(isinstance(s, Mesh) for s in self.shapes):
+            return TILE
+        k = max(1, math.ceil(math.sqrt(camera.spp if spp is None else spp) - 1e-9))
+        return max(1, RAYS_PER_PASS // (camera.width * k * k)), camera.width
 
     def probes(self) -> list[ProbeResult]:
         """Irradiance E and outgoing radiance L at every probe of the scene."""
