@@ -47,7 +47,7 @@ from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 
-from lightlab.physics.arrays import float_dtype, float_dtype_of, float_max
+from lightlab.physics.arrays import dot_rows, float_dtype, float_dtype_of, float_max, max_abs_rows, norm_rows
 from lightlab.physics.brdfs.base import BRDF, as_colour
 from lightlab.physics.lights import AmbientLight
 
@@ -96,7 +96,7 @@ class Frame(NamedTuple):
         """
         v = np.asarray(v, dtype=self.n.dtype)
         return np.stack(
-            [np.sum(v * self.s, axis=-1), np.sum(v * self.t, axis=-1), np.sum(v * self.n, axis=-1)], axis=-1
+            [dot_rows(v, self.s), dot_rows(v, self.t), dot_rows(v, self.n)], axis=-1
         )
 
     def to_world(self, v: Any) -> np.ndarray:
@@ -163,11 +163,11 @@ def to_local(n: Any, v: Any, dtype: Any = np.float64) -> np.ndarray:
 def _normalise(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit normals (scaled first, no overflow/underflow) and a mask of zero normals."""
     low = float_dtype_of(n) == np.float32
-    s = np.max(np.abs(n), axis=-1)
+    s = max_abs_rows(n)
     zero = ~(s >= (N_MIN_FLOAT32 if low else N_MIN))
     safe = np.where(zero, 1.0, s)
     u = n / safe[..., None]
-    r = np.sqrt(np.sum(u * u, axis=-1))
+    r = norm_rows(u)
     unit = u / np.where(zero, 1.0, r)[..., None]
     return np.where(zero[..., None], np.array([0.0, 0.0, 1.0], dtype=n.dtype), unit), zero
 

@@ -78,7 +78,7 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
-from lightlab.physics.arrays import as_float_array, float_dtype, float_dtype_of, float_max
+from lightlab.physics.arrays import as_float_array, dot_rows, float_dtype, float_dtype_of, float_max, max_abs_rows, norm_rows
 from lightlab.physics.brdfs.base import as_colour, pow_cosine
 
 __all__ = [
@@ -158,11 +158,11 @@ def _towards(position: tuple[float, float, float], x: np.ndarray) -> tuple[np.nd
     position itself the direction is ``(0, 0, 1)`` and the distance 0.
     """
     delta = np.asarray(position, dtype=x.dtype) - x
-    s = np.max(np.abs(delta), axis=-1)
+    s = max_abs_rows(delta)
     at_light = s == 0.0
     safe_s = np.where(at_light, 1.0, s)
     u = delta / safe_s[..., None]
-    r = np.sqrt(np.sum(u * u, axis=-1))  # in [1, sqrt(3)] away from the light
+    r = norm_rows(u)  # in [1, sqrt(3)] away from the light
     wi = np.where(at_light[..., None], np.asarray(_WI_AT_LIGHT, dtype=x.dtype), u / np.where(at_light, 1.0, r)[..., None])
     with np.errstate(over="ignore"):
         d = np.where(at_light, 0.0, s * r)
@@ -330,7 +330,7 @@ class Light:
         dt = float_dtype(dtype)
         ill = self.illuminate(x) if dt == np.float64 else self.illuminate(x, dtype=dt)
         n = np.asarray(n, dtype=dt)
-        cos = np.maximum(np.sum(n * ill.wi, axis=-1), 0.0)
+        cos = np.maximum(dot_rows(n, ill.wi), 0.0)
         return ill.E_perp * cos[..., None]
 
 
@@ -590,7 +590,7 @@ class CosineProfile(SpotProfile):
         """
         d = _typed(d)
         diff = d - np.asarray(axis, dtype=d.dtype)
-        return self._from_one_minus_cos(0.5 * np.sum(diff * diff, axis=-1))
+        return self._from_one_minus_cos(0.5 * dot_rows(diff, diff))
 
     def solid_angle(self) -> float:
         """``2 pi / (m + 1)`` sr.
@@ -697,8 +697,8 @@ class MitsubaProfile(SpotProfile):
         """
         d = _typed(d)
         axis = np.asarray(axis, dtype=d.dtype)
-        sin = np.linalg.norm(np.cross(d, axis), axis=-1)
-        cos = np.sum(d * axis, axis=-1)
+        sin = norm_rows(np.cross(d, axis))
+        cos = dot_rows(d, axis)
         return self.factor_at_angle(np.arctan2(sin, cos))
 
     def solid_angle(self) -> float:

@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from lightlab.physics.arrays import float_dtype
+from lightlab.physics.arrays import float_dtype, norm_rows
 from lightlab.scene.schema import Camera
 
 __all__ = ["footprint_rule", "primary_rays", "pixel_directions", "subpixel_rays"]
@@ -72,7 +72,7 @@ def pixel_directions(camera: Camera, u: np.ndarray, v: np.ndarray, dtype=np.floa
     x = (2.0 * u - 1.0) * tan_half
     y = (1.0 - 2.0 * v) * tan_half * aspect
     d = x[..., None] * right + y[..., None] * up + forward
-    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+    return d / norm_rows(d)[..., None]
 
 
 def primary_rays(camera: Camera, spp: int | None = None, rows: slice | None = None,

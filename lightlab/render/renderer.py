@@ -52,13 +52,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lightlab.physics.arrays import as_float_array, float_dtype, float_max
+from lightlab.physics.arrays import as_float_array, dot_rows, float_dtype, float_max, norm_rows
 from lightlab.physics.brdfs.lambert import Lambert
 from lightlab.physics.brdfs.user import UserBRDF
 from lightlab.physics.illumination import phong_illumination, shading_frame
 from lightlab.physics.radiometry import irradiance_disk, irradiance_polygon, irradiance_sphere
 from lightlab.render import intersect as ix
 from lightlab.render.camera import pixel_directions, primary_rays, subpixel_rays
+from lightlab.render.tolerance import render_to_tolerance
 from lightlab.scene.schema import AreaLight, Camera, Disk, Mesh, Rectangle, Scene, Sphere, orthonormal_basis
 
 __all__ = ["Renderer", "Image", "ProbeResult", "render", "probe", "RAY_EPSILON", "RAY_EPSILON_FLOAT32"]
@@ -128,6 +129,12 @@ class Image:
         a nonzero scene value lies beyond its range (taken as that largest float, or below its
         smallest subnormal and so 0). Never a silent Inf or 0. Always False in float64, where every
         valid scene value fits and radiance beyond 1.8e308 is capped as in the physics core.
+    error
+        Rendered to a tolerance (:func:`lightlab.render.tolerance.render_to_tolerance`): (H, W, 3)
+        the a-posteriori error estimate of each pixel and channel (W/m^2/sr); else None.
+    tolerance
+        Rendered to a tolerance: its figures (``tolerance``, ``estimated_error``, ``met``,
+        ``nodes``, ``nodes_per_pixel``, ``edge_pixels``, ``max_order``, ``passes``, ...); else None.
     """
 
     camera: str
@@ -136,6 +143,13 @@ class Image:
     seconds: float
     dtype: str = "float64"
     overflow: bool = False
+    error: np.ndarray | None = None
+    tolerance: dict | None = None
+
+    @property
+    def estimated_error(self) -> float | None:
+        """The image's estimated relative L2 error (rendered to a tolerance), else None."""
+        return None if self.tolerance is None else self.tolerance["estimated_error"]
 
 
 @dataclass(frozen=True)
@@ -184,7 +198,7 @@ class _Hits:
 
 
 def _norm(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / norm_rows(v)[..., None]
 
 
 class Renderer:
@@ -328,7 +342,7 @@ class Renderer:
         half = math.acos(min(1.0, cos_max))
         c, r = self._triangle_spheres(k)
         to = c - o[0]
-        dist = np.linalg.norm(to, axis=-1)
+        dist = norm_rows(to)
         inside = dist <= r
         floor = 1e-300 if self.wide else float(np.finfo(self.dtype).tiny)
         ang = np.arccos(np.clip((to @ axis) / np.maximum(dist, floor), -1.0, 1.0))
@@ -345,14 +359,14 @@ class Renderer:
         """
         if not self.any_occluder:
             return np.ones(p.shape[0], dtype=self.dtype)
-        scale = self.ray_epsilon * (1.0 + np.linalg.norm(p, axis=-1))
-        side = np.sign(np.sum(n_geo * wi, axis=-1))
+        scale = self.ray_epsilon * (1.0 + norm_rows(p))
+        side = np.sign(dot_rows(n_geo, wi))
         o = p + (side * scale)[:, None] * n_geo
         shorten = 1.0 - self.margins[3]
         if source is not None and p.shape[0] > 1:
             source = np.asarray(source, dtype=self.dtype)
             to = o - source
-            seg = np.linalg.norm(to, axis=-1)
+            seg = norm_rows(to)
             back = to / np.maximum(seg, 1e-300 if self.wide else float(np.finfo(self.dtype).tiny))[:, None]
             hits = self.intersect(np.broadcast_to(source, o.shape).copy(), back, t_min=0.0)
             return (hits.t >= seg * shorten - scale).astype(self.dtype)
@@ -477,7 +491,7 @@ class Renderer:
         dt = self.dtype
         if lambertian and not self.any_occluder:
             E = self._area_closed_form(light, p, n_shade)
-            facing = np.sum(n_shade * wo, axis=-1) > 0
+            facing = dot_rows(n_shade, wo) > 0
             return np.where(facing[:, None], as_float_array(shape.bsdf.kd, dt) / math.pi * E, 0.0)
         y, ny, wt = self._area_nodes(light)
         emitter = next(i for i, s in enumerate(self.shapes) if s.name == light.shape)
@@ -488,11 +502,11 @@ class Renderer:
         Le = as_float_array(light.radiance, dt)
         for j in range(y.shape[0]):
             dvec = y[j] - p
-            r2 = np.sum(dvec * dvec, axis=-1)
+            r2 = dot_rows(dvec, dvec)
             r = np.sqrt(r2)
             wi = dvec / r[:, None]
-            cos_e = -np.sum(wi * ny[j], axis=-1)
-            cos_r = np.sum(wi * n_shade, axis=-1)
+            cos_e = -dot_rows(wi, ny[j])
+            cos_r = dot_rows(wi, n_shade)
             g = np.where((cos_e > 0) & (cos_r > 0), cos_e * cos_r / r2, 0.0) * wt[j]
             if self.any_occluder:
                 # float32: the lifted origin reaches the emitter's plane up to lift / cos_e early,
@@ -520,7 +534,7 @@ class Renderer:
             if sel.size == 0:
                 continue
             p, n_geo, w = hits.p[sel], hits.n_geo[sel], wo[sel]
-            front = np.sum(n_geo * w, axis=-1) > 0
+            front = dot_rows(n_geo, w) > 0
             if isinstance(s, Mesh) and s.shading == "gouraud":
                 Lv = self._gouraud_vertices(s, camera)
                 f = s.mesh.faces[hits.tri[sel]]
@@ -646,7 +660,10 @@ class Renderer:
         uniforms = np.zeros(rr.size, dtype=bool)
         dt = self.dtype
         g = (np.arange(n + 1) / n).astype(dt, copy=False)
-        group = max(1, min(EDGE_GROUP, 65536 // ((n + 1) ** 2)))
+        # meshes: a few neighbouring pixels at a time (narrow cones cull triangles); else as many
+        # as keep a pass near RAYS_PER_PASS corner rays, so the bisections are few large passes
+        per_group = EDGE_GROUP if any(isinstance(s, Mesh) for s in self.shapes) else RAYS_PER_PASS
+        group = max(1, min(per_group, 65536 // ((n + 1) ** 2)))
         for i0 in range(0, rr.size, group):
             r = rr[i0:i0 + group].astype(dt)
             c = cc[i0:i0 + group].astype(dt)
@@ -712,24 +729,7 @@ class Renderer:
         x = np.where(x < eps, 0.0, np.where(x > 1.0 - eps, 1.0, x))
         x = x.reshape(-1, 2, 2)
         s = side.reshape(-1, 2)
-        nq = K.shape[0]
-        area_a = np.empty(nq, dtype=dt)
-        cen = np.empty((nq, 2, 2), dtype=dt)  # centroid of polygon a and b, cell-local
-        on_a = np.empty((nq, 4), dtype=bool)
-        for q in range(nq):
-            poly_a, poly_b = [], []
-            current = poly_a
-            for k in range(4):
-                current.append(corners[k])
-                if k == s[q, 0] or k == s[q, 1]:
-                    pt = x[q, 0] if k == s[q, 0] else x[q, 1]
-                    current.append(pt)
-                    current = poly_b if current is poly_a else poly_a
-                    current.append(pt)
-            area_a[q], cen[q, 0] = _area_centroid(np.asarray(poly_a))
-            _, cen[q, 1] = _area_centroid(np.asarray(poly_b))
-            # corners 0..s0 and s1+1..3 are on polygon a's side, the others on b's
-            on_a[q] = [k <= s[q, 0] or k > s[q, 1] for k in range(4)]
+        area_a, cen, on_a = _split_polygons(x, s, dt)
         # each polygon's radiance at its centroid (exact for radiance linear over it), unless the
         # centroid sees another surface (a curved edge): then the mean of the polygon's corners
         cu = (c[p][:, None] + (i[:, None] + cen[..., 0]) / n) / W
@@ -744,8 +744,16 @@ class Renderer:
         out = area_a[:, None] * La + (1.0 - area_a)[:, None] * Lb
         return out
 
+    def film_radiance(self, camera: Camera, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Radiance (..., 3) and surface keys (...) through film points u, v in [0, 1] (any shape):
+        the key changes across every discontinuity the renderer knows (shape, flat face, shadow of
+        a delta light)."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            return self._film_radiance(camera, u, v)
+
     def render(self, camera: Camera | None = None, spp: int | None = None,
-               progress: Progress | None = None, edge_subpixels: int = EDGE_SUBPIXELS) -> Image:
+               progress: Progress | None = None, edge_subpixels: int = EDGE_SUBPIXELS,
+               tolerance: float | None = None) -> Image:
         """Render one camera's radiance image.
 
         Each pixel is the average radiance over its footprint: a ``k x k`` Gauss-Legendre rule
@@ -764,20 +772,32 @@ class Renderer:
             Called as ``progress(rows_done, rows_total)``.
         edge_subpixels
             Sub-pixels per axis for discontinuous pixels; 0 turns the refinement off.
+        tolerance
+            Instead of ``spp``: render until the image's estimated relative L2 error is at most
+            this (:func:`lightlab.render.tolerance.render_to_tolerance`); the image then carries
+            the per-pixel ``error`` estimate and the ``tolerance`` figures, and ``progress`` is
+            called as ``progress(pixels_within_their_share, pixels)``.
         """
         if camera is None:
             if not self.scene.cameras:
                 raise ValueError(f"scene {self.scene.name!r} has no camera")
             camera = self.scene.cameras[0]
         start = time.perf_counter()
+        error = stats = None
         # sums of values near the largest float overflow to inf: silenced here, capped below
         with np.errstate(over="ignore", invalid="ignore"):
-            img, k2 = self._render_image(camera, spp, progress, edge_subpixels)
+            if tolerance is None:
+                img, k2 = self._render_image(camera, spp, progress, edge_subpixels)
+            else:
+                self._saturated = False
+                img, error, stats = render_to_tolerance(self, camera, tolerance, progress)
+                k2 = round(stats["nodes_per_pixel"])
         # a radiance beyond the precision's range (an inf from a sum of saturated values, or their
         # difference) is capped at its largest float and flagged: never inf or NaN
         img = np.minimum(np.where(np.isnan(img), self._big, img), self._big).astype(self.dtype, copy=False)
         overflow = self.inputs_out_of_range or self._saturated or bool(np.any(img >= self._big))
-        return Image(camera.name, img, int(k2 or 0), time.perf_counter() - start, self.dtype.name, overflow)
+        return Image(camera.name, img, int(k2 or 0), time.perf_counter() - start, self.dtype.name, overflow,
+                     error, stats)
 
     def _render_image(self, camera: Camera, spp: int | None, progress: Progress | None,
                       edge_subpixels: int) -> tuple[np.ndarray, int]:
@@ -888,17 +908,49 @@ def _out_of_range(scene: Scene, dtype: np.dtype) -> bool:
     return any(bad(part) for part in (scene.lights, scene.shapes, scene.fog, scene.clamp, scene.cameras))
 
 
-def _area_centroid(poly: np.ndarray) -> tuple[float, np.ndarray]:
-    """Area and centroid of a simple polygon (shoelace formula); a degenerate one: its vertex mean."""
-    x, y = poly[:, 0], poly[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    cross = x * yn - xn * y
-    a = 0.5 * float(cross.sum())
-    if abs(a) < 1e-15:
-        return 0.0, poly.mean(axis=0)
-    cx = float(((x + xn) * cross).sum()) / (6 * a)
-    cy = float(((y + yn) * cross).sum()) / (6 * a)
-    return abs(a), np.array([cx, cy])
+def _polygon_indices(s0: int, s1: int) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """Vertices of the two parts of a unit cell cut across sides s0 < s1, as indices into
+    (corner 0, 1, 2, 3, crossing on s0, crossing on s1), padded to 6 by repeating the last one
+    (a repeated vertex adds nothing to the shoelace sums): part a holds corner 0."""
+    a = tuple(range(s0 + 1)) + (4, 5) + tuple(range(s1 + 1, 4))
+    b = (4,) + tuple(range(s0 + 1, s1 + 1)) + (5,)
+    return a + (a[-1],) * (6 - len(a)), b + (b[-1],) * (6 - len(b))
+
+
+_POLYGONS = {(s0, s1): _polygon_indices(s0, s1) for s0 in range(4) for s1 in range(s0 + 1, 4)}
+
+
+def _split_polygons(x: np.ndarray, s: np.ndarray, dt: np.dtype) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Area of part a, the centroids of parts a and b (cell-local) and which corners lie on a's
+    side, for Q cells cut by the segment between crossings x (Q, 2, 2) on sides s (Q, 2).
+
+    The shoelace formulas over every cell at once; a part of zero area (an edge along a side) has
+    the cell's centre as its centroid (its weight is 0)."""
+    q = s.shape[0]
+    corners = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]], dtype=dt)
+    pts = np.concatenate([np.broadcast_to(corners, (q, 4, 2)), x], axis=1)  # (Q, 6, 2)
+    ia = np.empty((q, 6), dtype=np.int64)
+    ib = np.empty((q, 6), dtype=np.int64)
+    for (s0, s1), (a, b) in _POLYGONS.items():
+        m = (s[:, 0] == s0) & (s[:, 1] == s1)
+        ia[m], ib[m] = a, b
+    area_a = np.empty(q, dtype=dt)
+    cen = np.empty((q, 2, 2), dtype=dt)
+    for part, idx in enumerate((ia, ib)):
+        v = np.take_along_axis(pts, idx[:, :, None], axis=1)
+        vx, vy = v[..., 0], v[..., 1]
+        nx, ny = np.roll(vx, -1, axis=1), np.roll(vy, -1, axis=1)
+        crossp = vx * ny - nx * vy
+        area = 0.5 * crossp.sum(axis=1)
+        flat = np.abs(area) < 1e-15
+        safe = np.where(flat, 1.0, 6.0 * area)
+        cen[:, part, 0] = np.where(flat, 0.5, ((vx + nx) * crossp).sum(axis=1) / safe)
+        cen[:, part, 1] = np.where(flat, 0.5, ((vy + ny) * crossp).sum(axis=1) / safe)
+        if part == 0:
+            area_a = np.where(flat, 0.0, np.abs(area)).astype(dt, copy=False)
+    k = np.arange(4)
+    on_a = (k[None, :] <= s[:, :1]) | (k[None, :] > s[:, 1:])
+    return area_a, cen, on_a
 
 
 def _source(light) -> np.ndarray | None:

@@ -16,6 +16,8 @@ Lights, fog and BRDFs are the physics core's own types (:mod:`lightlab.physics.l
 
 from __future__ import annotations
 
+import functools
+
 import math
 import dataclasses
 from dataclasses import dataclass, field
@@ -100,13 +102,18 @@ class Camera:
     name: str = "camera"
 
     def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(right, up, forward) unit vectors of the image plane, world space."""
-        forward = np.subtract(self.target, self.origin)
-        forward = forward / np.linalg.norm(forward)
-        right = np.cross(forward, self.up)
-        right = right / np.linalg.norm(right)
-        up = np.cross(right, forward)
-        return right, up, forward
+        """(right, up, forward) unit vectors of the image plane, world space (computed once per
+        camera placement; copies, so a caller may change them)."""
+        return tuple(a.copy() for a in _camera_frame(tuple(self.origin), tuple(self.target), tuple(self.up)))
+
+
+@functools.lru_cache(maxsize=256)
+def _camera_frame(origin: tuple, target: tuple, up: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    forward = np.subtract(target, origin)
+    forward = forward / np.linalg.norm(forward)
+    right = np.cross(forward, up)
+    right = right / np.linalg.norm(right)
+    return right, np.cross(right, forward), forward
 
 
 @dataclass(frozen=True)
