@@ -9,12 +9,41 @@ from pathlib import Path
 from lightlab.cli.options import SCENE_HELP, dtype_name, mitsuba_options, mitsuba_setup, positive_int
 from lightlab.errors import LightlabError
 
+FLOAT32_TOLERANCE = 1e-5
+"""The smallest ``--tolerance`` with ``--dtype float32`` (about 80 of its ulps: the Gauss orders'
+differences are noise below that)."""
+
+TOLERANCE_RANGE = (1e-12, 0.5)
+"""``--tolerance`` accepted: as :data:`lightlab.render.tolerance.TOLERANCE_RANGE` (not imported
+here: the command modules import only the standard library at module level)."""
+
+
+def tolerance_value(text: str) -> float:
+    """argparse type of ``--tolerance``: a number in :data:`TOLERANCE_RANGE`.
+
+    Examples
+    --------
+    >>> tolerance_value("1e-5")
+    1e-05
+    """
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number such as 1e-5, got {text!r}") from None
+    lo, hi = TOLERANCE_RANGE
+    if not lo <= value <= hi:  # NaN fails too
+        raise argparse.ArgumentTypeError(f"must lie in [{lo:g}, {hi:g}] (a relative L2 error), got {text}")
+    return value
+
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser("render", help="render a scene's cameras to EXR (and a PNG preview)")
     p.add_argument("scene", help=SCENE_HELP)
     p.add_argument("--out", help="output .exr (default: SCENE.exr here; -CAMERA is appended per camera when there are several)")
     p.add_argument("--spp", type=positive_int, help="pixel-footprint samples (default: the camera's)")
+    p.add_argument("--tolerance", type=tolerance_value, metavar="TAU",
+                   help="instead of --spp: render until the image's estimated relative L2 error is at most TAU "
+                   "(e.g. 1e-5); the EXR gets the per-pixel error estimate as the layer 'error'")
     p.add_argument("--camera", help="render only the camera of this name")
     p.add_argument("--renderer", choices=("lightlab", "mitsuba"), default="lightlab", help="which renderer")
     p.add_argument("--dtype", type=dtype_name, metavar="float64|float32",
@@ -40,6 +69,18 @@ def run(args: argparse.Namespace) -> int:
             names = ", ".join(c.name for c in scene.cameras)
             raise LightlabError(f"--camera {args.camera}: no such camera in {scene.name} (cameras: {names})")
     paths = _output_paths(scene, cameras, args.out)
+    if args.tolerance is not None:
+        if args.spp is not None:
+            raise LightlabError("--tolerance and --spp: give one (the tolerance chooses the work per pixel)")
+        if args.renderer == "mitsuba":
+            raise LightlabError("--tolerance: only for --renderer lightlab (Mitsuba's error is a variance: "
+                                "choose --spp)")
+        if scene.is_spectral:
+            raise LightlabError(f"--tolerance: {scene.name} is a spectral scene, rendered at its camera's spp per "
+                                "wavelength; rendering to a tolerance is for RGB scenes")
+        if (args.dtype or "float64") == "float32" and args.tolerance < FLOAT32_TOLERANCE:
+            raise LightlabError(f"--tolerance {args.tolerance:g}: below float32's resolution for an image "
+                                f"(at least {FLOAT32_TOLERANCE:g} with --dtype float32)")
     if args.renderer == "mitsuba":
         if args.dtype is not None:
             raise LightlabError("--dtype: only for --renderer lightlab (Mitsuba's rgb variants compute in float32)")
@@ -49,15 +90,33 @@ def run(args: argparse.Namespace) -> int:
     renderer = Renderer(scene, dtype=args.dtype or "float64")
     images = []
     for camera in cameras:
-        with progress_bar(f"{scene.name} [{camera.name}]", camera.height) as update:
-            images.append(renderer.render(camera, args.spp, progress=update))
+        if args.tolerance is None:
+            with progress_bar(f"{scene.name} [{camera.name}]", camera.height) as update:
+                images.append(renderer.render(camera, args.spp, progress=update))
+        else:  # the bar counts the pixels within their share of the error budget
+            with progress_bar(f"{scene.name} [{camera.name}] pixels within tolerance", camera.width * camera.height) as update:
+                images.append(renderer.render(camera, progress=update, tolerance=args.tolerance))
     _make_folder(paths)
     for camera, image, path in zip(cameras, images, paths):
-        meta = image_metadata(scene, camera.name, "lightlab", image.spp, image.seconds, dtype=image.dtype)
+        extra = {} if image.tolerance is None else {
+            "tolerance": image.tolerance["tolerance"], "estimated_error": image.tolerance["estimated_error"],
+            "nodes_per_pixel": image.tolerance["nodes_per_pixel"]}
+        meta = image_metadata(scene, camera.name, "lightlab", image.spp, image.seconds, dtype=image.dtype, **extra)
         _warn_beyond_exr(path, image.radiance)
-        exr, png = write_image(path, image.radiance, meta)
-        print(f"{exr}  ({camera.width}x{camera.height}, {image.spp} footprint nodes/pixel, "
-              f"{'' if image.dtype == 'float64' else image.dtype + ', '}{image.seconds:.2f} s; preview {png})")
+        exr, png = write_image(path, image.radiance, meta, error=image.error)
+        if image.tolerance is None:
+            print(f"{exr}  ({camera.width}x{camera.height}, {image.spp} footprint nodes/pixel, "
+                  f"{'' if image.dtype == 'float64' else image.dtype + ', '}{image.seconds:.2f} s; preview {png})")
+        else:
+            t = image.tolerance
+            print(f"{exr}  ({camera.width}x{camera.height}, estimated relative L2 error {t['estimated_error']:.2e} "
+                  f"{'<=' if t['met'] else '>'} tolerance {t['tolerance']:.0e}, {t['nodes_per_pixel']:.1f} "
+                  f"nodes/pixel, {t['edge_pixels']} edge pixels, {'' if image.dtype == 'float64' else image.dtype + ', '}"
+                  f"{image.seconds:.2f} s; error estimate in layer 'error'; preview {png})")
+            if not t["met"]:
+                print(f"lightlab: warning: {exr}: the tolerance {t['tolerance']:.0e} was not reached (estimate "
+                      f"{t['estimated_error']:.2e}): the pixels left above their share are at the highest Gauss "
+                      f"order ({t['max_order']}) or edge grid ({t['max_edge_cells']} cells per axis)", file=sys.stderr)
         if image.overflow:
             print(f"lightlab: warning: {exr}: some radiance lies beyond {image.dtype}'s range (capped at its largest "
                   "float), or a scene value was clipped or flushed to 0 in it", file=sys.stderr)

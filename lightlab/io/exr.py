@@ -6,8 +6,9 @@ Linear RGB images as single-part scanline OpenEXR files with 32-bit float channe
 compression, lossless), plus a flat dictionary of metadata stored as header attributes. This is the
 only module that imports OpenEXR (lazily, on first use).
 
-- :func:`write_exr`
-- :func:`read_exr`
+- :func:`write_exr` (optionally with layers beside the radiance: ``error.R``, ``error.G``,
+  ``error.B`` for a render to a tolerance)
+- :func:`read_exr`, :func:`read_exr_layer`
 
 Metadata encoding: every metadata value is stored as a *string* attribute under its own key (so
 any EXR viewer shows it), and one extra string attribute, :data:`METADATA_TYPES_KEY`, records a
@@ -96,7 +97,8 @@ def beyond_float32(values: Any) -> int:
     return int(np.count_nonzero(np.isfinite(x) & (np.abs(x) > float(np.finfo(np.float32).max))))
 
 
-def write_exr(path: str | os.PathLike, rgb, metadata: dict[str, str | float | int] | None = None) -> Path:
+def write_exr(path: str | os.PathLike, rgb, metadata: dict[str, str | float | int] | None = None,
+              layers: dict[str, Any] | None = None) -> Path:
     """Write a linear RGB image as a float32 OpenEXR file, atomically.
 
     Parameters
@@ -114,6 +116,10 @@ def write_exr(path: str | os.PathLike, rgb, metadata: dict[str, str | float | in
         values are ``str``, ``int`` or ``float`` (numpy integers and floats are converted to
         these; ``bool`` is refused as ambiguous); they are stored as strings (see the module
         docstring) and :func:`read_exr` gives back the same values and types.
+    layers
+        Further (H, W, 3) images stored beside the radiance as EXR layers: ``{"error": e}`` writes
+        the channels ``error.R``, ``error.G``, ``error.B`` (float32, cast like ``rgb``), which
+        :func:`read_exr_layer` reads back.
 
     Returns
     -------
@@ -142,27 +148,71 @@ def write_exr(path: str | os.PathLike, rgb, metadata: dict[str, str | float | in
     import OpenEXR
 
     path = Path(path)
-    pixels = np.asarray(rgb)
-    if pixels.ndim != 3 or pixels.shape[2] != 3 or pixels.shape[0] < 1 or pixels.shape[1] < 1:
-        raise ValueError(f"write_exr: rgb must have shape (H, W, 3) with H, W >= 1, got {pixels.shape}")
-    if not np.issubdtype(pixels.dtype, np.number) or np.iscomplexobj(pixels):
-        raise TypeError(f"write_exr: rgb must be a real numeric array, got dtype {pixels.dtype}")
-    big = float(np.finfo(np.float32).max)
-    if pixels.dtype != np.float32:
-        # finite values beyond float32's range are stored as +-3.4e38, not turned into inf by the cast
-        with np.errstate(invalid="ignore"):
-            pixels = np.where(np.isfinite(pixels), np.clip(pixels, -big, big), pixels)
-    pixels = np.ascontiguousarray(pixels, dtype=np.float32)
+    pixels = _float32_image(rgb, "rgb")
+    channels: dict[str, np.ndarray] = {"RGB": pixels}
+    for name, image in (layers or {}).items():
+        if not name or "." in name or name == "RGB":
+            raise ValueError(f"write_exr: layer name {name!r}: expected a non-empty name without '.'")
+        layer = _float32_image(image, f"layer {name!r}")
+        if layer.shape != pixels.shape:
+            raise ValueError(f"write_exr: layer {name!r} has shape {layer.shape}, the image {pixels.shape}")
+        for i, c in enumerate("RGB"):
+            channels[f"{name}.{c}"] = np.ascontiguousarray(layer[..., i])
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     header.update(_encode_metadata(metadata))
 
     def write(tmp: str) -> None:
-        OpenEXR.File(header, {"RGB": pixels}).write(tmp)
+        OpenEXR.File(header, channels).write(tmp)
 
     try:
         return replace_atomically(path, write)
     except (OSError, RuntimeError) as exc:
         raise LightlabError(f"{path}: cannot write the EXR file: {exc}") from exc
+
+
+def _float32_image(values: Any, what: str) -> np.ndarray:
+    """An (H, W, 3) real array as contiguous float32; finite values beyond float32's range are
+    stored as +-3.4e38, not turned into inf by the cast."""
+    pixels = np.asarray(values)
+    if pixels.ndim != 3 or pixels.shape[2] != 3 or pixels.shape[0] < 1 or pixels.shape[1] < 1:
+        raise ValueError(f"write_exr: {what} must have shape (H, W, 3) with H, W >= 1, got {pixels.shape}")
+    if not np.issubdtype(pixels.dtype, np.number) or np.iscomplexobj(pixels):
+        raise TypeError(f"write_exr: {what} must be a real numeric array, got dtype {pixels.dtype}")
+    big = float(np.finfo(np.float32).max)
+    if pixels.dtype != np.float32:
+        with np.errstate(invalid="ignore"):
+            pixels = np.where(np.isfinite(pixels), np.clip(pixels, -big, big), pixels)
+    return np.ascontiguousarray(pixels, dtype=np.float32)
+
+
+def read_exr_layer(path: str | os.PathLike, name: str) -> np.ndarray | None:
+    """The (H, W, 3) float32 layer ``name`` (channels ``name.R``, ``name.G``, ``name.B``) of an
+    OpenEXR file written by :func:`write_exr`, or None when the file has no such layer.
+
+    Raises
+    ------
+    LightlabError
+        The file cannot be read or is not an OpenEXR file (as :func:`read_exr`).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, numpy as np
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> p = pathlib.Path(tmp.name) / "img.exr"
+    >>> _ = write_exr(p, np.ones((2, 2, 3)), layers={"error": np.full((2, 2, 3), 1e-6)})
+    >>> read_exr_layer(p, "error")[0, 0].tolist() == [float(np.float32(1e-6))] * 3, read_exr_layer(p, "other")
+    (True, None)
+    >>> tmp.cleanup()
+    """
+    read_exr(path)  # the same checks and messages for a missing or broken file
+    import OpenEXR
+
+    with OpenEXR.File(str(path), separate_channels=True) as exr:
+        channels = exr.channels()
+        names = [f"{name}.{c}" for c in "RGB"]
+        if not all(n in channels for n in names):
+            return None
+        return np.stack([np.asarray(channels[n].pixels, dtype=np.float32) for n in names], axis=-1)
 
 
 def _decode_metadata(header: dict) -> dict[str, str | float | int]:

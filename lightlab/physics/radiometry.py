@@ -451,7 +451,6 @@ def _disk_solid_angle_rings(L: np.ndarray, r0: np.ndarray) -> np.ndarray:
     E_m = _ellipe_agm(m, one_minus_m)
     ring = 4.0 * L * E_m / (a_minus_b * np.sqrt(a_plus_b))
     return _GL_WEIGHTS @ (s * ring)
-    return np.where(valid, np.clip(omega, 0.0, 2.0 * _PI), 0.0)
 
 
 def solid_angle_polygon(p: Any, vertices: Any) -> np.ndarray:

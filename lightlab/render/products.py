@@ -48,8 +48,10 @@ def image_metadata(scene: Scene, camera: str, renderer: str, spp: int, seconds: 
     return meta
 
 
-def write_image(path: str | Path, radiance: np.ndarray, metadata: dict) -> tuple[Path, Path]:
-    """Write ``path`` (.exr) and its preview beside it (.png); both atomically.
+def write_image(path: str | Path, radiance: np.ndarray, metadata: dict,
+                error: np.ndarray | None = None) -> tuple[Path, Path]:
+    """Write ``path`` (.exr) and its preview beside it (.png); both atomically. ``error`` (a render
+    to a tolerance's per-pixel estimate, W/(m^2 sr)) goes into the EXR as the layer ``error``.
 
     The preview's tone mapping: exposure chosen so the 99th luminance percentile maps to display
     white (:func:`lightlab.io.png.auto_exposure`), clip, sRGB transfer curve, 8 bit. The EXR holds
@@ -61,7 +63,7 @@ def write_image(path: str | Path, radiance: np.ndarray, metadata: dict) -> tuple
         The two paths written.
     """
     path = Path(path)
-    exr = write_exr(path, radiance, metadata)
+    exr = write_exr(path, radiance, metadata, layers=None if error is None else {"error": error})
     png = preview_png(path.with_suffix(".png"), radiance, auto_exposure(radiance))
     return exr, png
 

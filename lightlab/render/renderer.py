@@ -594,7 +594,28 @@ class Renderer:
             L = self.scene.fog.apply(L, hits.t)
         if not self.wide and not self._saturated and bool(np.any(L >= self._big)):
             self._saturated = True  # a node at the largest float: its pixel's true value is beyond it
+        if self.lit_keys:
+            bits |= self._unlit_bits(hits)
         return L, self._surface_key(hits) ^ (bits * 1000003)
+
+    lit_keys = False
+    """When True, the surface keys also change where a delta light stops lighting the surface
+    (its terminator, n.wi = 0 on the geometric normal, or the edge of a spot light's cone): kinks
+    of the radiance, which a render to a tolerance resolves like edges
+    (:mod:`lightlab.render.tolerance` sets it for the duration of its render)."""
+
+    def _unlit_bits(self, hits: _Hits) -> np.ndarray:
+        """Bit 31 + k set where delta light k delivers nothing to the hit point (see :attr:`lit_keys`)."""
+        bits = np.zeros(hits.p.shape[0], dtype=np.int64)
+        hit = np.nonzero(hits.shape >= 0)[0]
+        if hit.size == 0:
+            return bits
+        p, n = hits.p[hit], hits.n_geo[hit]
+        for k, light in enumerate(self.delta_lights):
+            ill = self._illuminate(light, p)
+            lit = np.any(ill.E_perp > 0, axis=-1) & (dot_rows(n, ill.wi) > 0)
+            bits[hit] |= (~lit).astype(np.int64) << (31 + min(k, 31))
+        return bits
 
     def _render_tile(self, camera: Camera, spp: int | None, rows: slice, cols: slice
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
@@ -621,6 +642,8 @@ class Renderer:
                 # as in shading: the lit side of a one-sided surface only
                 vis = self.visible(p, hits.n_geo[hit], ill.wi, ill.distance, _source(light))
                 bits[hit] |= (vis < 0.5).astype(np.int64) << min(k, 62)
+        if self.lit_keys:
+            bits |= self._unlit_bits(hits)
         return (self._surface_key(hits) ^ (bits * 1000003)).reshape(u.shape)
 
     def _film_radiance(self, camera: Camera, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -638,8 +661,11 @@ class Renderer:
         img[rr[~uniform], cc[~uniform]] = value[~uniform]
 
     def refine_pixels(self, camera: Camera, rr: np.ndarray, cc: np.ndarray, n: int,
-                      bisections: int = EDGE_BISECTIONS) -> tuple[np.ndarray, np.ndarray]:
+                      bisections: int = EDGE_BISECTIONS, size: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Footprint integrals of pixels (rows rr, columns cc) with their edges resolved.
+
+        With ``size`` (P,), the squares of that side (in pixels) whose top-left corners are at
+        film-pixel coordinates (rr, cc), any fractions: the cells of a pixel's adaptive subdivision.
 
         Returns the (P, 3) values and a (P,) mask of the pixels whose (n+1)^2 corner grid sees one
         surface only (their value is then the grid's trapezoid rule, and a Gauss rule does better).
@@ -664,12 +690,14 @@ class Renderer:
         # as keep a pass near RAYS_PER_PASS corner rays, so the bisections are few large passes
         per_group = EDGE_GROUP if any(isinstance(s, Mesh) for s in self.shapes) else RAYS_PER_PASS
         group = max(1, min(per_group, 65536 // ((n + 1) ** 2)))
+        sizes = np.ones(rr.size, dtype=dt) if size is None else np.asarray(size).astype(dt)
         for i0 in range(0, rr.size, group):
             r = rr[i0:i0 + group].astype(dt)
             c = cc[i0:i0 + group].astype(dt)
+            sz = sizes[i0:i0 + group]
             # corners (P, n+1, n+1): index [p, j (v), i (u)]
-            u = (c[:, None, None] + g[None, None, :]) / W + 0.0 * g[None, :, None]
-            v = (r[:, None, None] + g[None, :, None]) / H + 0.0 * g[None, None, :]
+            u = (c[:, None, None] + sz[:, None, None] * g[None, None, :]) / W + 0.0 * g[None, :, None]
+            v = (r[:, None, None] + sz[:, None, None] * g[None, :, None]) / H + 0.0 * g[None, None, :]
             Lc, kc = self._film_radiance(camera, u, v)
             # a pixel whose corner grid sees one surface only keeps its Gauss value (more accurate)
             uniform = np.all(kc.reshape(len(r), -1) == kc.reshape(len(r), -1)[:, :1], axis=1)
@@ -684,15 +712,15 @@ class Renderer:
             other = mixed & ~split
             if split.any():
                 cell[split] = self._split_cells(camera, r, c, n, np.nonzero(split), K[split], Lk[split], cross[split],
-                                                bisections)
+                                                bisections, sz)
             if other.any():
                 m = EDGE_SUBSUBPIXELS
                 p, j, i = np.nonzero(other)
                 gm = ((np.arange(m) + 0.5) / m).astype(dt, copy=False)
                 gu, gv = np.meshgrid(gm, gm, indexing="xy")
                 fi, fj = (i, j) if self.wide else (i.astype(dt), j.astype(dt))  # int + float32 -> float64
-                uu = (c[p][:, None] + (fi[:, None] + gu.ravel()[None, :]) / n) / W
-                vv = (r[p][:, None] + (fj[:, None] + gv.ravel()[None, :]) / n) / H
+                uu = (c[p][:, None] + sz[p][:, None] * (fi[:, None] + gu.ravel()[None, :]) / n) / W
+                vv = (r[p][:, None] + sz[p][:, None] * (fj[:, None] + gv.ravel()[None, :]) / n) / H
                 Lm, _ = self._film_radiance(camera, uu, vv)
                 cell[p, j, i] = Lm.mean(axis=1)
             values[i0:i0 + group] = cell.reshape(len(r), n * n, 3).mean(axis=1)
@@ -700,9 +728,11 @@ class Renderer:
         return values, uniforms
 
     def _split_cells(self, camera: Camera, r: np.ndarray, c: np.ndarray, n: int, where: tuple,
-                     K: np.ndarray, Lk: np.ndarray, cross: np.ndarray, bisections: int = EDGE_BISECTIONS) -> np.ndarray:
-        """Values of cells split by one straight discontinuity (see :meth:`_refine`)."""
+                     K: np.ndarray, Lk: np.ndarray, cross: np.ndarray, bisections: int = EDGE_BISECTIONS,
+                     size: np.ndarray | None = None) -> np.ndarray:
+        """Values of cells split by one straight discontinuity (see :meth:`refine_pixels`)."""
         p, j, i = where
+        sz = np.ones(r.size, dtype=self.dtype) if size is None else size
         W, H = camera.width, camera.height
         dt = self.dtype
         if not self.wide:  # integer + float32 arrays would promote to float64
@@ -716,8 +746,8 @@ class Renderer:
         ka = K[cell_of, side]
         for _ in range(bisections):
             mid = 0.5 * (a + b)
-            uu = (c[p[cell_of]] + (i[cell_of] + mid[:, 0]) / n) / W
-            vv = (r[p[cell_of]] + (j[cell_of] + mid[:, 1]) / n) / H
+            uu = (c[p[cell_of]] + sz[p[cell_of]] * (i[cell_of] + mid[:, 0]) / n) / W
+            vv = (r[p[cell_of]] + sz[p[cell_of]] * (j[cell_of] + mid[:, 1]) / n) / H
             km = self._film_keys(camera, uu, vv)
             same = km == ka
             a = np.where(same[:, None], mid, a)
@@ -732,8 +762,8 @@ class Renderer:
         area_a, cen, on_a = _split_polygons(x, s, dt)
         # each polygon's radiance at its centroid (exact for radiance linear over it), unless the
         # centroid sees another surface (a curved edge): then the mean of the polygon's corners
-        cu = (c[p][:, None] + (i[:, None] + cen[..., 0]) / n) / W
-        cv = (r[p][:, None] + (j[:, None] + cen[..., 1]) / n) / H
+        cu = (c[p][:, None] + sz[p][:, None] * (i[:, None] + cen[..., 0]) / n) / W
+        cv = (r[p][:, None] + sz[p][:, None] * (j[:, None] + cen[..., 1]) / n) / H
         Lcen, kcen = self._film_radiance(camera, cu, cv)
         ka_cell = K[:, 0]  # corner 0 always lies on polygon a's side
         kb_cell = np.take_along_axis(K, ((s[:, 0] + 1) % 4)[:, None], axis=1)[:, 0]

@@ -54,18 +54,25 @@ import numpy as np
 from lightlab.render.camera import footprint_rule
 from lightlab.scene.schema import Camera, Mesh
 
-__all__ = ["render_to_tolerance", "bisection_steps", "MAX_ORDER", "EDGE_LEVELS", "FIRST_ORDERS", "TOLERANCE_RANGE"]
+__all__ = ["render_to_tolerance", "bisection_steps", "MAX_ORDER", "EDGE_GRIDS", "SMALLEST_CELL", "FIRST_ORDERS",
+           "TOLERANCE_RANGE"]
 
 FIRST_ORDERS = (2, 3)
 """Gauss-Legendre orders per axis of the first pass over every pixel (the pair's difference is
 the first estimate)."""
 
-MAX_ORDER = 16
-"""Highest Gauss-Legendre order per axis a smooth pixel is raised to (256 nodes)."""
+MAX_ORDER = 6
+"""Highest Gauss-Legendre order per axis a smooth cell is raised to (36 nodes); a cell still above
+its share there is split into four (a kink, such as a terminator where cos theta reaches 0, or a
+soft shadow, converges slowly in the order and fast in the cell size)."""
 
-EDGE_LEVELS = (4, 8, 16, 32)
-"""Cells per axis of the edge-resolved grids, in the order they are tried (each against the one
-before)."""
+EDGE_GRIDS = (2, 4)
+"""Cells per axis of the two edge-resolved grids of a cell holding a discontinuity (the estimate
+is their difference); a cell still above its share is split into four, each resolved again."""
+
+SMALLEST_CELL = 2.0**-8
+"""The smallest cell side (pixels) a subdivision reaches (so an edge is resolved to 1/1024 of a
+pixel by the grids)."""
 
 TOLERANCE_RANGE = (1e-12, 0.5)
 """Tolerances accepted (relative L2): below 1e-12 float64's own rounding over a pixel's nodes is
@@ -78,17 +85,18 @@ Progress = Callable[[int, int], None]
 
 
 def bisection_steps(tolerance: float) -> int:
-    """Bisection steps locating an edge on a cell side: ``ceil(log2(1 / tolerance)) + 6``, in [12, 48].
+    """Bisection steps locating an edge on a cell side: ``ceil(log2(1 / tolerance)) + 2``, in [12, 48].
 
-    An edge located to ``2^-b`` of the cell side moves the split's area by at most that fraction
-    of the cell per crossing, so the coverage error stays ``2^-6 = 1/64`` of the tolerance or less.
+    An edge located to ``2^-b`` of a cell's side moves each split's area by at most that fraction
+    of the cell; an edge crosses about n of a grid's n^2 cells, so a pixel's coverage error is at
+    most ``2^-b / n`` of the jump: with n = 4 (:data:`EDGE_GRIDS`), 1/16 of the tolerance or less.
 
     Examples
     --------
     >>> bisection_steps(1e-4), bisection_steps(1e-6), bisection_steps(0.1)
-    (20, 26, 12)
+    (16, 22, 12)
     """
-    return int(min(48, max(12, math.ceil(math.log2(1.0 / tolerance)) + 6)))
+    return int(min(48, max(12, math.ceil(math.log2(1.0 / tolerance)) + 2)))
 
 
 def _tile_order(rr: np.ndarray, cc: np.ndarray) -> np.ndarray:
@@ -96,26 +104,27 @@ def _tile_order(rr: np.ndarray, cc: np.ndarray) -> np.ndarray:
     return np.lexsort((cc, rr, cc // 8, rr // 8))
 
 
-def _gauss_pixels(renderer, camera: Camera, rr: np.ndarray, cc: np.ndarray, k: int,
-                  mesh: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """k x k Gauss-Legendre footprint values (P, 3) of pixels (rr, cc), and the smallest and largest
-    surface key their nodes see (P,) each."""
-    x, w = (a.astype(renderer.dtype, copy=False) for a in footprint_rule(k * k))
+def _gauss_cells(renderer, camera: Camera, r0: np.ndarray, c0: np.ndarray, size: np.ndarray, k: int,
+                 mesh: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """k x k Gauss-Legendre averages (P, 3) over the square cells of side ``size`` (pixels) with
+    top-left corners at film-pixel coordinates (r0, c0), and the smallest and largest surface key
+    their nodes see (P,) each."""
+    dt = renderer.dtype
+    x, w = (a.astype(dt, copy=False) for a in footprint_rule(k * k))
     nu, nv = (a.ravel() for a in np.meshgrid(x, x, indexing="xy"))
     weights = np.outer(w, w).ravel()
-    P = rr.size
-    value = np.zeros((P, 3), dtype=renderer.dtype)
+    P = r0.size
+    value = np.zeros((P, 3), dtype=dt)
     kmin = np.zeros(P, dtype=np.int64)
     kmax = np.zeros(P, dtype=np.int64)
-    order = _tile_order(rr, cc) if mesh else np.arange(P)
+    order = _tile_order(np.floor(r0).astype(np.int64), np.floor(c0).astype(np.int64)) if mesh else np.arange(P)
     step = 64 if mesh else max(1, PIXELS_PER_PASS * 16 // (k * k))
     W, H = camera.width, camera.height
     for i0 in range(0, P, step):
         sel = order[i0:i0 + step]
-        r = rr[sel].astype(renderer.dtype)
-        c = cc[sel].astype(renderer.dtype)
-        u = (c[:, None] + nu[None, :]) / W
-        v = (r[:, None] + nv[None, :]) / H
+        s = size[sel].astype(dt)[:, None]
+        u = (c0[sel].astype(dt)[:, None] + s * nu[None, :]) / W
+        v = (r0[sel].astype(dt)[:, None] + s * nv[None, :]) / H
         L, key = renderer.film_radiance(camera, u, v)
         value[sel] = np.einsum("pnc,n->pc", L, weights)
         kmin[sel] = key.min(axis=1)
@@ -138,8 +147,39 @@ def _rough(kmin: np.ndarray, kmax: np.ndarray) -> np.ndarray:
     return rough
 
 
+class _Cells:
+    """The leaves of every pixel's subdivision: pixel index, top-left corner (film pixels), side
+    (pixels), kind (smooth: a Gauss pair; edge: the edge-resolved grids), Gauss order, the cell's
+    average radiance and its error estimate (both per channel)."""
+
+    def __init__(self, px, r0, c0, size, edge, order, value, error):
+        self.px, self.r0, self.c0, self.size = px, r0, c0, size
+        self.edge, self.order, self.value, self.error = edge, order, value, error
+
+    def keep(self, mask: np.ndarray) -> None:
+        for name in ("px", "r0", "c0", "size", "edge", "order", "value", "error"):
+            setattr(self, name, getattr(self, name)[mask])
+
+    def add(self, other: "_Cells") -> None:
+        for name in ("px", "r0", "c0", "size", "edge", "order", "value", "error"):
+            setattr(self, name, np.concatenate([getattr(self, name), getattr(other, name)]))
+
+
 def render_to_tolerance(renderer, camera: Camera, tolerance: float,
                         progress: Progress | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Render ``camera`` so that the image's relative L2 error is at most ``tolerance`` (see
+    :func:`_render_to_tolerance`), with the renderer's keys marking where each delta light stops
+    lighting a surface (:attr:`lightlab.render.renderer.Renderer.lit_keys`)."""
+    before = renderer.lit_keys
+    renderer.lit_keys = True
+    try:
+        return _render_to_tolerance(renderer, camera, tolerance, progress)
+    finally:
+        renderer.lit_keys = before
+
+
+def _render_to_tolerance(renderer, camera: Camera, tolerance: float,
+                         progress: Progress | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
     """Render ``camera`` so that the image's relative L2 error is at most ``tolerance``.
 
     Parameters
@@ -159,106 +199,129 @@ def render_to_tolerance(renderer, camera: Camera, tolerance: float,
     radiance, error, stats
         (H, W, 3) radiance (W/(m^2 sr)), (H, W, 3) its error estimate per channel (same unit,
         >= 0), and ``stats``: ``estimated_error`` (relative L2 of the estimates), ``met``
-        (estimated_error <= tolerance), ``nodes`` (radiance evaluations along camera rays, edge
-        bisections included), ``nodes_per_pixel``, ``edge_pixels``, ``max_order`` (the highest
-        Gauss order used), ``passes``.
+        (estimated_error <= tolerance), ``nodes`` (camera rays traced: Gauss nodes and the edge
+        grids' corners; bisection steps not counted), ``nodes_per_pixel``, ``edge_pixels``,
+        ``max_order`` (the highest Gauss order used), ``smallest_cell`` (pixels), ``passes``,
+        ``bisections``.
     """
     H, W = camera.height, camera.width
     N = H * W
+    dt = renderer.dtype
     mesh = any(isinstance(s, Mesh) for s in renderer.shapes)
     rr, cc = (a.ravel() for a in np.indices((H, W)))
     k_lo, k_hi = FIRST_ORDERS
-    lo, lo_min, lo_max = _gauss_pixels(renderer, camera, rr, cc, k_lo, mesh)
-    value, hi_min, hi_max = _gauss_pixels(renderer, camera, rr, cc, k_hi, mesh)
-    error = np.abs(value - lo)
+    one = np.ones(N)
+    lo, lo_min, lo_max = _gauss_cells(renderer, camera, rr, cc, one, k_lo, mesh)
+    value, hi_min, hi_max = _gauss_cells(renderer, camera, rr, cc, one, k_hi, mesh)
     nodes = N * (k_lo * k_lo + k_hi * k_hi)
-    rough = _rough(np.minimum(lo_min, hi_min).reshape(H, W), np.maximum(lo_max, hi_max).reshape(H, W)).ravel()
-    order = np.full(N, k_hi)             # Gauss order of each smooth pixel's value
-    level = np.full(N, -1)               # index into EDGE_LEVELS of each edge pixel's value
-    passes = 1
+    cells = _Cells(np.arange(N), rr.astype(float), cc.astype(float), one.copy(), np.zeros(N, dtype=bool),
+                   np.full(N, k_hi), value, np.abs(value - lo))
     bis = bisection_steps(tolerance)
+    n_lo, n_hi = EDGE_GRIDS
 
-    def edge_pass(idx: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, int]:
-        vals, uniform = renderer.refine_pixels(camera, rr[idx], cc[idx], n, bis)
-        # corners (n+1)^2, cell centroids and bisection points: counted as the grid and its splits
-        return vals, uniform, idx.size * ((n + 1) ** 2)
+    def edge_cells(idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """Edge-resolved values, their estimates and which cells the finer grid finds uniform."""
+        args = (cells_r0[idx], cells_c0[idx])
+        fine, uniform = renderer.refine_pixels(camera, *args, n_hi, bis, size=cells_size[idx])
+        coarse, _ = renderer.refine_pixels(camera, *args, n_lo, bis, size=cells_size[idx])
+        return fine, np.abs(fine - coarse), uniform, idx.size * ((n_hi + 1) ** 2 + (n_lo + 1) ** 2)
 
+    rough = _rough(np.minimum(lo_min, hi_min).reshape(H, W), np.maximum(lo_max, hi_max).reshape(H, W)).ravel()
+    passes = 1
     if rough.any():
         idx = np.nonzero(rough)[0]
-        first, uniform0, w0 = edge_pass(idx, EDGE_LEVELS[0])
-        second, uniform1, w1 = edge_pass(idx, EDGE_LEVELS[1])
-        nodes += w0 + w1
-        passes += 2
-        edge = ~uniform1  # an edge seen by the finer grid; the others are smooth within their footprint
-        e_idx = idx[edge]
-        value[e_idx] = second[edge]
-        error[e_idx] = np.abs(second[edge] - first[edge])
-        level[e_idx] = 1
-    is_edge = level >= 0
+        cells_r0, cells_c0, cells_size = cells.r0, cells.c0, cells.size
+        fine, err, uniform, work = edge_cells(idx)
+        nodes += work
+        passes += 1
+        e_idx = idx[~uniform]
+        cells.value[e_idx], cells.error[e_idx], cells.edge[e_idx] = fine[~uniform], err[~uniform], True
+    edge_pixels = np.zeros(N, dtype=bool)
 
-    def estimated() -> tuple[float, float]:
-        norm = float(np.sqrt(np.sum(value * value)))
-        return float(np.sqrt(np.sum(error * error))), norm
+    def pixels() -> tuple[np.ndarray, np.ndarray]:
+        a = (cells.size * cells.size)[:, None]
+        v = np.zeros((N, 3), dtype=dt)
+        e = np.zeros((N, 3), dtype=dt)
+        np.add.at(v, cells.px, a * cells.value)
+        np.add.at(e, cells.px, a * cells.error)
+        return v, e
 
-    def share() -> float:
-        return tolerance * estimated()[1] / math.sqrt(N)
-
-    def report() -> None:
-        if progress:
-            progress(int(np.count_nonzero(np.sqrt(np.sum(error * error, axis=1)) <= share())), N)
-
-    report()
     while True:
-        total, norm = estimated()
+        v, e = pixels()
+        edge_pixels[cells.px[cells.edge]] = True
+        norm = float(np.sqrt(np.sum(v * v)))
+        total = float(np.sqrt(np.sum(e * e)))
+        limit = tolerance * norm / math.sqrt(N)
+        pe = np.sqrt(np.sum(e * e, axis=1))
+        if progress:
+            progress(int(np.count_nonzero(pe <= limit)), N)
         if total <= tolerance * norm:
             break
-        limit = tolerance * norm / math.sqrt(N)
-        above = np.sqrt(np.sum(error * error, axis=1)) > limit
-        smooth_todo = np.nonzero(above & ~is_edge & (order < MAX_ORDER))[0]
-        edge_todo = np.nonzero(above & is_edge & (level < len(EDGE_LEVELS) - 1))[0]
-        if smooth_todo.size == 0 and edge_todo.size == 0:
-            break  # every pixel above its share is at the highest order or grid: not met
-        if smooth_todo.size:
-            # the pixels at the lowest order first, one order up (all at once when they share it)
-            k = int(order[smooth_todo].min()) + 1
-            todo = smooth_todo[order[smooth_todo] == k - 1]
-            q, qmin, qmax = _gauss_pixels(renderer, camera, rr[todo], cc[todo], k, mesh)
+        ce = np.sqrt(np.sum(cells.error * cells.error, axis=1))
+        above = (ce > limit) & (pe[cells.px] > limit)
+        raise_order = np.nonzero(above & ~cells.edge & (cells.order < MAX_ORDER))[0]
+        can_split = cells.size > SMALLEST_CELL * 1.5
+        split = np.nonzero(above & can_split & (cells.edge | (cells.order >= MAX_ORDER)))[0]
+        if raise_order.size == 0 and split.size == 0:
+            break  # every cell above its share is at the highest order and the smallest size: not met
+        passes += 1
+        if raise_order.size:
+            # the cells at the lowest order first, one order up (all at once when they share it)
+            k = int(cells.order[raise_order].min()) + 1
+            todo = raise_order[cells.order[raise_order] == k - 1]
+            q, qmin, qmax = _gauss_cells(renderer, camera, cells.r0[todo], cells.c0[todo], cells.size[todo], k, mesh)
             nodes += todo.size * k * k
-            error[todo] = np.abs(q - value[todo])
-            value[todo] = q
-            order[todo] = k
+            cells.error[todo] = np.abs(q - cells.value[todo])
+            cells.value[todo] = q
+            cells.order[todo] = k
             sliver = qmin != qmax  # a higher order saw a discontinuity the lower ones missed
             if sliver.any():
                 s_idx = todo[sliver]
-                first, _, w0 = edge_pass(s_idx, EDGE_LEVELS[0])
-                second, _, w1 = edge_pass(s_idx, EDGE_LEVELS[1])
-                nodes += w0 + w1
-                value[s_idx] = second
-                error[s_idx] = np.abs(second - first)
-                level[s_idx] = 1
-                is_edge[s_idx] = True
-        if edge_todo.size:
-            j = int(level[edge_todo].min()) + 1
-            todo = edge_todo[level[edge_todo] == j - 1]
-            vals, _, w = edge_pass(todo, EDGE_LEVELS[j])
-            nodes += w
-            error[todo] = np.abs(vals - value[todo])
-            value[todo] = vals
-            level[todo] = j
-        passes += 1
-        report()
-    total, norm = estimated()
+                cells_r0, cells_c0, cells_size = cells.r0, cells.c0, cells.size
+                fine, err, _, work = edge_cells(s_idx)
+                nodes += work
+                cells.value[s_idx], cells.error[s_idx], cells.edge[s_idx] = fine, err, True
+        if split.size:
+            # four children each: an edge child is resolved again, a smooth one gets a Gauss pair
+            half = cells.size[split] / 2
+            kids_px = np.repeat(cells.px[split], 4)
+            kids_r0 = np.repeat(cells.r0[split], 4) + np.tile([0.0, 0.0, 1.0, 1.0], split.size) * np.repeat(half, 4)
+            kids_c0 = np.repeat(cells.c0[split], 4) + np.tile([0.0, 1.0, 0.0, 1.0], split.size) * np.repeat(half, 4)
+            kids_size = np.repeat(half, 4)
+            was_edge = np.repeat(cells.edge[split], 4)
+            M = kids_px.size
+            kids = _Cells(kids_px, kids_r0, kids_c0, kids_size, np.zeros(M, dtype=bool), np.full(M, k_hi),
+                          np.zeros((M, 3), dtype=dt), np.zeros((M, 3), dtype=dt))
+            g_lo, lo_min, lo_max = _gauss_cells(renderer, camera, kids_r0, kids_c0, kids_size, k_lo, mesh)
+            g_hi, hi_min, hi_max = _gauss_cells(renderer, camera, kids_r0, kids_c0, kids_size, k_hi, mesh)
+            nodes += M * (k_lo * k_lo + k_hi * k_hi)
+            kids.value, kids.error = g_hi, np.abs(g_hi - g_lo)
+            suspect = np.nonzero(was_edge | (np.minimum(lo_min, hi_min) != np.maximum(lo_max, hi_max)))[0]
+            if suspect.size:
+                cells_r0, cells_c0, cells_size = kids.r0, kids.c0, kids.size
+                fine, err, uniform, work = edge_cells(suspect)
+                nodes += work
+                s_idx = suspect[~uniform]
+                kids.value[s_idx], kids.error[s_idx], kids.edge[s_idx] = fine[~uniform], err[~uniform], True
+            keep = np.ones(cells.px.size, dtype=bool)
+            keep[split] = False
+            cells.keep(keep)
+            cells.add(kids)
+    v, e = pixels()
+    norm = float(np.sqrt(np.sum(v * v)))
+    total = float(np.sqrt(np.sum(e * e)))
+    smooth = ~cells.edge
     stats = {
         "tolerance": float(tolerance),
         "estimated_error": total / norm if norm > 0 else 0.0,
         "met": bool(total <= tolerance * norm),
         "nodes": int(nodes),
         "nodes_per_pixel": nodes / N,
-        "edge_pixels": int(np.count_nonzero(is_edge)),
-        "max_order": int(order[~is_edge].max()) if (~is_edge).any() else 0,
-        "max_edge_cells": int(EDGE_LEVELS[int(level.max())]) if is_edge.any() else 0,
+        "edge_pixels": int(np.count_nonzero(edge_pixels)),
+        "max_order": int(cells.order[smooth].max()) if smooth.any() else 0,
+        "smallest_cell": float(cells.size.min()),
+        "cells": int(cells.px.size),
         "passes": passes,
         "bisections": bis,
     }
-    return value.reshape(H, W, 3), error.reshape(H, W, 3), stats
-
+    return v.reshape(H, W, 3), e.reshape(H, W, 3), stats
