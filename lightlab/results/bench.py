@@ -108,24 +108,31 @@ from lightlab.scene.schema import Camera, Rectangle, Scene
 
 __all__ = [
     "run_bench", "main_lines", "time_to_threshold", "extrapolate_time", "closed_form_image",
-    "bench_image", "bench_energy", "THRESHOLDS", "IMAGE_TARGET", "ENERGY_TARGET", "LIGHTLAB_SETTINGS",
-    "LIGHTLAB_CONVERGED", "ENERGY_CASES", "ENERGY_ORDERS", "ENERGY_SAMPLES", "SWEEP_SEED_BASE",
+    "bench_image", "bench_energy", "THRESHOLDS", "IMAGE_TARGET", "DEEP_TARGET", "ENERGY_TARGET",
+    "LIGHTLAB_TOLERANCES", "LIGHTLAB_CONVERGED", "REPORT_TOLERANCES", "REPORT_CONVERGED", "fixed_cost", "ENERGY_CASES", "ENERGY_ORDERS", "ENERGY_SAMPLES", "SWEEP_SEED_BASE",
     "TRUTH_SEED_BASE",
 ]
 
-THRESHOLDS = (1e-2, 1e-3, 1e-4)
+THRESHOLDS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
 """Relative L2 errors whose time to reach is reported for images."""
-IMAGE_TARGET = (1e-4, 100.0)
-"""lightlab reaches 1e-4 relative L2 at least 100x sooner than Mitsuba."""
+IMAGE_TARGET = (1e-4, 1000.0)
+"""lightlab reaches 1e-4 relative L2 at least 1000x sooner than Mitsuba."""
+DEEP_TARGET = (1e-6, 10.0)
+"""lightlab reaches 1e-6 within 10x of its own time to :data:`IMAGE_TARGET`'s 1e-4."""
 ENERGY_TARGET = (1e-6, 1000.0)
 """The energy table to 1e-6 at least 1000x sooner than Mitsuba's sample weights."""
 
-LIGHTLAB_SETTINGS = ((1, 0), (4, 4), (9, 6), (16, 8), (36, 12), (64, 16))
-"""lightlab's (footprint spp, edge sub-pixels per axis) swept together."""
-LIGHTLAB_CONVERGED = (144, 24)
-"""lightlab's converged setting (its own truth for the self-convergence curve)."""
-TINY_SETTINGS = ((1, 0), (4, 4))
-TINY_CONVERGED = (16, 8)
+LIGHTLAB_TOLERANCES = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
+"""The tolerances lightlab renders to (:func:`lightlab.render.tolerance.render_to_tolerance`)."""
+LIGHTLAB_CONVERGED = 1e-7
+"""lightlab's converged tolerance: its own truth for the self-convergence curve, rendered only
+where the truth is a Monte Carlo one."""
+REPORT_TOLERANCES = (1e-2, 1e-3, 1e-4)
+"""The report's shorter ladder (its error-against-time section shows 1e-2 .. 1e-4), with
+:data:`REPORT_CONVERGED`."""
+REPORT_CONVERGED = 1e-6
+TINY_TOLERANCES = (1e-2, 1e-3)
+TINY_CONVERGED = 1e-4
 
 SWEEP_SEED_BASE = 1_000_000
 """Mitsuba sweep seeds: point p, repeat j, pass i uses SWEEP_SEED_BASE + 10000 p + 1000 j + i."""
@@ -513,60 +520,92 @@ def _mitsuba_sweep(scene: Scene, camera: Camera, points: Sequence[int], seeds: i
 # ---------------------------------------------------------------------------------------------
 # lightlab sweep
 # ---------------------------------------------------------------------------------------------
-def _time_render(renderer: Any, camera: Camera, spp: int, edge: int, repeats: int) -> tuple[np.ndarray, float, int]:
+def _time_render(renderer: Any, camera: Camera, tolerance: float, repeats: int) -> tuple[Any, float, int]:
     times = []
-    img = None
+    image = None
     while len(times) < max(1, repeats):
         t0 = time.perf_counter()
-        img = renderer.render(camera, spp, edge_subpixels=edge).radiance
+        image = renderer.render(camera, tolerance=tolerance)
         times.append(time.perf_counter() - t0)
         if sum(times) > REPEAT_BUDGET_S:
             break
-    return img, statistics.median(times), len(times)
+    return image, statistics.median(times), len(times)
 
 
-def _lightlab_sweep(scene: Scene, camera: Camera, settings: Sequence[tuple[int, int]], converged: tuple[int, int],
+def fixed_cost(scene: Scene, camera: Camera, budget_s: float = 0.5) -> dict:
+    """The renderer's fixed cost on this scene: the median wall time of a 1 x 1 render of the
+    camera's placement (one footprint node), repeated for about ``budget_s`` after a warm-up.
+
+    Examples
+    --------
+    >>> from lightlab.scene import load_scene
+    >>> s = load_scene("radiance_invariance")
+    >>> f = fixed_cost(s, s.cameras[0], budget_s=0.01)
+    >>> sorted(f), f["seconds"] > 0
+    (['repeats', 'seconds'], True)
+    """
+    import dataclasses
+
+    renderer = Renderer(scene)
+    one = dataclasses.replace(camera, width=1, height=1)
+    renderer.render(one, 1, edge_subpixels=0)
+    times: list[float] = []
+    while not times or (sum(times) < budget_s and len(times) < 200):
+        t0 = time.perf_counter()
+        renderer.render(one, 1, edge_subpixels=0)
+        times.append(time.perf_counter() - t0)
+    return {"seconds": statistics.median(times), "repeats": len(times)}
+
+
+def _lightlab_sweep(scene: Scene, camera: Camera, tolerances: Sequence[float], converged: float,
                     truth_xyz: np.ndarray, truth_se: float | None, repeats: int,
                     progress: Callable[[], None] | None = None) -> tuple[list[dict], dict, list[str]]:
     renderer = Renderer(scene)
     notes = []
     renderer.render(camera, 1, edge_subpixels=0)  # warm-up (per-shape caches)
     measured = []
-    for spp, edge in settings:
-        img, t, k = _time_render(renderer, camera, spp, edge, repeats)
-        measured.append((spp, edge, rgb_to_xyz(img), t, k))
+    for tol in tolerances:
+        image, t, k = _time_render(renderer, camera, tol, repeats)
+        measured.append((tol, image, rgb_to_xyz(image.radiance), t, k))
         if progress:
             progress()
         if t > LIGHTLAB_MAX_SECONDS:
-            rest = [s for s in settings if s[0] > spp]
+            rest = [x for x in tolerances if x < tol]
             if rest:
-                notes.append(f"lightlab sweep stopped after spp {spp} ({t:.1f} s > {LIGHTLAB_MAX_SECONDS:g} s): "
-                             f"skipped {rest}")
+                notes.append(f"lightlab sweep stopped after tolerance {tol:g} ({t:.1f} s > {LIGHTLAB_MAX_SECONDS:g} s): "
+                             f"skipped {', '.join(f'{x:g}' for x in rest)}")
             break
     t0 = time.perf_counter()
-    if measured and measured[-1][3] * max(1.0, converged[0] / max(measured[-1][0], 1)) > 4 * LIGHTLAB_MAX_SECONDS:
-        conv_spp, conv_edge, conv_img = measured[-1][0], measured[-1][1], measured[-1][2]
-        conv_seconds = measured[-1][3]
-        notes.append("lightlab's converged setting would exceed the time cap: its highest measured setting "
+    conv_img = conv_image = None
+    if truth_se is None:
+        conv_tol = None  # a closed-form truth: no self-convergence needed
+    elif measured and measured[-1][3] * 10 > 4 * LIGHTLAB_MAX_SECONDS:
+        conv_tol, conv_image, conv_img = measured[-1][0], measured[-1][1], measured[-1][2]
+        notes.append("lightlab's converged setting would exceed the time cap: its tightest measured tolerance "
                      "stands for it (self-convergence of that point is 0 by construction)")
     else:
-        conv_spp, conv_edge = converged
-        conv_img = rgb_to_xyz(renderer.render(camera, conv_spp, edge_subpixels=conv_edge).radiance)
-        conv_seconds = time.perf_counter() - t0
+        conv_tol = converged
+        conv_image = renderer.render(camera, tolerance=converged)
+        conv_img = rgb_to_xyz(conv_image.radiance)
+    conv_seconds = time.perf_counter() - t0
     if progress:
         progress()
     rows = []
-    for spp, edge, img, t, k in measured:
+    for tol, image, img, t, k in measured:
         itself = img is conv_img  # the stand-in converged point: no self-convergence figure
-        row = {"samples": int(spp), "edge_subpixels": int(edge), "seconds": t, "repeats": k,
+        stats = image.tolerance
+        row = {"tolerance": tol, "samples": int(round(stats["nodes_per_pixel"])),
+               "nodes_per_pixel": stats["nodes_per_pixel"], "seconds": t, "repeats": k,
+               "estimated_error": stats["estimated_error"], "met": stats["met"], "edge_pixels": stats["edge_pixels"],
                "error": rel_l2(img, truth_xyz), "relmse": relmse(img, truth_xyz),
-               "self_error": None if itself else rel_l2(img, conv_img),
-               "self_relmse": None if itself else relmse(img, conv_img)}
+               "self_error": None if itself or conv_img is None else rel_l2(img, conv_img),
+               "self_relmse": None if itself or conv_img is None else relmse(img, conv_img)}
         if truth_se is not None:
             row["error_debiased"] = math.sqrt(max(row["error"] ** 2 - truth_se ** 2, 0.0))
         rows.append(row)
-    conv = {"samples": int(conv_spp), "edge_subpixels": int(conv_edge), "seconds": conv_seconds,
-            "error": rel_l2(conv_img, truth_xyz), "relmse": relmse(conv_img, truth_xyz)}
+    conv = None if conv_img is None else {
+        "tolerance": conv_tol, "estimated_error": conv_image.tolerance["estimated_error"], "seconds": conv_seconds,
+        "error": rel_l2(conv_img, truth_xyz), "relmse": relmse(conv_img, truth_xyz)}
     return rows, conv, notes
 
 
@@ -606,8 +645,8 @@ def _image_target(ll: dict, mi: dict) -> dict:
 
 
 def bench_image(scene: Scene, camera: Camera, budget_spp: int = 4096, seeds: int = 3, truth_spp: int | None = None,
-                settings: Sequence[tuple[int, int]] = LIGHTLAB_SETTINGS,
-                converged: tuple[int, int] = LIGHTLAB_CONVERGED,
+                tolerances: Sequence[float] = LIGHTLAB_TOLERANCES,
+                converged: float = LIGHTLAB_CONVERGED,
                 repeats: int = 3, variant: str | None = None, progress: Callable[[], None] | None = None) -> dict:
     """Error against time of both renderers on one camera (see the module docstring).
 
@@ -649,10 +688,11 @@ def bench_image(scene: Scene, camera: Camera, budget_spp: int = 4096, seeds: int
         progress()
     mi_rows, mi_meta = _mitsuba_sweep(scene, camera, points, seeds, truth_xyz, truth_se, per_sample_var, variant,
                                       progress)
-    ll_rows, ll_conv, ll_notes = _lightlab_sweep(scene, camera, settings, converged, truth_xyz, truth_se, repeats,
+    ll_rows, ll_conv, ll_notes = _lightlab_sweep(scene, camera, tolerances, converged, truth_xyz, truth_se, repeats,
                                                  progress)
     notes += ll_notes
     evt = {"mitsuba": mi_rows, "lightlab": ll_rows, "lightlab_converged": ll_conv, "metric": "rel_l2",
+           "lightlab_fixed_cost": fixed_cost(scene, camera),
            "space": "CIE XYZ", "relmse_epsilon": RELMSE_EPSILON, "truth": truth,
            "compile_seconds": mi_meta["compile_seconds"],
            "compile_seconds_first_point": mi_meta["compile_seconds_first_point"],
@@ -684,24 +724,52 @@ def bench_image(scene: Scene, camera: Camera, budget_spp: int = 4096, seeds: int
     else:
         basis, le = "self-convergence", [r["self_error"] for r in ll_rows]
     ll_d = {"basis": basis, **_slope(lt, le), "time_to": _times(lt, le, THRESHOLDS, extrapolate=False),
-            "best_error": min((e for e in le if e is not None), default=None)}  # None: no error measured
+            "best_error": min((e for e in le if e is not None), default=None),  # None: no error measured
+            "estimate": _estimate_summary(ll_rows, le)}
     speedup = {}
     for thr in THRESHOLDS:
         a, b = ll_d["time_to"][_key(thr)], mi_d["time_to"][_key(thr)]
         speedup[_key(thr)] = (min(b["seconds"] / a["seconds"], FLOAT64_MAX)
                               if a["seconds"] and b["seconds"] is not None else None)
     derived = {"thresholds": list(THRESHOLDS), "mitsuba": mi_d, "lightlab": ll_d, "speedup": speedup}
-    if truth_se is not None and truth_se > 0:
+    if truth_se is not None and truth_se > 0 and ll_conv is not None:
         e = ll_conv["error"]
         derived["lightlab_vs_truth"] = {
             "error": e, "truth_standard_error": truth_se, "ratio": e / truth_se,
             "error_debiased": math.sqrt(max(e * e - truth_se * truth_se, 0.0)),
             "note": "ratio ~1: lightlab's converged image equals Mitsuba's mean within the truth's noise"}
-    else:
-        derived["lightlab_vs_truth"] = {"error": ll_conv["error"], "truth_standard_error": 0.0,
-                                        "note": "lightlab's converged image against the closed form"}
+    elif ll_rows:
+        derived["lightlab_vs_truth"] = {"error": ll_rows[-1]["error"], "truth_standard_error": 0.0,
+                                        "note": "lightlab's tightest tolerance against the closed form"}
     return {"scene": scene.name, "camera": camera.name, "width": camera.width, "height": camera.height,
-            "error_vs_time": evt, "derived": derived, "target": _image_target(ll_d, mi_d), "notes": notes}
+            "error_vs_time": evt, "derived": derived, "target": _image_target(ll_d, mi_d),
+            "deep_target": _deep_target(ll_d), "notes": notes}
+
+
+def _estimate_summary(rows: Sequence[dict], true_errors: Sequence[float | None]) -> dict:
+    """lightlab's estimated error beside its true error (closed form or self-convergence) at each
+    tolerance: how often the estimate bounds it, and how tight it is (estimate / true)."""
+    pairs = [(r["tolerance"], r["estimated_error"], e) for r, e in zip(rows, true_errors) if e is not None]
+    bounded = [est >= e for _, est, e in pairs]
+    ratios = [est / e for _, est, e in pairs if e > 0]
+    return {"points": [{"tolerance": t, "estimated": est, "true": e} for t, est, e in pairs],
+            "bounded": sum(bounded), "of": len(bounded),
+            "tightness_median": statistics.median(ratios) if ratios else None}
+
+
+def _deep_target(ll: dict) -> dict:
+    """:data:`DEEP_TARGET`: lightlab's time to 1e-6 within 10x of its time to 1e-4."""
+    deep, factor = DEEP_TARGET
+    a = ll["time_to"][_key(IMAGE_TARGET[0])]["seconds"]
+    b = ll["time_to"][_key(deep)]["seconds"]
+    name = f"lightlab reaches {deep:g} within {factor:g}x of its time to {IMAGE_TARGET[0]:g}"
+    if a is None or b is None:
+        missing = deep if b is None else IMAGE_TARGET[0]
+        return {"name": name, "met": None, "ratio": None,
+                "verdict": f"not measurable: lightlab did not reach {missing:g} against {ll['basis']}"}
+    ratio = b / a
+    return {"name": name, "met": ratio <= factor, "ratio": ratio,
+            "verdict": f"{'met' if ratio <= factor else 'missed'}: {ratio:.3g}x {'<=' if ratio <= factor else '>'} {factor:g}x"}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -915,7 +983,8 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
               tiny: bool = False, progress: Progress | None = None, *, truth_spp: int | None = None,
               energy: bool = True, energy_samples: Sequence[int] | None = None, repeats: int = 3,
               variant: str | None = None, threads: int | None = None, environment: dict | None = None,
-              session: Session | None = None, label: str = "bench", show_progress: bool | None = None) -> dict:
+              session: Session | None = None, label: str = "bench", show_progress: bool | None = None,
+              tolerances: Sequence[float] | None = None, converged: float | None = None) -> dict:
     """Run the error-against-time benchmark.
 
     Parameters
@@ -930,8 +999,8 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
         Independent Mitsuba renders (and sample-weight estimates) per point.
     tiny
         A very small run for tests: at most two scenes (lambert_sphere and radiance_invariance's
-        first camera by default), spp up to 16, one seed, lightlab settings (1, 4) with (16, 8) as
-        converged, truth 1024 spp (the committed reference where fresh), two energy cases to 1e4
+        first camera by default), spp up to 16, one seed, lightlab tolerances 1e-2 and 1e-3 with 1e-4
+        as converged, truth 1024 spp (the committed reference where fresh), two energy cases to 1e4
         samples.
     progress
         Called as ``progress(done, total)`` after each unit (a camera, the energy part).
@@ -948,6 +1017,9 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
     environment
         The run's environment (:meth:`lightlab.results.environment.Environment.to_dict`; default:
         :func:`~lightlab.results.environment.inspect_environment`'s), recorded as ``machine``.
+    tolerances, converged
+        lightlab's tolerance ladder and its converged tolerance (default :data:`LIGHTLAB_TOLERANCES`
+        and :data:`LIGHTLAB_CONVERGED`; the report passes :data:`REPORT_TOLERANCES`).
     session, label, show_progress
         Where the units run (one per camera, :func:`bench_image_unit`, and the energy part,
         :func:`bench_energy_unit`: :class:`lightlab.execution.Session`; default: this process) and the
@@ -966,7 +1038,12 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
     mitsuba(variant)
     if threads:
         set_threads(threads)
-    settings, converged = (TINY_SETTINGS, TINY_CONVERGED) if tiny else (LIGHTLAB_SETTINGS, LIGHTLAB_CONVERGED)
+    if tiny:
+        tolerances, converged = TINY_TOLERANCES, TINY_CONVERGED
+    elif tolerances is None:
+        tolerances, converged = LIGHTLAB_TOLERANCES, LIGHTLAB_CONVERGED
+    else:
+        converged = min(min(tolerances) / 10, converged or 1.0)
     if tiny:
         budget_spp = min(budget_spp, 16)
         seeds = 1
@@ -999,7 +1076,7 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
         for cam in cams:
             name = s.name if len(s.cameras) == 1 else f"{s.name}/{cam.name}"
             work.append((Unit(f"bench/{len(work):03d} {name}", bench_image_unit,
-                              (s, cam.name, budget_spp, seeds, truth_spp, tuple(map(tuple, settings)), tuple(converged),
+                              (s, cam.name, budget_spp, seeds, truth_spp, tuple(tolerances), converged,
                                repeats, variant)), name, s, notes))
     units = [w[0] for w in work] + ([Unit("bench/energy", bench_energy_unit,
                                           (tuple(cases), tuple(esamples), seeds, tuple(orders), variant))] if energy else [])
@@ -1032,6 +1109,7 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
             raise RuntimeError(f"bench: the energy part failed: {record['error']}")
         energy_result = record["result"]
     targets = {"images": {label: e["target"] for label, e in images.items()},
+               "deep": {label: e["deep_target"] for label, e in images.items()},
                "energy": energy_result["target"] if energy_result else None}
     met = [t["met"] for t in targets["images"].values()]
     targets["images_summary"] = {
@@ -1045,7 +1123,7 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
         "mitsuba": {"variant": active_variant(), "threads": session.threads_per_worker() or thread_count(), **versions()},
         "parameters": {"budget_spp": budget_spp, "seeds": seeds, "tiny": tiny,
                        "truth_spp": truth_spp or max(16 * budget_spp, 65536),
-                       "lightlab_settings": [list(x) for x in settings], "lightlab_converged": list(converged),
+                       "lightlab_tolerances": list(tolerances), "lightlab_converged": converged,
                        "thresholds": list(THRESHOLDS), "image_target": list(IMAGE_TARGET),
                        "energy_target": list(ENERGY_TARGET), "relmse_epsilon": RELMSE_EPSILON,
                        "metric": "rel_l2", "space": "CIE XYZ"},
@@ -1059,12 +1137,12 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
 
 
 def bench_image_unit(scene: Scene, camera: str, budget_spp: int, seeds: int, truth_spp: int | None,
-                     settings: Sequence[tuple[int, int]], converged: tuple[int, int], repeats: int,
+                     tolerances: Sequence[float], converged: float, repeats: int,
                      variant: str | None) -> dict:
     """One camera's :func:`bench_image` (a unit of work), or ``{"untranslatable": why}``."""
     cam = next(c for c in scene.cameras if c.name == camera)
     try:
-        return bench_image(scene, cam, budget_spp, seeds, truth_spp, settings, converged, repeats, variant)
+        return bench_image(scene, cam, budget_spp, seeds, truth_spp, tolerances, converged, repeats, variant)
     except Untranslatable as exc:
         return {"untranslatable": str(exc)}
 
@@ -1153,11 +1231,19 @@ def main_lines(result: dict) -> list[str]:
         slope = d["mitsuba"]["slope"]
         others = "; ".join(
             f"{k}: {_fmt_s(d['lightlab']['time_to'][k]['seconds'])} vs {_fmt_s(d['mitsuba']['time_to'][k]['seconds'])}"
-            for k in (_key(t) for t in THRESHOLDS[:-1]))
+            for k in (_key(t) for t in THRESHOLDS if t != IMAGE_TARGET[0]))
+        deep = e.get("deep_target") or {}
+        fixed = (e["error_vs_time"].get("lightlab_fixed_cost") or {}).get("seconds")
+        est = d["lightlab"].get("estimate") or {}
+        est_text = ", ".join(f"{p['tolerance']:g}: {p['estimated']:.1e}/{p['true']:.1e}" for p in est.get("points", []))
         lines.append(
             f"{label}: lightlab {thr} in {_fmt_s(a['seconds'])} ({d['lightlab']['basis']}), Mitsuba {thr} in "
             f"{_fmt_s(b['seconds'])}{mi_how}, speed-up {_fmt_x(tgt['speedup'])} (target {IMAGE_TARGET[1]:g}x: "
             f"{status}{_model_note(tgt)}); slope {'n/a' if slope is None else f'{slope:.2f}'}; {others}; {tdesc}")
+        lines.append(
+            f"  {label}: lightlab fixed cost (1x1 render) {_fmt_s(fixed)}; {DEEP_TARGET[0]:g} within "
+            f"{DEEP_TARGET[1]:g}x of {IMAGE_TARGET[0]:g}: {deep.get('verdict', 'n/a')}; estimated/true error per "
+            f"tolerance: {est_text or 'n/a'} (bounded {est.get('bounded', 0)} of {est.get('of', 0)})")
     for name, why in result.get("skipped", {}).items():
         lines.append(f"{name}: skipped ({why})")
     en = result.get("energy")

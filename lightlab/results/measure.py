@@ -50,7 +50,7 @@ from lightlab.results import SCHEMA_VERSION
 from lightlab.results.environment import inspect_environment
 from lightlab.scene import load_scene, reference_scene_paths
 from lightlab.scene.schema import Scene
-from lightlab.results.bench import DEFAULT_SCENES, run_bench
+from lightlab.results.bench import DEFAULT_SCENES, REPORT_CONVERGED, REPORT_TOLERANCES, run_bench
 from lightlab.execution import RunOutcome, Session, Unit
 from lightlab.results.work import energy_unit, furnace_unit, scene_source, scene_unit, store_references, worker_setup, write_artefacts
 
@@ -516,6 +516,7 @@ def _measure(session: Session, out: Path, loaded: list, paths: list, skipped: li
         # measurement has the machine (and Mitsuba its usual threads) to itself, as in 'lightlab bench'
         alone = Session(store=session.store, times=session.times, journal=session.journal)
         measured = run_bench(scenes=bench_scenes, budget_spp=1024, seeds=2, variant=variant,
+                             tolerances=REPORT_TOLERANCES, converged=REPORT_CONVERGED,
                              environment=env.to_dict(), session=alone, label=phase("error vs time"),
                              show_progress=progress)
         energy_curve = _attach_bench(results, measured)
