@@ -113,6 +113,8 @@ def run(args: argparse.Namespace) -> int:
                   f"{'<=' if t['met'] else '>'} tolerance {t['tolerance']:.0e}, {t['nodes_per_pixel']:.1f} "
                   f"nodes/pixel, {t['edge_pixels']} edge pixels, {'' if image.dtype == 'float64' else image.dtype + ', '}"
                   f"{image.seconds:.2f} s; error estimate in layer 'error'; preview {png})")
+            if t.get("caveat"):
+                print(f"lightlab: note: {exr}: {t['caveat']}", file=sys.stderr)
             if not t["met"]:
                 print(f"lightlab: warning: {exr}: the tolerance {t['tolerance']:.0e} was not reached (estimate "
                       f"{t['estimated_error']:.2e}): the pixels left above their share are at the highest Gauss "

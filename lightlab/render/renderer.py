@@ -485,14 +485,77 @@ class Renderer:
         return y, np.ascontiguousarray(nrm), wt
 
     def _area(self, light: AreaLight, shape, p, n_shade, n_geo, wo) -> np.ndarray:
-        """Radiance reflected from an area light (closed form or quadrature)."""
+        """Radiance reflected from an area light: the closed form for a Lambertian receiver, else
+        quadrature over the emitter; shadow rays only at the points some shape may shadow
+        (:meth:`_may_shadow`), the others lit as if nothing stood between."""
         lambertian = not isinstance(shape.bsdf, UserBRDF) and (  # a user BRDF: its eval, by quadrature
             isinstance(shape.bsdf, Lambert) or not shape.bsdf.has_lobe or not any(shape.bsdf.ks))
         dt = self.dtype
-        if lambertian and not self.any_occluder:
-            E = self._area_closed_form(light, p, n_shade)
-            facing = dot_rows(n_shade, wo) > 0
-            return np.where(facing[:, None], as_float_array(shape.bsdf.kd, dt) / math.pi * E, 0.0)
+        shadowed = self._may_shadow(light, shape, p) if self.any_occluder else np.zeros(p.shape[0], dtype=bool)
+        out = np.zeros(p.shape, dtype=dt)
+        free = np.nonzero(~shadowed)[0]
+        if free.size:
+            if lambertian:
+                E = self._area_closed_form(light, p[free], n_shade[free])
+                facing = dot_rows(n_shade[free], wo[free]) > 0
+                out[free] = np.where(facing[:, None], as_float_array(shape.bsdf.kd, dt) / math.pi * E, 0.0)
+            else:
+                out[free] = self._area_quadrature(light, shape, p[free], n_shade[free], n_geo[free], wo[free], False)
+        held = np.nonzero(shadowed)[0]
+        if held.size:
+            out[held] = self._area_quadrature(light, shape, p[held], n_shade[held], n_geo[held], wo[held], True)
+        return out
+
+    def _may_shadow(self, light: AreaLight, shape, p: np.ndarray) -> np.ndarray:
+        """(P,) True where some shape may stand between p and a point of the light's emitter.
+
+        Conservative tests per other shape (the receiver itself is convex or planar, so it hides
+        nothing of what its front side sees, unless it is a mesh; the emitter hides nothing of its
+        own front): a sphere (or the bounding sphere of a disk, a rectangle or a mesh) cannot when
+        it lies outside the cone from p around the emitter's bounding sphere, or wholly beyond the
+        emitter; a rectangle or disk cannot either when p and the whole emitter lie on one side of
+        its plane (the test that frees a floor)."""
+        em = self.scene.shape(light.shape)
+        c_e, r_e, pts = _bounds(em)
+        dt = self.dtype
+        may = np.zeros(p.shape[0], dtype=bool)
+        eps = self.margins[0] * (1.0 + float(np.max(np.abs(p))) if p.size else 1.0)
+        def cone(q: np.ndarray, rho: float) -> np.ndarray:
+            """Where a sphere (q, rho) may cut the cone from p around the emitter's bounding sphere."""
+            to_e = np.asarray(c_e, dtype=dt) - p
+            d_e = norm_rows(to_e)
+            v = np.asarray(q, dtype=dt) - p
+            d_q = norm_rows(v)
+            near = (d_e <= r_e * (1 + 1e-9)) | (d_q <= rho * (1 + 1e-9))
+            safe_e = np.where(near, 1.0, d_e)
+            safe_q = np.where(near, 1.0, d_q)
+            alpha = np.arcsin(np.clip(r_e / safe_e, 0.0, 1.0))
+            beta = np.arcsin(np.clip(rho / safe_q, 0.0, 1.0))
+            theta = np.arccos(np.clip(dot_rows(v, to_e) / (safe_q * safe_e), -1.0, 1.0))
+            return near | ((theta <= alpha + beta + 1e-9) & (d_q - rho < d_e + r_e))
+
+        for s in self.shapes:
+            if s.name == light.shape or (s is shape and not isinstance(s, Mesh)):
+                continue
+            if isinstance(s, (Rectangle, Disk)):
+                m = np.asarray(s.normal, dtype=dt)
+                o = np.asarray(s.centre, dtype=dt)
+                sp = (p - o) @ m
+                se = (pts - o) @ m
+                if isinstance(em, Disk):
+                    spread = em.radius * math.sqrt(max(0.0, 1.0 - float(np.dot(em.normal, s.normal)) ** 2))
+                    lo, hi = float(se.min()) - spread, float(se.max()) + spread
+                else:
+                    lo, hi = float(se.min()), float(se.max())
+                apart = ((sp > eps) & (lo >= -eps)) | ((sp < -eps) & (hi <= eps))
+                may |= ~apart & cone(*_bounding_sphere(s))
+            else:
+                may |= cone(*_bounding_sphere(s))
+        return may
+
+    def _area_quadrature(self, light: AreaLight, shape, p, n_shade, n_geo, wo, shadows: bool) -> np.ndarray:
+        """The emitter quadrature of :meth:`_area` (shadow rays to every node when ``shadows``)."""
+        dt = self.dtype
         y, ny, wt = self._area_nodes(light)
         emitter = next(i for i, s in enumerate(self.shapes) if s.name == light.shape)
 
@@ -508,7 +571,7 @@ class Renderer:
             cos_e = -dot_rows(wi, ny[j])
             cos_r = dot_rows(wi, n_shade)
             g = np.where((cos_e > 0) & (cos_r > 0), cos_e * cos_r / r2, 0.0) * wt[j]
-            if self.any_occluder:
+            if shadows:
                 # float32: the lifted origin reaches the emitter's plane up to lift / cos_e early,
                 # beyond any tolerance; a convex emitter cannot hide its own front-facing node
                 vis = self.visible(p, n_geo, wi, r * (1 - 1e-7), skip=None if self.wide else emitter)
@@ -981,6 +1044,31 @@ def _split_polygons(x: np.ndarray, s: np.ndarray, dt: np.dtype) -> tuple[np.ndar
     k = np.arange(4)
     on_a = (k[None, :] <= s[:, :1]) | (k[None, :] > s[:, 1:])
     return area_a, cen, on_a
+
+
+def _bounds(s) -> tuple[np.ndarray, float, np.ndarray]:
+    """An emitter's bounding sphere (centre, radius) and its extreme points for plane-side tests
+    (a rectangle's corners, a disk's centre (its rim is added by the caller), a sphere's six
+    axis points)."""
+    c = np.asarray(s.centre, dtype=float)
+    if isinstance(s, Rectangle):
+        pts = s.corners()
+        return c, float(np.max(np.linalg.norm(pts - c, axis=1))), pts
+    if isinstance(s, Disk):
+        return c, float(s.radius), c[None, :]
+    return c, float(s.radius), c + float(s.radius) * np.vstack([np.eye(3), -np.eye(3)])
+
+
+def _bounding_sphere(s) -> tuple[np.ndarray, float]:
+    """A sphere's own centre and radius; a disk's centre and radius; a rectangle's centre and half
+    diagonal; a mesh's: its vertices' centroid and farthest vertex."""
+    if isinstance(s, (Sphere, Disk)):
+        return np.asarray(s.centre, dtype=float), float(s.radius) * (1 + 1e-9)
+    if isinstance(s, Rectangle):
+        return np.asarray(s.centre, dtype=float), 0.5 * math.hypot(*s.size) * (1 + 1e-9)
+    v = np.asarray(s.mesh.vertices, dtype=float)
+    c = v.mean(axis=0)
+    return c, float(np.max(np.linalg.norm(v - c, axis=1))) * (1 + 1e-9)
 
 
 def _source(light) -> np.ndarray | None:

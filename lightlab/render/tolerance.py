@@ -19,11 +19,14 @@ higher one's for an integrand the rules resolve):
   own do not, holds a discontinuity: Gauss rules converge slowly there, so it is integrated with
   its edges resolved (:meth:`lightlab.render.renderer.Renderer.refine_pixels`: a grid of n x n
   cells, each cell a discontinuity crosses split along the edge located by bisection) at
-  n = 4 and 8, the estimate being the difference;
-- the pixels whose estimate exceeds their share of the budget are refined, the rest are left
-  alone: smooth ones get the next Gauss order (k + 1 against k), edge pixels the next grid
-  (2n against n), until the image's estimated error is within the tolerance or every pixel left
-  above its share has reached :data:`MAX_ORDER` or :data:`EDGE_LEVELS`' last grid.
+  n = 3 and 4 (:data:`EDGE_GRIDS`: grids that share no inner corner, so a corner of a shape or a
+  sliver between one grid's points is treated differently by the other), the estimate being
+  :data:`EDGE_SAFETY` times their difference;
+- the cells whose estimate exceeds their pixel's share of the budget are refined, the rest are
+  left alone: a smooth cell gets the next Gauss order (k + 1 against k) up to :data:`MAX_ORDER`,
+  then is split into four; an edge cell is split into four at once, each child resolved again
+  (or given a Gauss pair when it turns out smooth), down to :data:`SMALLEST_CELL`, until the
+  image's estimated error is within the tolerance or no cell above its share can be refined.
 
 The budget: the image meets the tolerance tau when ``sqrt(sum e_p^2) <= tau sqrt(sum L_p^2)``
 (e_p the estimate of pixel p, a 3-vector); a pixel's share is ``tau sqrt(sum L^2 / N)``, so that
@@ -66,9 +69,15 @@ MAX_ORDER = 6
 its share there is split into four (a kink, such as a terminator where cos theta reaches 0, or a
 soft shadow, converges slowly in the order and fast in the cell size)."""
 
-EDGE_GRIDS = (2, 4)
+EDGE_GRIDS = (3, 4)
 """Cells per axis of the two edge-resolved grids of a cell holding a discontinuity (the estimate
 is their difference); a cell still above its share is split into four, each resolved again."""
+
+EDGE_SAFETY = 4.0
+"""The edge estimate is this times the two grids' difference: where the radiance's variation
+across a split cell dominates, the grids' errors fall as n^-2, so the finer one's error is about
+(16/9 - 1)^-1 = 1.3 times their difference; the factor covers that, and the irregular convergence
+of both grids at a polygon's corner inside a cell (measured in tests/render/test_tolerance.py)."""
 
 SMALLEST_CELL = 2.0**-8
 """The smallest cell side (pixels) a subdivision reaches (so an edge is resolved to 1/1024 of a
@@ -84,19 +93,21 @@ PIXELS_PER_PASS = 4096
 Progress = Callable[[int, int], None]
 
 
-def bisection_steps(tolerance: float) -> int:
-    """Bisection steps locating an edge on a cell side: ``ceil(log2(1 / tolerance)) + 2``, in [12, 48].
+def bisection_steps(tolerance: float, size: float = 1.0) -> int:
+    """Bisection steps locating an edge on a grid cell's side, for cells of side ``size`` (pixels):
+    ``ceil(log2(size^2 / tolerance)) + 2``, in [8, 48].
 
-    An edge located to ``2^-b`` of a cell's side moves each split's area by at most that fraction
-    of the cell; an edge crosses about n of a grid's n^2 cells, so a pixel's coverage error is at
-    most ``2^-b / n`` of the jump: with n = 4 (:data:`EDGE_GRIDS`), 1/16 of the tolerance or less.
+    An edge located to ``2^-b`` of a grid cell's side moves each split's area by at most that
+    fraction of the grid cell; an edge crosses about n of a grid's n^2 cells, so a cell's coverage
+    error is at most ``2^-b size^2 / n`` of the jump (in pixel areas): with n = 4
+    (:data:`EDGE_GRIDS`), 1/16 of the tolerance or less, and fewer steps in smaller cells.
 
     Examples
     --------
-    >>> bisection_steps(1e-4), bisection_steps(1e-6), bisection_steps(0.1)
-    (16, 22, 12)
+    >>> bisection_steps(1e-4), bisection_steps(1e-6), bisection_steps(0.1), bisection_steps(1e-6, 1 / 16)
+    (16, 22, 8, 14)
     """
-    return int(min(48, max(12, math.ceil(math.log2(1.0 / tolerance)) + 2)))
+    return int(min(48, max(8, math.ceil(math.log2(size * size / tolerance)) + 2)))
 
 
 def _tile_order(rr: np.ndarray, cc: np.ndarray) -> np.ndarray:
@@ -220,11 +231,25 @@ def _render_to_tolerance(renderer, camera: Camera, tolerance: float,
     n_lo, n_hi = EDGE_GRIDS
 
     def edge_cells(idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-        """Edge-resolved values, their estimates and which cells the finer grid finds uniform."""
-        args = (cells_r0[idx], cells_c0[idx])
-        fine, uniform = renderer.refine_pixels(camera, *args, n_hi, bis, size=cells_size[idx])
-        coarse, _ = renderer.refine_pixels(camera, *args, n_lo, bis, size=cells_size[idx])
-        return fine, np.abs(fine - coarse), uniform, idx.size * ((n_hi + 1) ** 2 + (n_lo + 1) ** 2)
+        """Edge-resolved values, their estimates and which cells both grids find uniform."""
+        fine = np.zeros((idx.size, 3), dtype=dt)
+        error = np.zeros((idx.size, 3), dtype=dt)
+        uniform = np.zeros(idx.size, dtype=bool)
+        sizes = cells_size[idx]
+        for side in np.unique(sizes):  # the bisection depth each cell size needs
+            m = sizes == side
+            sel = idx[m]
+            args = (cells_r0[sel], cells_c0[sel])
+            b = bisection_steps(tolerance, float(side))
+            f, u_f = renderer.refine_pixels(camera, *args, n_hi, b, size=cells_size[sel])
+            c, u_c = renderer.refine_pixels(camera, *args, n_lo, b, size=cells_size[sel])
+            h, _ = renderer.refine_pixels(camera, *args, n_hi // 2, b, size=cells_size[sel])
+            fine[m] = f
+            # the larger of two differences: the non-nested grid's (a corner or a sliver one grid
+            # misses) and the nested half grid's (the cells' trapezoid error, n^-2: 3x the finer's)
+            error[m] = np.maximum(EDGE_SAFETY * np.abs(f - c), np.abs(f - h))
+            uniform[m] = u_f & u_c  # smooth only when neither grid sees a discontinuity
+        return fine, error, uniform, idx.size * ((n_hi + 1) ** 2 + (n_lo + 1) ** 2 + (n_hi // 2 + 1) ** 2)
 
     rough = _rough(np.minimum(lo_min, hi_min).reshape(H, W), np.maximum(lo_max, hi_max).reshape(H, W)).ravel()
     passes = 1
@@ -311,7 +336,11 @@ def _render_to_tolerance(renderer, camera: Camera, tolerance: float,
     norm = float(np.sqrt(np.sum(v * v)))
     total = float(np.sqrt(np.sum(e * e)))
     smooth = ~cells.edge
+    shadowed_area = renderer.any_occluder and bool(renderer.scene.area_lights)
     stats = {
+        "caveat": ("the estimate leaves out the area lights' emitter quadrature (a fixed rule of each light's "
+                   "samples), which is exact for nothing in a penumbra: soft shadows there are integrated to that "
+                   "rule's accuracy") if shadowed_area else None,
         "tolerance": float(tolerance),
         "estimated_error": total / norm if norm > 0 else 0.0,
         "met": bool(total <= tolerance * norm),

@@ -202,21 +202,29 @@ def test_tiny_bench_is_well_formed(tiny_result):
                 assert _number(row[key]) and row[key] >= 0, (label, key, row)
             assert row["seconds"] > 0 and row["seeds"] == 1
             assert row["efficiency"] is None or _number(row["efficiency"])
-        samples = [row["samples"] for row in evt["lightlab"]]
-        assert samples == sorted(set(samples)) and samples[0] == 1
+        # lightlab renders to the tiny ladder's tolerances, each with its own estimate beside the
+        # true error (against the closed form, or against its converged image for a Monte Carlo truth)
+        assert [row["tolerance"] for row in evt["lightlab"]] == [1e-2, 1e-3]
         for row in evt["lightlab"]:
-            for key in ("seconds", "error", "relmse", "self_error"):
+            for key in ("seconds", "error", "relmse", "estimated_error", "nodes_per_pixel"):
                 assert _number(row[key]) and row[key] >= 0, (label, key, row)
+            assert row["met"] is True and row["estimated_error"] <= row["tolerance"]
+            assert (row["self_error"] is None) == (truth["kind"] == "closed form")
+        assert _number(evt["lightlab_fixed_cost"]["seconds"]) and evt["lightlab_fixed_cost"]["seconds"] > 0
         d = entry["derived"]
-        assert d["thresholds"] == [1e-2, 1e-3, 1e-4]
+        assert d["thresholds"] == [1e-2, 1e-3, 1e-4, 1e-5, 1e-6]
+        est = d["lightlab"]["estimate"]
+        assert est["of"] == 2 and 0 <= est["bounded"] <= 2
+        assert entry["deep_target"]["met"] in (True, False, None) and isinstance(entry["deep_target"]["verdict"], str)
+        levels = {"0.01", "0.001", "0.0001", "1e-05", "1e-06"}
         for side in ("mitsuba", "lightlab"):
-            assert set(d[side]["time_to"]) == {"0.01", "0.001", "0.0001"}
+            assert set(d[side]["time_to"]) == levels
             for v in d[side]["time_to"].values():
                 assert v["seconds"] is None or (_number(v["seconds"]) and v["seconds"] > 0)
                 assert v["how"] in (None, "interpolated", "first point", "extrapolated")
             assert d[side]["slope"] is None or _number(d[side]["slope"])
         assert d["lightlab"]["time_to"]["0.01"]["how"] != "extrapolated"  # lightlab is never extrapolated
-        assert set(d["speedup"]) == {"0.01", "0.001", "0.0001"}
+        assert set(d["speedup"]) == levels
         target = entry["target"]
         assert target["met"] in (True, False, None) and isinstance(target["verdict"], str)
     assert "closed form" in kinds  # radiance_invariance
