@@ -58,7 +58,7 @@ from lightlab.physics.brdfs.user import UserBRDF
 from lightlab.physics.illumination import phong_illumination, shading_frame
 from lightlab.physics.radiometry import irradiance_disk, irradiance_polygon, irradiance_sphere
 from lightlab.render import intersect as ix
-from lightlab.render.camera import pixel_directions, primary_rays, subpixel_rays
+from lightlab.render.camera import pixel_directions, primary_rays
 from lightlab.render.tolerance import render_to_tolerance
 from lightlab.scene.schema import AreaLight, Camera, Disk, Mesh, Rectangle, Scene, Sphere, orthonormal_basis
 
