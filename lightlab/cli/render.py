@@ -43,7 +43,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--spp", type=positive_int, help="pixel-footprint samples (default: the camera's)")
     p.add_argument("--tolerance", type=tolerance_value, metavar="TAU",
                    help="instead of --spp: render until the image's estimated relative L2 error is at most TAU "
-                   "(e.g. 1e-5); the EXR gets the per-pixel error estimate as the layer 'error'")
+                   "(e.g. 1e-5); the EXR gets the per-pixel error estimate as the layer 'error'; exit status 1 when "
+                   "the estimate stays above TAU")
     p.add_argument("--camera", help="render only the camera of this name")
     p.add_argument("--renderer", choices=("lightlab", "mitsuba"), default="lightlab", help="which renderer")
     p.add_argument("--dtype", type=dtype_name, metavar="float64|float32",
@@ -97,6 +98,7 @@ def run(args: argparse.Namespace) -> int:
             with progress_bar(f"{scene.name} [{camera.name}] pixels within tolerance", camera.width * camera.height) as update:
                 images.append(renderer.render(camera, progress=update, tolerance=args.tolerance))
     _make_folder(paths)
+    missed = 0  # images whose tolerance was not reached: written, and the exit status says so
     for camera, image, path in zip(cameras, images, paths):
         extra = {} if image.tolerance is None else {
             "tolerance": image.tolerance["tolerance"], "estimated_error": image.tolerance["estimated_error"],
@@ -116,13 +118,14 @@ def run(args: argparse.Namespace) -> int:
             if t.get("caveat"):
                 print(f"lightlab: note: {exr}: {t['caveat']}", file=sys.stderr)
             if not t["met"]:
+                missed += 1
                 print(f"lightlab: warning: {exr}: the tolerance {t['tolerance']:.0e} was not reached (estimate "
-                      f"{t['estimated_error']:.2e}): the pixels left above their share are at the highest Gauss "
-                      f"order ({t['max_order']}) or edge grid ({t['max_edge_cells']} cells per axis)", file=sys.stderr)
+                      f"{t['estimated_error']:.2e}): the cells left above their share are at the highest Gauss "
+                      f"order and the smallest cell ({t['smallest_cell']:g} pixel); exit status 1", file=sys.stderr)
         if image.overflow:
             print(f"lightlab: warning: {exr}: some radiance lies beyond {image.dtype}'s range (capped at its largest "
                   "float), or a scene value was clipped or flushed to 0 in it", file=sys.stderr)
-    return 0
+    return 1 if missed else 0
 
 
 def _output_paths(scene, cameras, out: str | None) -> list[Path]:

@@ -525,6 +525,12 @@ class SpotProfile:
         """``integral of factor d omega`` over the sphere (sr): flux = I * solid_angle()."""
         raise NotImplementedError
 
+    @property
+    def kinks_deg(self) -> tuple[float, ...]:
+        """Angles off the axis (degrees) inside the lit cone where the factor's slope jumps (the
+        factor is smooth between them): none by default."""
+        return ()
+
 
 @dataclass(frozen=True)
 class CosineProfile(SpotProfile):
@@ -654,6 +660,17 @@ class MitsubaProfile(SpotProfile):
     @property
     def _radians(self) -> tuple[float, float]:
         return math.radians(float(self.beam_width)), math.radians(self.cutoff_angle)
+
+    @property
+    def kinks_deg(self) -> tuple[float, ...]:
+        """The beam width, where the ramp starts (when it is below the cutoff).
+
+        Examples
+        --------
+        >>> MitsubaProfile(20.0, 15.0).kinks_deg, MitsubaProfile(10.0, 10.0).kinks_deg
+        ((15.0,), ())
+        """
+        return (float(self.beam_width),) if float(self.beam_width) < self.cutoff_angle else ()
 
     def _ramp(self, theta: np.ndarray) -> np.ndarray:
         b, c = self._radians

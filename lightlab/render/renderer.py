@@ -663,12 +663,13 @@ class Renderer:
 
     lit_keys = False
     """When True, the surface keys also change where a delta light stops lighting the surface
-    (its terminator, n.wi = 0 on the geometric normal, or the edge of a spot light's cone): kinks
-    of the radiance, which a render to a tolerance resolves like edges
+    (its terminator, n.wi = 0 on the geometric normal, or the edge of a spot light's cone) and where
+    a spot profile has a kink (Mitsuba's beam width): kinks of the radiance, which a render to a tolerance resolves like edges
     (:mod:`lightlab.render.tolerance` sets it for the duration of its render)."""
 
     def _unlit_bits(self, hits: _Hits) -> np.ndarray:
-        """Bit 31 + k set where delta light k delivers nothing to the hit point (see :attr:`lit_keys`)."""
+        """Bit 31 + k set where delta light k delivers nothing to the hit point, and from bit 47 on
+        which side of a spot profile's kinks it lies (see :attr:`lit_keys`)."""
         bits = np.zeros(hits.p.shape[0], dtype=np.int64)
         hit = np.nonzero(hits.shape >= 0)[0]
         if hit.size == 0:
@@ -677,7 +678,12 @@ class Renderer:
         for k, light in enumerate(self.delta_lights):
             ill = self._illuminate(light, p)
             lit = np.any(ill.E_perp > 0, axis=-1) & (dot_rows(n, ill.wi) > 0)
-            bits[hit] |= (~lit).astype(np.int64) << (31 + min(k, 31))
+            bits[hit] |= (~lit).astype(np.int64) << (31 + min(k, 15))
+            kinks = getattr(getattr(light, "profile", None), "kinks_deg", ())
+            if kinks:  # a spot profile's kinks inside its cone (Mitsuba's beam width)
+                cos = -dot_rows(ill.wi, np.asarray(light.direction, dtype=self.dtype))
+                zone = sum((cos < math.cos(math.radians(a))).astype(np.int64) for a in kinks)
+                bits[hit] |= zone << (47 + 2 * min(k, 7))
         return bits
 
     def _render_tile(self, camera: Camera, spp: int | None, rows: slice, cols: slice

@@ -87,6 +87,11 @@ TOLERANCE_RANGE = (1e-12, 0.5)
 """Tolerances accepted (relative L2): below 1e-12 float64's own rounding over a pixel's nodes is
 of that order."""
 
+MAX_CELLS = 2_000_000
+"""At most this many cells in the whole image (about 100 MB of cell records): a tolerance beyond
+what the cells can reach ends the refinement there (the image says ``met = False``) instead of
+splitting without bound."""
+
 PIXELS_PER_PASS = 4096
 """Pixels whose footprint nodes are traced at once (meshes: 64, an 8 x 8 block, for culling)."""
 
@@ -287,6 +292,9 @@ def _render_to_tolerance(renderer, camera: Camera, tolerance: float,
         raise_order = np.nonzero(above & ~cells.edge & (cells.order < MAX_ORDER))[0]
         can_split = cells.size > SMALLEST_CELL * 1.5
         split = np.nonzero(above & can_split & (cells.edge | (cells.order >= MAX_ORDER)))[0]
+        room = (MAX_CELLS - cells.px.size) // 3  # each split adds three cells
+        if split.size > room:  # the worst first, as many as the cell budget allows
+            split = split[np.argsort(ce[split])[::-1][:max(room, 0)]]
         if raise_order.size == 0 and split.size == 0:
             break  # every cell above its share is at the highest order and the smallest size: not met
         passes += 1

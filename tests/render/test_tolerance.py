@@ -193,6 +193,16 @@ def test_a_blind_estimate_is_caught(edge_case, monkeypatch):
     assert v["estimated"] < v["true"] and v["true"] > 1e-5 and v["bounded"] < 0.99, v
 
 
+def test_unreachable_tolerance_says_so(edge_case, monkeypatch):
+    """With room for only a few more cells, 1e-9 cannot be reached on edges: the image is what the
+    budget allowed, and it says it missed (met False), with an estimate above the tolerance."""
+    scene, truth = edge_case
+    monkeypatch.setattr(tolerance_module, "MAX_CELLS", W * H + 300)
+    image = Renderer(scene).render(tolerance=1e-9)
+    assert image.tolerance["met"] is False and image.tolerance["cells"] <= W * H + 300
+    assert image.tolerance["estimated_error"] > 1e-9 and validate(image, truth)["true"] > 1e-9
+
+
 def test_cli_writes_the_error_layer(edge_case, tmp_path):
     scene, _ = edge_case
     out = tmp_path / "panel.exr"
