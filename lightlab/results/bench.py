@@ -72,6 +72,7 @@ check shapes, never timing values.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import statistics
@@ -544,8 +545,6 @@ def fixed_cost(scene: Scene, camera: Camera, budget_s: float = 0.5) -> dict:
     >>> sorted(f), f["seconds"] > 0
     (['repeats', 'seconds'], True)
     """
-    import dataclasses
-
     renderer = Renderer(scene)
     one = dataclasses.replace(camera, width=1, height=1)
     renderer.render(one, 1, edge_subpixels=0)
