@@ -74,6 +74,9 @@ __all__ = [
     "CHUNK_ELEMENTS",
     "RectangleHit",
     "TriangleHit",
+    "intersect_triangles_clustered",
+    "prepare_triangles",
+    "triangle_clusters",
     "intersect_sphere",
     "intersect_plane",
     "intersect_rectangle",
@@ -621,6 +624,139 @@ def intersect_triangles_culled(
             b1_best[rows] = b1[first][hit]
             b2_best[rows] = b2[first][hit]
     return TriangleHit(t_best, index, b1_best, b2_best)
+
+
+def intersect_triangles_clustered(
+    o: np.ndarray, d: np.ndarray, v0: np.ndarray, v1: np.ndarray, v2: np.ndarray,
+    centres: np.ndarray, radii: np.ndarray, cluster_centres: np.ndarray, cluster_radii: np.ndarray,
+    members: np.ndarray, t_min: Any = 0.0, dtype: Any = np.float64,
+    prepared: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> TriangleHit:
+    """:func:`intersect_triangles_culled` with a level above the triangles: clusters of nearby
+    triangles (``members`` (K, C) triangle indices, -1 padding) with bounding spheres that hold
+    their triangles' spheres. Each ray is tested against the clusters first, and only the pairs
+    (ray, triangle of a cluster it passes near) go on to the triangle's sphere and Moller-Trumbore,
+    so the work grows with the triangles near each ray, not with all of them. The same pairs
+    survive as in :func:`intersect_triangles_culled` (a cluster's sphere holds its triangles'
+    spheres), so the same hits: returned triangle indices are the rows of v0, v1, v2.
+    ``prepared``: :func:`prepare_triangles` of the same triangles, computed once by a caller that
+    intersects them many times.
+
+    Examples
+    --------
+    >>> v0, v1, v2 = np.array([[0., 0, 0]]), np.array([[1., 0, 0]]), np.array([[0., 1, 0]])
+    >>> c = (v0 + v1 + v2) / 3; r = np.array([1.0])
+    >>> hit = intersect_triangles_clustered(np.array([[0.2, 0.2, 1.0]]), np.array([[0., 0, -1]]), v0, v1, v2,
+    ...                                     c, r, c, r, np.array([[0]]))
+    >>> float(hit.t[0]), int(hit.index[0])
+    (1.0, 0)
+    """
+    dt = float_dtype(dtype)
+    o = np.asarray(o, dtype=dt).reshape(-1, 3)
+    d = np.asarray(d, dtype=dt).reshape(-1, 3)
+    n = o.shape[0]
+    t_lo = _t_min(t_min, (n,), dt).reshape(-1)
+    t_best = np.full(n, np.inf, dtype=dt)
+    index = np.full(n, -1, dtype=np.int64)
+    b1_best = np.zeros(n, dtype=dt)
+    b2_best = np.zeros(n, dtype=dt)
+    if members.size == 0 or n == 0:
+        return TriangleHit(t_best, index, b1_best, b2_best)
+    e1, e2, n_len, valid = prepare_triangles(v0, v1, v2) if prepared is None else prepared
+
+    def near(oc: np.ndarray, dd: np.ndarray, r: np.ndarray) -> np.ndarray:
+        along = _dot(oc, dd)
+        if dt == np.float64:
+            perp2 = _dot(oc, oc) - along * along
+        else:  # |oc|^2 - along^2 cancels in float32: the distance from the line itself (Haines)
+            ell = oc - along[..., None] * dd
+            perp2 = _dot(ell, ell)
+        return (perp2 <= r * r) & (along >= -r)
+
+    K, C = members.shape
+    step = max(1, CHUNK_ELEMENTS // max(K, 1))
+    with np.errstate(all="ignore"):
+        for a in range(0, n, step):
+            r = slice(a, a + step)
+            oc = cluster_centres[None, :, :] - o[r, None, :]
+            ri, cj = np.nonzero(near(oc, d[r][:, None, :], cluster_radii[None, :]))
+            if ri.size == 0:
+                continue
+            ri = np.repeat(ri, C)
+            tj = members[cj].reshape(-1)
+            keep = tj >= 0
+            ri, tj = ri[keep], tj[keep]
+            keep = valid[tj] & near(centres[tj] - o[r][ri], d[r][ri], radii[tj])
+            ri, tj = ri[keep], tj[keep]
+            if ri.size == 0:
+                continue
+            t, b1, b2 = _pair_block(o[r][ri], d[r][ri], t_lo[r][ri], v0[tj], e1[tj], e2[tj], n_len[tj])
+            order = np.lexsort((tj, t, ri))
+            ri, tj, t, b1, b2 = ri[order], tj[order], t[order], b1[order], b2[order]
+            first = np.ones(ri.size, dtype=bool)
+            first[1:] = ri[1:] != ri[:-1]
+            rows = a + ri[first]
+            hit = np.isfinite(t[first])
+            rows = rows[hit]
+            t_best[rows] = t[first][hit]
+            index[rows] = tj[first][hit]
+            b1_best[rows] = b1[first][hit]
+            b2_best[rows] = b2[first][hit]
+    return TriangleHit(t_best, index, b1_best, b2_best)
+
+
+def prepare_triangles(v0: np.ndarray, v1: np.ndarray, v2: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Edges e1 = v1 - v0 and e2 = v2 - v0, the length of their cross product and whether the
+    triangle is not degenerate (``|e1 x e2| > DEGENERATE_SINE |e1| |e2|``), per triangle.
+
+    Examples
+    --------
+    >>> e1, e2, n_len, valid = prepare_triangles(np.zeros((1, 3)), np.array([[1.0, 0, 0]]), np.array([[0, 2.0, 0]]))
+    >>> float(n_len[0]), bool(valid[0])
+    (2.0, True)
+    """
+    e1 = v1 - v0
+    e2 = v2 - v0
+    with np.errstate(all="ignore"):
+        nrm = np.cross(e1, e2)
+        n_len = np.sqrt(_dot(nrm, nrm))
+        scale = np.sqrt(_dot(e1, e1)) * np.sqrt(_dot(e2, e2))
+        valid = (n_len > DEGENERATE_SINE * scale) & np.isfinite(n_len)
+    return e1, e2, n_len, valid
+
+
+def triangle_clusters(centres: np.ndarray, radii: np.ndarray, size: int = 16) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Clusters of ``size`` nearby triangles for :func:`intersect_triangles_clustered`: the
+    triangles in the Morton order of their bounding spheres' centres (10 bits per axis over the
+    mesh's box), cut into runs of ``size``. Returns the clusters' centres (K, 3), radii (K,) (each
+    holds its triangles' spheres, with a relative margin of 1e-9) and members (K, size), -1 padded.
+
+    Examples
+    --------
+    >>> c = np.array([[0.0, 0, 0], [10.0, 0, 0], [0.1, 0, 0]]); r = np.full(3, 0.05)
+    >>> cc, cr, m = triangle_clusters(c, r, size=2)
+    >>> sorted(m[0].tolist()), m[1].tolist()
+    ([0, 2], [1, -1])
+    """
+    lo = centres.min(axis=0)
+    span = np.maximum(centres.max(axis=0) - lo, 1e-300)
+    q = np.minimum((centres - lo) / span * 1023, 1023).astype(np.int64)
+    code = np.zeros(len(centres), dtype=np.int64)
+    for bit in range(10):
+        for axis in range(3):
+            code |= ((q[:, axis] >> bit) & 1) << (3 * bit + axis)
+    order = np.argsort(code, kind="stable")
+    K = -(-len(order) // size)
+    members = np.full(K * size, -1, dtype=np.int64)
+    members[:len(order)] = order
+    members = members.reshape(K, size)
+    ok = members >= 0
+    safe = np.where(ok, members, 0)
+    w = ok.astype(centres.dtype)
+    cc = (centres[safe] * w[..., None]).sum(axis=1) / w.sum(axis=1)[:, None]
+    reach = np.sqrt(np.sum((centres[safe] - cc[:, None, :]) ** 2, axis=-1)) + radii[safe]
+    cr = np.where(ok, reach, 0.0).max(axis=1) * (1 + 1e-9)
+    return cc, cr, members
 
 
 def _pair_block(o, d, t_lo, v0, e1, e2, n_len):

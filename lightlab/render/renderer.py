@@ -89,6 +89,14 @@ RAYS_PER_PASS = 32768
 of pixels up to this many footprint nodes, so a small image is one vectorised pass and the fixed
 cost of a render is a few dozen numpy calls, not a few dozen per 8 x 8 tile."""
 
+CLUSTERED_TRIANGLES = 64
+"""Meshes of at least this many triangles are intersected through clusters of nearby triangles
+(:func:`lightlab.render.intersect.intersect_triangles_clustered`): a ray is tested against a
+cluster's bounding sphere before any of its triangles."""
+
+CLUSTER_SIZE = 16
+"""Triangles per cluster."""
+
 EDGE_SUBPIXELS = 8
 """Cells per axis of a pixel holding a discontinuity (see :meth:`Renderer._refine`)."""
 
@@ -267,6 +275,25 @@ class Renderer:
                 m = s.mesh
                 v = self._mesh_array(k, "vertices")
                 f = m.faces
+                if f.shape[0] >= CLUSTERED_TRIANGLES:
+                    cc, cr, members = self._clusters(k)
+                    sel = self._cone_cull(k, o, d, (cc, cr))
+                    if sel is not None and sel.size == 0:
+                        continue
+                    if sel is not None:
+                        cc, cr, members = cc[sel], cr[sel], members[sel]
+                    v0, v1, v2 = self._triangle_vertices(k)
+                    sc, sr = self._triangle_spheres(k)
+                    hit = ix.intersect_triangles_clustered(o, d, v0, v1, v2, sc, sr, cc, cr, members, t_min, dtype=dt,
+                                                           prepared=self._triangle_vertices(k, prepared=True))
+                    t = hit.t
+                    closer = t < best_t
+                    tri = np.where(closer, hit.index, tri)
+                    b1 = np.where(closer, hit.b1, b1)
+                    b2 = np.where(closer, hit.b2, b2)
+                    best_t = np.where(closer, t, best_t)
+                    best_shape = np.where(closer, k, best_shape)
+                    continue
                 faces = self._cone_cull(k, o, d)
                 if faces is not None and faces.size == 0:
                     continue
@@ -323,8 +350,32 @@ class Renderer:
             cache[k] = (c, r * (1 + rel) + absolute)
         return cache[k]
 
-    def _cone_cull(self, k: int, o: np.ndarray, d: np.ndarray) -> np.ndarray | None:
-        """Faces of mesh k that rays sharing one origin can hit (None: rays do not share one).
+    def _triangle_vertices(self, k: int, prepared: bool = False) -> tuple[np.ndarray, ...]:
+        """Mesh k's triangles' three vertices (F, 3) each, in the working precision, or with
+        ``prepared`` their :func:`lightlab.render.intersect.prepare_triangles` (both once)."""
+        cache = self.__dict__.setdefault("_tri_vertices", {})
+        if k not in cache:
+            v = self._mesh_array(k, "vertices")
+            f = self.shapes[k].mesh.faces
+            corners = (v[f[:, 0]], v[f[:, 1]], v[f[:, 2]])
+            cache[k] = (corners, ix.prepare_triangles(*corners))
+        return cache[k][1 if prepared else 0]
+
+    def _clusters(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Mesh k's triangle clusters (:func:`lightlab.render.intersect.triangle_clusters`), once:
+        the scene's intersection acceleration, built with the renderer and reused by every camera,
+        probe and check it renders."""
+        cache = self.__dict__.setdefault("_tri_clusters", {})
+        if k not in cache:
+            c, r = self._triangle_spheres(k)
+            cc, cr, members = ix.triangle_clusters(c, r, CLUSTER_SIZE)
+            cache[k] = (cc.astype(self.dtype), cr.astype(self.dtype), members)
+        return cache[k]
+
+    def _cone_cull(self, k: int, o: np.ndarray, d: np.ndarray,
+                   spheres: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray | None:
+        """Faces of mesh k (or, given ``spheres``, those spheres) that rays sharing one origin can
+        hit (None: rays do not share one).
 
         The rays lie in a cone about their mean direction; a triangle's bounding sphere that is
         entirely outside the cone cannot be hit. Exact culling, never drops a hit.
@@ -340,7 +391,7 @@ class Renderer:
         if cos_max <= 0.0:
             return None
         half = math.acos(min(1.0, cos_max))
-        c, r = self._triangle_spheres(k)
+        c, r = self._triangle_spheres(k) if spheres is None else spheres
         to = c - o[0]
         dist = norm_rows(to)
         inside = dist <= r
