@@ -10,9 +10,9 @@ from lightlab.cli.options import execution_options, execution_setup, json_option
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser("bench", help="benchmark: error against run time, lightlab vs Mitsuba")
     json_option(p)
-    p.add_argument("--scenes", help="comma-separated scenes (default: the six image scenes of "
+    p.add_argument("--scenes", help="comma-separated scenes (default: the seven image scenes of "
                    "lightlab.results.bench.DEFAULT_SCENES: lambert_sphere, radiance_invariance, spotlight, area_light, "
-                   "phong_vs_blinn, fog_exponential)")
+                   "phong_vs_blinn, fog_exponential, area_shadow)")
     p.add_argument("--budget", type=positive_int, default=4096, help="largest Mitsuba spp of the sweep")
     p.add_argument("--seeds", type=positive_int, default=3, help="independent Mitsuba seeds per spp")
     p.add_argument("--tiny", action="store_true", help="a tiny budget (seconds): checks that it runs")

@@ -972,10 +972,15 @@ def _scenes(scenes: Sequence[Scene | str | os.PathLike] | None, tiny: bool) -> l
     return [s if isinstance(s, Scene) else lightlab.scene.load_scene(s) for s in items]
 
 
-DEFAULT_SCENES = ("lambert_sphere", "radiance_invariance", "spotlight", "area_light", "phong_vs_blinn",
-                  "fog_exponential")
-"""The image scenes the benchmark measures by default, ``lightlab bench`` and the full report alike
-(the two slowest lightlab scenes, shading_models and blinn_phong_exponents, left out)."""
+REPORT_SCENES = ("lambert_sphere", "radiance_invariance", "spotlight", "area_light", "phong_vs_blinn",
+                 "fog_exponential")
+"""The image scenes the full report's error-against-time section measures (the two slowest lightlab
+scenes, shading_models and blinn_phong_exponents, and area_shadow left out)."""
+
+DEFAULT_SCENES = REPORT_SCENES + ("area_shadow",)
+"""The image scenes ``lightlab bench`` measures by default: the report's and area_shadow, a user's
+scene with an area light, a soft shadow and a glossy ball (its renders to 1e-4 and below take
+minutes: the emitter rule's shadow rays)."""
 
 
 def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_spp: int = 4096, seeds: int = 3,

@@ -17,7 +17,7 @@ says what was left out, why, and how to add it (:data:`IN_A_REPORT_OF_SCENES`).
 Phases (each with its progress on stderr, lightlab.progress): ``scenes`` (lightlab renders, the Mitsuba comparisons
 against the cached references, rendering those missing or stale, and the analytic checks),
 ``energy`` (the energy table or the scenes' BRDFs, and Mitsuba's white furnace), ``stability``, and in
-full runs ``error vs time`` (:mod:`lightlab.results.bench` on :data:`lightlab.results.bench.DEFAULT_SCENES`).
+full runs ``error vs time`` (:mod:`lightlab.results.bench` on :data:`lightlab.results.bench.REPORT_SCENES`).
 
 - :func:`run_suite`, :func:`energy_table`, :func:`scene_energy`, :data:`ENERGY_CASES`, :data:`QUICK_ENERGY_CASES`,
   :data:`GLOBAL_SECTIONS`, :data:`IN_A_REPORT_OF_SCENES`.
@@ -50,7 +50,7 @@ from lightlab.results import SCHEMA_VERSION
 from lightlab.results.environment import inspect_environment
 from lightlab.scene import load_scene, reference_scene_paths
 from lightlab.scene.schema import Scene
-from lightlab.results.bench import DEFAULT_SCENES, REPORT_CONVERGED, REPORT_TOLERANCES, run_bench
+from lightlab.results.bench import REPORT_CONVERGED, REPORT_SCENES, REPORT_TOLERANCES, run_bench
 from lightlab.execution import RunOutcome, Session, Unit
 from lightlab.results.work import energy_unit, furnace_unit, scene_source, scene_unit, store_references, worker_setup, write_artefacts
 
@@ -108,9 +108,9 @@ IN_A_REPORT_OF_SCENES: dict[str, str] = {
 """What a report of given scenes runs instead of each global section it leaves out (the start of
 that section's ``options.left_out`` reason)."""
 
-SLOW_SCENES = ("shading_models", "blinn_phong_exponents")
-"""Scenes ``--quick`` leaves out unless named (their lightlab renders take tens of seconds: many
-silhouette and face edges, each integrated exactly)."""
+SLOW_SCENES = ("shading_models", "blinn_phong_exponents", "area_shadow")
+"""Scenes ``--quick`` leaves out unless named (their lightlab renders take seconds to tens of
+seconds: many silhouette and face edges, each integrated exactly, or an area light's shadow rays)."""
 
 
 def energy_table(cases: list[tuple[str, dict]], angles: list[float] | None = None) -> list[dict]:
@@ -386,7 +386,7 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
         cases at 4096 spp, no error-against-time; references are used from the cache when fresh.
     bench
         Measure error against run time (:mod:`lightlab.results.bench`) for the scenes of
-        :data:`lightlab.results.bench.DEFAULT_SCENES` in the run; default: in full runs, not with ``quick``.
+        :data:`lightlab.results.bench.REPORT_SCENES` in the run; default: in full runs, not with ``quick``.
     brdfs
         BRDFs named on the command line, ``[(spec, params, brdf)]`` (:func:`named_brdfs`): added to
         the energy section with their white furnace.
@@ -419,7 +419,7 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     cases_wf = (FURNACE_CASES[:2] if quick else FURNACE_CASES) if with_mitsuba and "furnace" in wanted else []
     # the full suite where named (or in the full report), else the cases of the scenes' features
     features = None if "stability" in wanted else scene_features(loaded)
-    bench_scenes = [s for s in loaded if s.name in DEFAULT_SCENES]  # the Scene objects measured below
+    bench_scenes = [s for s in loaded if s.name in REPORT_SCENES]  # the Scene objects measured below
     with_bench = bool((not quick if bench is None else bench) and "bench" in wanted and bench_scenes and with_mitsuba)
     phase = Phases(["scenes", "energy" if cases else None, "energy of the scenes' BRDFs" if scenes else None,
                     "BRDFs named with --brdf" if brdfs else None,
