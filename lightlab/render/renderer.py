@@ -15,11 +15,18 @@ Conventions shared with the Mitsuba bridge (Mitsuba 3's own):
   sees Le plus what the emitter's surface reflects.
 - Missed rays see black (with fog: the fog colour, f(inf) = 0).
 
-Area lights: for a Lambertian receiver with no possible occluder the irradiance comes from the
-closed forms of :mod:`lightlab.physics.radiometry` (exact); otherwise the outgoing radiance
-``integral f Le cos_r cos_e / r^2 dA`` is integrated with a tensor Gauss-Legendre rule of
+Area lights: at a point that no shape can shadow from the emitter (a conservative test per shape:
+plane sides and bounding cones, :meth:`Renderer._may_shadow`) a Lambertian receiver's irradiance
+comes from the closed forms of :mod:`lightlab.physics.radiometry` (exact); otherwise the outgoing
+radiance ``integral f Le cos_r cos_e / r^2 dA`` is integrated with a tensor Gauss-Legendre rule of
 ``samples x samples`` nodes over the emitter (rectangle: its two sides; disk: radius with r dr and
-angle; sphere: cos(theta) and angle), with shadow rays to every node when the scene has occluders.
+angle; sphere: cos(theta) and angle), with shadow rays to every node only at the points some shape
+may shadow.
+
+Meshes of 64 triangles or more are intersected through clusters of 16 nearby triangles, built once
+per renderer (:func:`lightlab.render.intersect.triangle_clusters`); small scenes without meshes are
+traced in whole-row passes of up to :data:`RAYS_PER_PASS` rays. ``render(camera, tolerance=...)``
+renders to an error instead of a sample count (:mod:`lightlab.render.tolerance`).
 Its error for smooth integrands falls faster than any power of ``samples``; measured in
 ``tests/render/test_renderer.py``.
 
