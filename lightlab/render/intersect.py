@@ -583,10 +583,7 @@ def intersect_triangles_culled(
     v0, v1, v2, centres, radii = (np.asarray(a, dtype=dt) for a in (v0, v1, v2, centres, radii))
     n = o.shape[0]
     t_lo = _t_min(t_min, (n,), dt).reshape(-1)
-    t_best = np.full(n, np.inf, dtype=dt)
-    index = np.full(n, -1, dtype=np.int64)
-    b1_best = np.zeros(n, dtype=dt)
-    b2_best = np.zeros(n, dtype=dt)
+    t_best, index, b1_best, b2_best = _no_hits(n, dt)
     if v0.shape[0] == 0 or n == 0:
         return TriangleHit(t_best, index, b1_best, b2_best)
     e1 = v1 - v0
@@ -611,19 +608,29 @@ def intersect_triangles_culled(
             if ri.size == 0:
                 continue
             t, b1, b2 = _pair_block(o[r][ri], d[r][ri], t_lo[r][ri], v0[tj], e1[tj], e2[tj], n_len[tj])
-            # nearest hit per ray (ties: lower triangle index, as intersect_triangles)
-            order = np.lexsort((tj, t, ri))
-            ri, tj, t, b1, b2 = ri[order], tj[order], t[order], b1[order], b2[order]
-            first = np.ones(ri.size, dtype=bool)
-            first[1:] = ri[1:] != ri[:-1]
-            rows = a + ri[first]
-            hit = np.isfinite(t[first])
-            rows = rows[hit]
-            t_best[rows] = t[first][hit]
-            index[rows] = tj[first][hit]
-            b1_best[rows] = b1[first][hit]
-            b2_best[rows] = b2[first][hit]
+            _keep_nearest(a, ri, tj, t, b1, b2, t_best, index, b1_best, b2_best)
     return TriangleHit(t_best, index, b1_best, b2_best)
+
+
+def _no_hits(n: int, dt: np.dtype) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """t = inf, index -1 and zero barycentrics for n rays: where the nearest hits are gathered."""
+    return np.full(n, np.inf, dtype=dt), np.full(n, -1, dtype=np.int64), np.zeros(n, dtype=dt), np.zeros(n, dtype=dt)
+
+
+def _keep_nearest(a: int, ri, tj, t, b1, b2, t_best, index, b1_best, b2_best) -> None:
+    """Write each ray's nearest hit among the pairs (ray a + ri, triangle tj) into the best arrays
+    (ties: the lower triangle index, as :func:`intersect_triangles`)."""
+    order = np.lexsort((tj, t, ri))
+    ri, tj, t, b1, b2 = ri[order], tj[order], t[order], b1[order], b2[order]
+    first = np.ones(ri.size, dtype=bool)
+    first[1:] = ri[1:] != ri[:-1]
+    rows = a + ri[first]
+    hit = np.isfinite(t[first])
+    rows = rows[hit]
+    t_best[rows] = t[first][hit]
+    index[rows] = tj[first][hit]
+    b1_best[rows] = b1[first][hit]
+    b2_best[rows] = b2[first][hit]
 
 
 def intersect_triangles_clustered(
@@ -656,10 +663,7 @@ def intersect_triangles_clustered(
     d = np.asarray(d, dtype=dt).reshape(-1, 3)
     n = o.shape[0]
     t_lo = _t_min(t_min, (n,), dt).reshape(-1)
-    t_best = np.full(n, np.inf, dtype=dt)
-    index = np.full(n, -1, dtype=np.int64)
-    b1_best = np.zeros(n, dtype=dt)
-    b2_best = np.zeros(n, dtype=dt)
+    t_best, index, b1_best, b2_best = _no_hits(n, dt)
     if members.size == 0 or n == 0:
         return TriangleHit(t_best, index, b1_best, b2_best)
     e1, e2, n_len, valid = prepare_triangles(v0, v1, v2) if prepared is None else prepared
@@ -691,17 +695,7 @@ def intersect_triangles_clustered(
             if ri.size == 0:
                 continue
             t, b1, b2 = _pair_block(o[r][ri], d[r][ri], t_lo[r][ri], v0[tj], e1[tj], e2[tj], n_len[tj])
-            order = np.lexsort((tj, t, ri))
-            ri, tj, t, b1, b2 = ri[order], tj[order], t[order], b1[order], b2[order]
-            first = np.ones(ri.size, dtype=bool)
-            first[1:] = ri[1:] != ri[:-1]
-            rows = a + ri[first]
-            hit = np.isfinite(t[first])
-            rows = rows[hit]
-            t_best[rows] = t[first][hit]
-            index[rows] = tj[first][hit]
-            b1_best[rows] = b1[first][hit]
-            b2_best[rows] = b2[first][hit]
+            _keep_nearest(a, ri, tj, t, b1, b2, t_best, index, b1_best, b2_best)
     return TriangleHit(t_best, index, b1_best, b2_best)
 
 

@@ -66,7 +66,7 @@ from lightlab.physics.illumination import phong_illumination, shading_frame
 from lightlab.physics.radiometry import irradiance_disk, irradiance_polygon, irradiance_sphere
 from lightlab.render import intersect as ix
 from lightlab.render.camera import pixel_directions, primary_rays
-from lightlab.render.tolerance import render_to_tolerance
+from lightlab.render.tolerance import discontinuous_pixels, render_to_tolerance
 from lightlab.scene.schema import AreaLight, Camera, Disk, Mesh, Rectangle, Scene, Sphere, orthonormal_basis
 
 __all__ = ["Renderer", "Image", "ProbeResult", "render", "probe", "RAY_EPSILON", "RAY_EPSILON_FLOAT32"]
@@ -972,18 +972,7 @@ class Renderer:
             if progress:
                 progress(rows.stop, camera.height)
         if edge_subpixels and k2 > 1:
-            # a pixel holds a discontinuity when its nodes disagree, or when a neighbour's nodes see
-            # something its own do not (a sliver of a shape between the nodes)
-            rough = kmin != kmax
-            pad_min = np.pad(kmin, 1, mode="edge")
-            pad_max = np.pad(kmax, 1, mode="edge")
-            h, w = kmin.shape
-            for dr in (-1, 0, 1):
-                for dc in (-1, 0, 1):
-                    nmin = pad_min[1 + dr:1 + dr + h, 1 + dc:1 + dc + w]
-                    nmax = pad_max[1 + dr:1 + dr + h, 1 + dc:1 + dc + w]
-                    rough |= (nmin != kmin) | (nmax != kmax)
-            self._refine(camera, img, rough, edge_subpixels)
+            self._refine(camera, img, discontinuous_pixels(kmin, kmax), edge_subpixels)
         return img, k2
 
     def _tile(self, camera: Camera, spp: int | None) -> tuple[int, int]:

@@ -57,7 +57,7 @@ import numpy as np
 from lightlab.render.camera import footprint_rule
 from lightlab.scene.schema import Camera, Mesh
 
-__all__ = ["render_to_tolerance", "bisection_steps", "MAX_ORDER", "EDGE_GRIDS", "SMALLEST_CELL", "FIRST_ORDERS",
+__all__ = ["render_to_tolerance", "discontinuous_pixels", "bisection_steps", "MAX_ORDER", "EDGE_GRIDS", "SMALLEST_CELL", "FIRST_ORDERS",
            "TOLERANCE_RANGE"]
 
 FIRST_ORDERS = (2, 3)
@@ -148,9 +148,17 @@ def _gauss_cells(renderer, camera: Camera, r0: np.ndarray, c0: np.ndarray, size:
     return value, kmin, kmax
 
 
-def _rough(kmin: np.ndarray, kmax: np.ndarray) -> np.ndarray:
-    """(H, W) pixels holding a discontinuity: their nodes disagree, or a neighbour's nodes see
-    something their own do not (as :meth:`Renderer.render` decides)."""
+def discontinuous_pixels(kmin: np.ndarray, kmax: np.ndarray) -> np.ndarray:
+    """(H, W) pixels holding a discontinuity, from the smallest and largest surface key each
+    pixel's nodes saw: their nodes disagree, or a neighbour's nodes see something their own do not
+    (a sliver of a shape between the nodes). Both renderers' edge refinement starts here.
+
+    Examples
+    --------
+    >>> k = np.zeros((3, 4), dtype=np.int64); k[0, 0] = 1
+    >>> discontinuous_pixels(k, k).astype(int).tolist()
+    [[1, 1, 0, 0], [1, 1, 0, 0], [0, 0, 0, 0]]
+    """
     rough = kmin != kmax
     pad_min = np.pad(kmin, 1, mode="edge")
     pad_max = np.pad(kmax, 1, mode="edge")
@@ -256,7 +264,7 @@ def _render_to_tolerance(renderer, camera: Camera, tolerance: float,
             uniform[m] = u_f & u_c  # smooth only when neither grid sees a discontinuity
         return fine, error, uniform, idx.size * ((n_hi + 1) ** 2 + (n_lo + 1) ** 2 + (n_hi // 2 + 1) ** 2)
 
-    rough = _rough(np.minimum(lo_min, hi_min).reshape(H, W), np.maximum(lo_max, hi_max).reshape(H, W)).ravel()
+    rough = discontinuous_pixels(np.minimum(lo_min, hi_min).reshape(H, W), np.maximum(lo_max, hi_max).reshape(H, W)).ravel()
     passes = 1
     if rough.any():
         idx = np.nonzero(rough)[0]
