@@ -119,9 +119,11 @@ def run(args: argparse.Namespace) -> int:
                 print(f"lightlab: note: {exr}: {t['caveat']}", file=sys.stderr)
             if not t["met"]:
                 missed += 1
+                why = ("the cell budget was spent (lightlab.render.tolerance.MAX_CELLS)" if t.get("cell_budget_reached")
+                       else f"the cells left above their share are at the highest Gauss order and the smallest cell "
+                            f"({t['smallest_cell']:g} pixel)")
                 print(f"lightlab: warning: {exr}: the tolerance {t['tolerance']:.0e} was not reached (estimate "
-                      f"{t['estimated_error']:.2e}): the cells left above their share are at the highest Gauss "
-                      f"order and the smallest cell ({t['smallest_cell']:g} pixel); exit status 1", file=sys.stderr)
+                      f"{t['estimated_error']:.2e}): {why}; exit status 1", file=sys.stderr)
         if image.overflow:
             print(f"lightlab: warning: {exr}: some radiance lies beyond {image.dtype}'s range (capped at its largest "
                   "float), or a scene value was clipped or flushed to 0 in it", file=sys.stderr)

@@ -732,8 +732,11 @@ def triangle_clusters(centres: np.ndarray, radii: np.ndarray, size: int = 16) ->
     >>> sorted(m[0].tolist()), m[1].tolist()
     ([0, 2], [1, -1])
     """
+    centres = np.asarray(centres, dtype=np.float64)
+    radii = np.asarray(radii, dtype=np.float64)
     lo = centres.min(axis=0)
-    span = np.maximum(centres.max(axis=0) - lo, 1e-300)
+    span = centres.max(axis=0) - lo
+    span = np.where(span > 0, span, 1.0)  # a flat mesh: one Morton coordinate for that axis
     q = np.minimum((centres - lo) / span * 1023, 1023).astype(np.int64)
     code = np.zeros(len(centres), dtype=np.int64)
     for bit in range(10):

@@ -96,6 +96,10 @@ RAYS_PER_PASS = 32768
 of pixels up to this many footprint nodes, so a small image is one vectorised pass and the fixed
 cost of a render is a few dozen numpy calls, not a few dozen per 8 x 8 tile."""
 
+LIT_KEY_MULTIPLIER = 998244353
+"""The odd multiplier hashing the lit and kink bits into a surface key, apart from the shadow bits'
+1000003 (so that no light count makes one kind of bit stand for the other)."""
+
 CLUSTERED_TRIANGLES = 64
 """Meshes of at least this many triangles are intersected through clusters of nearby triangles
 (:func:`lightlab.render.intersect.intersect_triangles_clustered`): a ray is tested against a
@@ -374,9 +378,10 @@ class Renderer:
         probe and check it renders."""
         cache = self.__dict__.setdefault("_tri_clusters", {})
         if k not in cache:
-            c, r = self._triangle_spheres(k)
+            c, r = (np.asarray(a, dtype=np.float64) for a in self._triangle_spheres(k))
             cc, cr, members = ix.triangle_clusters(c, r, CLUSTER_SIZE)
-            cache[k] = (cc.astype(self.dtype), cr.astype(self.dtype), members)
+            rel, _, absolute, _ = self.margins  # float32: its own margins, beyond its rounding
+            cache[k] = (cc.astype(self.dtype), (cr * (1 + rel) + absolute).astype(self.dtype), members)
         return cache[k]
 
     def _cone_cull(self, k: int, o: np.ndarray, d: np.ndarray,
@@ -575,7 +580,8 @@ class Renderer:
         its plane (the test that frees a floor)."""
         em = self.scene.shape(light.shape)
         c_e, r_e, pts = _bounds(em)
-        dt = self.dtype
+        dt = np.float64  # the tests in float64 whatever the working precision (a cone's arccos)
+        p = np.asarray(p, dtype=dt)
         may = np.zeros(p.shape[0], dtype=bool)
         eps = self.margins[0] * (1.0 + float(np.max(np.abs(p))) if p.size else 1.0)
         def cone(q: np.ndarray, rho: float) -> np.ndarray:
@@ -603,6 +609,8 @@ class Renderer:
                 if isinstance(em, Disk):
                     spread = em.radius * math.sqrt(max(0.0, 1.0 - float(np.dot(em.normal, s.normal)) ** 2))
                     lo, hi = float(se.min()) - spread, float(se.max()) + spread
+                elif isinstance(em, Sphere):  # the sphere's extent along m, whatever m's direction
+                    lo, hi = float(se.mean()) - r_e, float(se.mean()) + r_e
                 else:
                     lo, hi = float(se.min()), float(se.max())
                 apart = ((sp > eps) & (lo >= -eps)) | ((sp < -eps) & (hi <= eps))
@@ -715,9 +723,10 @@ class Renderer:
             L = self.scene.fog.apply(L, hits.t)
         if not self.wide and not self._saturated and bool(np.any(L >= self._big)):
             self._saturated = True  # a node at the largest float: its pixel's true value is beyond it
+        key = self._surface_key(hits) ^ (bits * 1000003)
         if self.lit_keys:
-            bits |= self._unlit_bits(hits)
-        return L, self._surface_key(hits) ^ (bits * 1000003)
+            key ^= self._unlit_bits(hits) * LIT_KEY_MULTIPLIER
+        return L, key
 
     lit_keys = False
     """When True, the surface keys also change where a delta light stops lighting the surface
@@ -726,8 +735,9 @@ class Renderer:
     (:mod:`lightlab.render.tolerance` sets it for the duration of its render)."""
 
     def _unlit_bits(self, hits: _Hits) -> np.ndarray:
-        """Bit 31 + k set where delta light k delivers nothing to the hit point, and from bit 47 on
-        which side of a spot profile's kinks it lies (see :attr:`lit_keys`)."""
+        """Bit k set where delta light k delivers nothing to the hit point, and from bit 31 on which
+        side of a spot profile's kinks it lies (see :attr:`lit_keys`); hashed into the key apart
+        from the shadow bits (:data:`LIT_KEY_MULTIPLIER`). Lights from the 31st on share a bit."""
         bits = np.zeros(hits.p.shape[0], dtype=np.int64)
         hit = np.nonzero(hits.shape >= 0)[0]
         if hit.size == 0:
@@ -736,12 +746,12 @@ class Renderer:
         for k, light in enumerate(self.delta_lights):
             ill = self._illuminate(light, p)
             lit = np.any(ill.E_perp > 0, axis=-1) & (dot_rows(n, ill.wi) > 0)
-            bits[hit] |= (~lit).astype(np.int64) << (31 + min(k, 15))
+            bits[hit] |= (~lit).astype(np.int64) << min(k, 30)
             kinks = getattr(getattr(light, "profile", None), "kinks_deg", ())
             if kinks:  # a spot profile's kinks inside its cone (Mitsuba's beam width)
                 cos = -dot_rows(ill.wi, np.asarray(light.direction, dtype=self.dtype))
                 zone = sum((cos < math.cos(math.radians(a))).astype(np.int64) for a in kinks)
-                bits[hit] |= zone << (47 + 2 * min(k, 7))
+                bits[hit] |= zone << (31 + 2 * min(k, 15))
         return bits
 
     def _render_tile(self, camera: Camera, spp: int | None, rows: slice, cols: slice
@@ -769,9 +779,10 @@ class Renderer:
                 # as in shading: the lit side of a one-sided surface only
                 vis = self.visible(p, hits.n_geo[hit], ill.wi, ill.distance, _source(light))
                 bits[hit] |= (vis < 0.5).astype(np.int64) << min(k, 62)
+        key = self._surface_key(hits) ^ (bits * 1000003)
         if self.lit_keys:
-            bits |= self._unlit_bits(hits)
-        return (self._surface_key(hits) ^ (bits * 1000003)).reshape(u.shape)
+            key ^= self._unlit_bits(hits) * LIT_KEY_MULTIPLIER
+        return key.reshape(u.shape)
 
     def _film_radiance(self, camera: Camera, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Radiance and surface keys through film points (u, v in [0, 1], any shape)."""
@@ -1101,15 +1112,15 @@ def _split_polygons(x: np.ndarray, s: np.ndarray, dt: np.dtype) -> tuple[np.ndar
 
 def _bounds(s) -> tuple[np.ndarray, float, np.ndarray]:
     """An emitter's bounding sphere (centre, radius) and its extreme points for plane-side tests
-    (a rectangle's corners, a disk's centre (its rim is added by the caller), a sphere's six
-    axis points)."""
+    (a rectangle's corners; a disk's or a sphere's centre, the caller adding the rim's or the
+    radius' reach along the plane's normal)."""
     c = np.asarray(s.centre, dtype=float)
     if isinstance(s, Rectangle):
         pts = s.corners()
         return c, float(np.max(np.linalg.norm(pts - c, axis=1))), pts
     if isinstance(s, Disk):
         return c, float(s.radius), c[None, :]
-    return c, float(s.radius), c + float(s.radius) * np.vstack([np.eye(3), -np.eye(3)])
+    return c, float(s.radius), c[None, :]  # a sphere: the caller adds its radius along the normal
 
 
 def _bounding_sphere(s) -> tuple[np.ndarray, float]:

@@ -88,9 +88,9 @@ TOLERANCE_RANGE = (1e-12, 0.5)
 of that order."""
 
 MAX_CELLS = 2_000_000
-"""At most this many cells in the whole image (about 100 MB of cell records): a tolerance beyond
-what the cells can reach ends the refinement there (the image says ``met = False``) instead of
-splitting without bound."""
+"""At most this many cells in the whole image, or 8 per pixel if that is more (about 100 MB of cell
+records for 2 million): a tolerance beyond what the cells can reach ends the refinement there (the
+image says ``met = False`` and ``cell_budget_reached``) instead of splitting without bound."""
 
 PIXELS_PER_PASS = 4096
 """Pixels whose footprint nodes are traced at once (meshes: 64, an 8 x 8 block, for culling)."""
@@ -242,6 +242,8 @@ def _render_to_tolerance(renderer, camera: Camera, tolerance: float,
                    np.full(N, k_hi), value, np.abs(value - lo))
     bis = bisection_steps(tolerance)
     n_lo, n_hi = EDGE_GRIDS
+    cell_budget = max(MAX_CELLS, 8 * N)  # a large image gets room for its own refinement
+    capped = False
 
     def edge_cells(idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         """Edge-resolved values, their estimates and which cells both grids find uniform."""
@@ -300,8 +302,9 @@ def _render_to_tolerance(renderer, camera: Camera, tolerance: float,
         raise_order = np.nonzero(above & ~cells.edge & (cells.order < MAX_ORDER))[0]
         can_split = cells.size > SMALLEST_CELL * 1.5
         split = np.nonzero(above & can_split & (cells.edge | (cells.order >= MAX_ORDER)))[0]
-        room = (MAX_CELLS - cells.px.size) // 3  # each split adds three cells
+        room = (cell_budget - cells.px.size) // 3  # each split adds three cells
         if split.size > room:  # the worst first, as many as the cell budget allows
+            capped = True
             split = split[np.argsort(ce[split])[::-1][:max(room, 0)]]
         if raise_order.size == 0 and split.size == 0:
             break  # every cell above its share is at the highest order and the smallest size: not met
@@ -366,6 +369,7 @@ def _render_to_tolerance(renderer, camera: Camera, tolerance: float,
         "max_order": int(cells.order[smooth].max()) if smooth.any() else 0,
         "smallest_cell": float(cells.size.min()),
         "cells": int(cells.px.size),
+        "cell_budget_reached": bool(capped and not total <= tolerance * norm),
         "passes": passes,
         "bisections": bis,
     }

@@ -752,6 +752,8 @@ def _estimate_summary(rows: Sequence[dict], true_errors: Sequence[float | None])
     bounded = [est >= e for _, est, e in pairs]
     ratios = [est / e for _, est, e in pairs if e > 0]
     return {"points": [{"tolerance": t, "estimated": est, "true": e} for t, est, e in pairs],
+            "measures": "estimated: relative L2 in linear RGB (the renderer's own); true: relative L2 in CIE XYZ "
+                        "(the benchmark's), the two within a few per cent of each other for these images",
             "bounded": sum(bounded), "of": len(bounded),
             "tightness_median": statistics.median(ratios) if ratios else None}
 
@@ -1044,10 +1046,12 @@ def run_bench(scenes: Sequence[Scene | str | os.PathLike] | None = None, budget_
         set_threads(threads)
     if tiny:
         tolerances, converged = TINY_TOLERANCES, TINY_CONVERGED
-    elif tolerances is None:
-        tolerances, converged = LIGHTLAB_TOLERANCES, LIGHTLAB_CONVERGED
     else:
-        converged = min(min(tolerances) / 10, converged or 1.0)
+        tolerances = tuple(LIGHTLAB_TOLERANCES if tolerances is None else tolerances)
+        if not tolerances:
+            raise ValueError("run_bench: tolerances must name at least one tolerance")
+        if converged is None:
+            converged = LIGHTLAB_CONVERGED if min(tolerances) > LIGHTLAB_CONVERGED else min(tolerances) / 10
     if tiny:
         budget_spp = min(budget_spp, 16)
         seeds = 1

@@ -36,11 +36,15 @@ OCCLUDERS = [
      "size": [0.6, 0.4], "bsdf": {"type": "lambert", "kd": 0.5}},
     {"name": "coin", "type": "disk", "center": [0.2, -0.1, 0.9], "normal": [0.0, 0.3, 1.0], "radius": 0.3,
      "bsdf": {"type": "lambert", "kd": 0.5}},
+    # a wide tilted sheet cutting a sphere lamp off axis (a plane-side test that bounds the sphere
+    # by its axis points alone would call it apart)
+    {"name": "sheet", "type": "rectangle", "center": [0.5, 0.5, 1.6], "normal": [1.0, 0.0, 1.0],
+     "size": [3.0, 3.0], "bsdf": {"type": "lambert", "kd": 0.5}},
 ]
 
 
 @pytest.mark.parametrize("lamp", LAMPS, ids=["rectangle", "disk", "sphere"])
-@pytest.mark.parametrize("occluder", OCCLUDERS, ids=["sphere", "rectangle", "disk"])
+@pytest.mark.parametrize("occluder", OCCLUDERS, ids=["sphere", "rectangle", "disk", "tilted-sheet"])
 def test_every_blocked_point_is_flagged(tmp_path, occluder, lamp):
     scene = _scene(tmp_path, occluder, lamp)
     r = Renderer(scene)
@@ -64,4 +68,5 @@ def test_every_blocked_point_is_flagged(tmp_path, occluder, lamp):
         blocked |= seen & (vis < 0.5)
     assert blocked.any(), "the case must cast a shadow on the floor"
     assert not np.any(blocked & ~flagged), "a point with a blocked node was not flagged"
-    assert flagged.mean() < 0.6, f"the test flags {flagged.mean():.0%} of the floor: too conservative to help"
+    if occluder["name"] != "sheet":  # a small occluder: most of the floor is free of it
+        assert flagged.mean() < 0.6, f"the test flags {flagged.mean():.0%} of the floor: too conservative to help"

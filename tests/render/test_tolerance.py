@@ -194,12 +194,14 @@ def test_a_blind_estimate_is_caught(edge_case, monkeypatch):
 
 
 def test_unreachable_tolerance_says_so(edge_case, monkeypatch):
-    """With room for only a few more cells, 1e-9 cannot be reached on edges: the image is what the
-    budget allowed, and it says it missed (met False), with an estimate above the tolerance."""
+    """With room for only 8 cells per pixel (the floor of the budget), 1e-9 cannot be reached on
+    edges: the image is what the budget allowed, and it says it missed (met False, the budget
+    reached), with an estimate above the tolerance."""
     scene, truth = edge_case
-    monkeypatch.setattr(tolerance_module, "MAX_CELLS", W * H + 300)
+    monkeypatch.setattr(tolerance_module, "MAX_CELLS", 1)
     image = Renderer(scene).render(tolerance=1e-9)
-    assert image.tolerance["met"] is False and image.tolerance["cells"] <= W * H + 300
+    assert image.tolerance["met"] is False and image.tolerance["cell_budget_reached"] is True
+    assert image.tolerance["cells"] <= 8 * W * H
     assert image.tolerance["estimated_error"] > 1e-9 and validate(image, truth)["true"] > 1e-9
 
 

@@ -490,7 +490,7 @@ def _lobe_albedo_fixed(brdf: Any, layout: LobeLayout, ti: np.ndarray, panels: tu
     # zero-length padding panels (up to 40 % of the nodes) are never evaluated
     real = hi > lo
     count = np.where(real.any(axis=1), real.shape[1] - np.argmax(real[:, ::-1], axis=1), 1)  # through the last real panel
-    order = np.argsort(count, kind="stable")
+    order = np.argsort(-count, kind="stable")  # largest first: a chunk's first angle sizes it
     start = 0
     while start < ti.size:
         per_angle = int(count[order[start]]) * na * (first + n_g1 * len(splits))
