@@ -20,8 +20,9 @@ higher one's for an integrand the rules resolve):
   its edges resolved (:meth:`lightlab.render.renderer.Renderer.refine_pixels`: a grid of n x n
   cells, each cell a discontinuity crosses split along the edge located by bisection) at
   n = 3 and 4 (:data:`EDGE_GRIDS`: grids that share no inner corner, so a corner of a shape or a
-  sliver between one grid's points is treated differently by the other), the estimate being
-  :data:`EDGE_SAFETY` times their difference;
+  sliver between one grid's points is treated differently by the other) and the nested n = 2, the
+  estimate being the larger of :data:`EDGE_SAFETY` times the 3-vs-4 difference and the 2-vs-4
+  difference (the cells' trapezoid error, which falls as n^-2);
 - the cells whose estimate exceeds their pixel's share of the budget are refined, the rest are
   left alone: a smooth cell gets the next Gauss order (k + 1 against k) up to :data:`MAX_ORDER`,
   then is split into four; an edge cell is split into four at once, each child resolved again
@@ -33,10 +34,15 @@ The budget: the image meets the tolerance tau when ``sqrt(sum e_p^2) <= tau sqrt
 every pixel within its share puts the sum within the budget. The refinement stops as soon as the
 sum is within it, so pixels already far below their share cost nothing more.
 
-The bisection that locates edges runs to ``2^-b`` of a cell side with ``b`` from
-:func:`bisection_steps`, so that the coverage error it leaves is far below the tolerance and the
-difference of two grids measures what remains (the edge's curvature within a cell, the radiance's
-variation across the two parts of a split cell).
+The bisection that locates edges runs to ``2^-b`` of a grid cell's side with ``b`` from
+:func:`bisection_steps` (fewer steps in smaller cells), so that the coverage error it leaves is
+below the tolerance and the grids' differences measure what remains (the edge's curvature within
+a cell, the radiance's variation across the two parts of a split cell).
+
+Kinks count as discontinuities: while it renders to a tolerance the renderer's surface keys also
+change at each delta light's terminator and at a spot profile's kinks
+(:attr:`lightlab.render.renderer.Renderer.lit_keys`), where a Gauss pair's difference can be small
+while both are wrong.
 
 What the estimate does not cover: the quadrature of area lights over their emitters (a fixed
 ``samples`` rule per light, exact for Lambertian receivers without occluders, where the closed
@@ -44,7 +50,8 @@ form is used) and soft shadows within a pixel are integrated by the Gauss orders
 variation, which they are only piecewise; ``tests/render/test_tolerance.py`` measures the estimate
 against the true error on closed-form images (it must bound it on at least 99 % of pixels).
 
-- :func:`render_to_tolerance`, :func:`bisection_steps`, :data:`MAX_ORDER`, :data:`EDGE_LEVELS`.
+- :func:`render_to_tolerance`, :func:`discontinuous_pixels`, :func:`bisection_steps`,
+  :data:`MAX_ORDER`, :data:`EDGE_GRIDS`, :data:`SMALLEST_CELL`, :data:`MAX_CELLS`.
 """
 
 from __future__ import annotations
