@@ -4,7 +4,8 @@ A scene's run
 
 :class:`SceneRun` holds what the checks of one scene share: lightlab's renders and probes, the
 Mitsuba references and comparisons. Each is computed once, on first use, and shared by every
-check that needs it (a render is never made twice in one run).
+check that needs it (a render is never made twice in one run: across a report's units of work
+through :mod:`lightlab.render.cache`).
 
 A run may carry a planted fault (:mod:`lightlab.checks.faults`): a scene handed to lightlab's
 renderer instead of the declared one, or a transform of lightlab's images or of the references.
@@ -27,6 +28,7 @@ import numpy as np
 
 from lightlab.checks.compare import ImageComparison, compare_image
 from lightlab.mitsuba_bridge.references import ensure_probe_reference, ensure_reference
+from lightlab.render.cache import cached_image, render_key, store_image
 from lightlab.render.renderer import ProbeResult, Renderer
 from lightlab.render.spectral import probe_spectral, render_spectral
 from lightlab.scene.schema import Camera, Scene
@@ -128,10 +130,16 @@ class SceneRun:
         if key not in self._images:
             t0 = time.perf_counter()
             scene = self.comparable[1] if key[1] else self.subject
-            if scene.is_spectral:
-                img = render_spectral(scene, camera).radiance
-            else:
-                img = (self._comparable_renderer if key[1] else self.renderer).render(camera).radiance
+            # the run's render cache: only for the declared scene (a planted fault's scene of the
+            # same file must be rendered as it is)
+            cache_key = render_key(self.scene, camera, key[1]) if self.lightlab_scene is None else None
+            img = cached_image(cache_key)
+            if img is None:
+                if scene.is_spectral:
+                    img = render_spectral(scene, camera).radiance
+                else:
+                    img = (self._comparable_renderer if key[1] else self.renderer).render(camera).radiance
+                store_image(cache_key, img)
             seconds = time.perf_counter() - t0
             self.timings["lightlab_s"] += seconds
             self.image_seconds[camera.name] = seconds

@@ -50,6 +50,7 @@ from lightlab.results import SCHEMA_VERSION
 from lightlab.results.environment import inspect_environment
 from lightlab.scene import load_scene, reference_scene_paths
 from lightlab.scene.schema import Scene
+from lightlab.render.cache import run_cache
 from lightlab.results.bench import REPORT_CONVERGED, REPORT_SCENES, REPORT_TOLERANCES, run_bench
 from lightlab.execution import RunOutcome, Session, Unit
 from lightlab.results.work import energy_unit, furnace_unit, scene_source, scene_unit, store_references, worker_setup, write_artefacts
@@ -428,7 +429,9 @@ def run_suite(out: Path, scenes: list[str] | None = None, quick: bool = False, r
     session = session or Session()
     if session.backend.kind != "serial" and session.init is None:
         session.init = worker_setup(variant, session.threads_per_worker(), with_mitsuba)
-    with session.opened():  # one pool for every phase: its workers start (and load Mitsuba) once
+    # one pool for every phase: its workers start (and load Mitsuba) once, inheriting the run's
+    # render cache (lightlab.render.cache), through which the units share lightlab's renders
+    with run_cache(), session.opened():
         return _measure(session, out, loaded, paths, skipped, quick, refresh, variant, refs, progress, brdfs, env,
                         with_mitsuba, wanted, cases, cases_wf, features, bench_scenes, with_bench, phase, scenes,
                         t_start)
