@@ -13,13 +13,12 @@ FLOAT32_TOLERANCE = 1e-5
 """The smallest ``--tolerance`` with ``--dtype float32`` (about 80 of its ulps: the Gauss orders'
 differences are noise below that)."""
 
-TOLERANCE_RANGE = (1e-12, 0.5)
-"""``--tolerance`` accepted: as :data:`lightlab.render.tolerance.TOLERANCE_RANGE` (not imported
-here: the command modules import only the standard library at module level)."""
 
 
 def tolerance_value(text: str) -> float:
-    """argparse type of ``--tolerance``: a number in :data:`TOLERANCE_RANGE`.
+    """argparse type of ``--tolerance``: a number in :data:`lightlab.render.tolerance.TOLERANCE_RANGE`
+    (imported here, when the option is given: the command modules import only the standard library
+    at module level).
 
     Examples
     --------
@@ -30,6 +29,8 @@ def tolerance_value(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number such as 1e-5, got {text!r}") from None
+    from lightlab.render.tolerance import TOLERANCE_RANGE
+
     lo, hi = TOLERANCE_RANGE
     if not lo <= value <= hi:  # NaN fails too
         raise argparse.ArgumentTypeError(f"must lie in [{lo:g}, {hi:g}] (a relative L2 error), got {text}")

@@ -242,30 +242,37 @@ def _render_to_tolerance(renderer, camera: Camera, tolerance: float,
     rr, cc = (a.ravel() for a in np.indices((H, W)))
     k_lo, k_hi = FIRST_ORDERS
     one = np.ones(N)
-    lo, lo_min, lo_max = _gauss_cells(renderer, camera, rr, cc, one, k_lo, mesh)
-    value, hi_min, hi_max = _gauss_cells(renderer, camera, rr, cc, one, k_hi, mesh)
+    def gauss_pair(r0: np.ndarray, c0: np.ndarray, size: np.ndarray):
+        """The first pair of Gauss orders over cells: value, estimate, and whether their nodes saw
+        more than one surface."""
+        lo, lo_min, lo_max = _gauss_cells(renderer, camera, r0, c0, size, k_lo, mesh)
+        hi, hi_min, hi_max = _gauss_cells(renderer, camera, r0, c0, size, k_hi, mesh)
+        return hi, np.abs(hi - lo), np.minimum(lo_min, hi_min), np.maximum(lo_max, hi_max)
+
+    value, error, kmin, kmax = gauss_pair(rr, cc, one)
     nodes = N * (k_lo * k_lo + k_hi * k_hi)
     cells = _Cells(np.arange(N), rr.astype(float), cc.astype(float), one.copy(), np.zeros(N, dtype=bool),
-                   np.full(N, k_hi), value, np.abs(value - lo))
+                   np.full(N, k_hi), value, error)
     bis = bisection_steps(tolerance)
     n_lo, n_hi = EDGE_GRIDS
     cell_budget = max(MAX_CELLS, 8 * N)  # a large image gets room for its own refinement
     capped = False
 
-    def edge_cells(idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-        """Edge-resolved values, their estimates and which cells both grids find uniform."""
+    def edge_cells(of: _Cells, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """Edge-resolved values of the cells ``idx`` of ``of``, their estimates and which of them
+        both grids find uniform."""
         fine = np.zeros((idx.size, 3), dtype=dt)
         error = np.zeros((idx.size, 3), dtype=dt)
         uniform = np.zeros(idx.size, dtype=bool)
-        sizes = cells_size[idx]
+        sizes = of.size[idx]
         for side in np.unique(sizes):  # the bisection depth each cell size needs
             m = sizes == side
             sel = idx[m]
-            args = (cells_r0[sel], cells_c0[sel])
+            args = (of.r0[sel], of.c0[sel])
             b = bisection_steps(tolerance, float(side))
-            f, u_f = renderer.refine_pixels(camera, *args, n_hi, b, size=cells_size[sel])
-            c, u_c = renderer.refine_pixels(camera, *args, n_lo, b, size=cells_size[sel])
-            h, _ = renderer.refine_pixels(camera, *args, n_hi // 2, b, size=cells_size[sel])
+            f, u_f = renderer.refine_pixels(camera, *args, n_hi, b, size=of.size[sel])
+            c, u_c = renderer.refine_pixels(camera, *args, n_lo, b, size=of.size[sel])
+            h, _ = renderer.refine_pixels(camera, *args, n_hi // 2, b, size=of.size[sel])
             fine[m] = f
             # the larger of two differences: the non-nested grid's (a corner or a sliver one grid
             # misses) and the nested half grid's (the cells' trapezoid error, n^-2: 3x the finer's)
@@ -273,12 +280,11 @@ def _render_to_tolerance(renderer, camera: Camera, tolerance: float,
             uniform[m] = u_f & u_c  # smooth only when neither grid sees a discontinuity
         return fine, error, uniform, idx.size * ((n_hi + 1) ** 2 + (n_lo + 1) ** 2 + (n_hi // 2 + 1) ** 2)
 
-    rough = discontinuous_pixels(np.minimum(lo_min, hi_min).reshape(H, W), np.maximum(lo_max, hi_max).reshape(H, W)).ravel()
+    rough = discontinuous_pixels(kmin.reshape(H, W), kmax.reshape(H, W)).ravel()
     passes = 1
     if rough.any():
         idx = np.nonzero(rough)[0]
-        cells_r0, cells_c0, cells_size = cells.r0, cells.c0, cells.size
-        fine, err, uniform, work = edge_cells(idx)
+        fine, err, uniform, work = edge_cells(cells, idx)
         nodes += work
         passes += 1
         e_idx = idx[~uniform]
@@ -286,11 +292,10 @@ def _render_to_tolerance(renderer, camera: Camera, tolerance: float,
     edge_pixels = np.zeros(N, dtype=bool)
 
     def pixels() -> tuple[np.ndarray, np.ndarray]:
-        a = (cells.size * cells.size)[:, None]
-        v = np.zeros((N, 3), dtype=dt)
-        e = np.zeros((N, 3), dtype=dt)
-        np.add.at(v, cells.px, a * cells.value)
-        np.add.at(e, cells.px, a * cells.error)
+        """Each pixel's value and estimate: its cells' sums, weighted by their areas."""
+        a = cells.size * cells.size
+        v, e = (np.stack([np.bincount(cells.px, weights=a * x[:, c], minlength=N) for c in range(3)], axis=-1)
+                .astype(dt, copy=False) for x in (cells.value, cells.error))
         return v, e
 
     while True:
@@ -328,8 +333,7 @@ def _render_to_tolerance(renderer, camera: Camera, tolerance: float,
             sliver = qmin != qmax  # a higher order saw a discontinuity the lower ones missed
             if sliver.any():
                 s_idx = todo[sliver]
-                cells_r0, cells_c0, cells_size = cells.r0, cells.c0, cells.size
-                fine, err, _, work = edge_cells(s_idx)
+                fine, err, _, work = edge_cells(cells, s_idx)
                 nodes += work
                 cells.value[s_idx], cells.error[s_idx], cells.edge[s_idx] = fine, err, True
         if split.size:
@@ -341,16 +345,13 @@ def _render_to_tolerance(renderer, camera: Camera, tolerance: float,
             kids_size = np.repeat(half, 4)
             was_edge = np.repeat(cells.edge[split], 4)
             M = kids_px.size
-            kids = _Cells(kids_px, kids_r0, kids_c0, kids_size, np.zeros(M, dtype=bool), np.full(M, k_hi),
-                          np.zeros((M, 3), dtype=dt), np.zeros((M, 3), dtype=dt))
-            g_lo, lo_min, lo_max = _gauss_cells(renderer, camera, kids_r0, kids_c0, kids_size, k_lo, mesh)
-            g_hi, hi_min, hi_max = _gauss_cells(renderer, camera, kids_r0, kids_c0, kids_size, k_hi, mesh)
+            g_value, g_error, g_min, g_max = gauss_pair(kids_r0, kids_c0, kids_size)
             nodes += M * (k_lo * k_lo + k_hi * k_hi)
-            kids.value, kids.error = g_hi, np.abs(g_hi - g_lo)
-            suspect = np.nonzero(was_edge | (np.minimum(lo_min, hi_min) != np.maximum(lo_max, hi_max)))[0]
+            kids = _Cells(kids_px, kids_r0, kids_c0, kids_size, np.zeros(M, dtype=bool), np.full(M, k_hi),
+                          g_value, g_error)
+            suspect = np.nonzero(was_edge | (g_min != g_max))[0]
             if suspect.size:
-                cells_r0, cells_c0, cells_size = kids.r0, kids.c0, kids.size
-                fine, err, uniform, work = edge_cells(suspect)
+                fine, err, uniform, work = edge_cells(kids, suspect)
                 nodes += work
                 s_idx = suspect[~uniform]
                 kids.value[s_idx], kids.error[s_idx], kids.edge[s_idx] = fine[~uniform], err[~uniform], True
