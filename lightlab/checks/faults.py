@@ -221,6 +221,10 @@ FAULTS: tuple[Fault, ...] = (
     Fault("a light 1 % brighter", "phong_vs_blinn", "highlights", LL, lambda s: brighter(s, 1.01)),
     Fault("the camera shifted by one pixel", "phong_vs_blinn", "highlights", LL,
           run_faults={"image_fault": _const(_shift_one_pixel)}),
+    Fault("an area light 1 % brighter", "cie171_5_3_area", "cie171", LL, lambda s: brighter(s, 1.01)),
+    Fault("1/d instead of 1/d^2", "cie171_5_4_flux", "cie171", LL, _point_lights_one_over_d),
+    Fault("Mitsuba's probes 1 % brighter", "cie171_5_3_area", "cie171", MI,
+          run_faults={"mitsuba_probe_fault": _const(_scaled_mitsuba_probes(1.01))}, mitsuba=True),
 )
 """The planted-fault matrix: every check of the registry has at least one."""
 

@@ -20,6 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from lightlab.checks import ambient, area_light, fog, highlights, images, probes, radiance_invariance, shading
+from lightlab.checks.cie171 import check as cie171
 from lightlab.checks.energy import check as energy
 from lightlab.checks.context import SceneRun
 from lightlab.checks.record import CheckRecord
@@ -77,6 +78,7 @@ REGISTRY: dict[str, CheckSpec] = {spec.name: spec for spec in (
               "the directional albedo's maximum over incidence (<= 1 conserves), and the closed-form albedo at "
               "normal incidence where one exists (Giesen 2009; Lafortune & Willems 1994)"),
     CheckSpec("highlights", highlights.check_highlights, highlights.TRUTH),
+    CheckSpec("cie171", cie171.check_cie171, cie171.TRUTH),
 )}
 """Every check a scene may declare, by name."""
 

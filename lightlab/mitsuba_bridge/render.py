@@ -30,7 +30,7 @@ from lightlab.mitsuba_bridge.runtime import active_variant, mitsuba, threads
 from lightlab.physics.lights import AmbientLight
 from lightlab.scene.schema import AreaLight, Camera, Scene
 
-__all__ = ["MitsubaImage", "MitsubaProbe", "render_image", "render_probes", "spp_for_standard_error", "PASS_SPP",
+__all__ = ["MitsubaImage", "MitsubaProbe", "render_image", "render_probes", "spp_for_standard_error", "PASS_SPP", "render_face_flux",
            "pass_counts", "measure_sensor", "timed_renderer"]
 
 PASS_SPP = 4096
@@ -238,6 +238,30 @@ def render_probes(scene: Scene, spp: int | None = None, seed: int = 0, pass_spp:
         out.append(MitsubaProbe(probe.name, math.pi * W, L, math.pi * W_xyz, L_xyz, math.pi ** 2 * W_var, L_var,
                                 spp_mc if stochastic else 16, {"deterministic": not stochastic}))
     return out
+
+
+def render_face_flux(scene: Scene, shape: str, resolution: int = 64, spp: int = 16, seed: int = 0,
+                     variant: str | None = None) -> tuple[np.ndarray, float]:
+    """The radiant flux (W, RGB) the rectangle ``shape`` receives, measured by Mitsuba:
+    an orthographic sensor whose film is the rectangle, on a white diffuse stand-in
+    (:func:`lightlab.mitsuba_bridge.translate.face_scene_dict`), Phi = pi mean(L) A; and the
+    variance of its Y (W^2) from the per-pixel moments: var(mean) = pi^2 A^2 sum(var_pixel) /
+    (spp N^2) over the N pixels (the samples' positions are uniform over each pixel, so the
+    pixels' mean is an unbiased estimate of the mean over the rectangle).
+    """
+    mi = mitsuba(variant, spectral=scene.is_spectral)
+    rect = scene.shape(shape)
+    img = np.array(mi.render(mi.load_dict(translate.face_scene_dict(mi, scene, rect, resolution, spp)), seed=seed),
+                   dtype=np.float64)
+    bias = spectral_y_bias(mi)
+    mean_rgb = img[..., 0:3].reshape(-1, 3).mean(axis=0) / bias
+    mean_y, m2_y = img[..., 4] / bias, img[..., 7] / (bias * bias)
+    var_pix = np.maximum(m2_y - mean_y * mean_y, 0.0)
+    area = float(rect.size[0] * rect.size[1])
+    n = var_pix.size
+    flux = math.pi * area * mean_rgb
+    var = (math.pi * area) ** 2 * float(var_pix.sum()) / (spp * n * n)
+    return flux, var
 
 
 def spp_for_standard_error(pilot: MitsubaImage, relative_error: float, quantile: float = 0.95,

@@ -68,7 +68,7 @@ from lightlab.scene.checks import mitsuba_counterpart_missing
 from lightlab.scene.schema import AreaLight, Camera, Disk, Mesh, Probe, Rectangle, Scene, Sphere, orthonormal_basis
 
 __all__ = ["Untranslatable", "scene_dict", "probe_scene_dict", "radiancemeter", "BRIDGE_VERSION", "SPOT_TEXELS",
-           "integrator", "spot_cutoff", "spot_texture_error", "translation_tolerance"]
+           "integrator", "face_scene_dict", "spot_cutoff", "spot_texture_error", "translation_tolerance"]
 
 BRIDGE_VERSION = 1
 """Bumped whenever the translation changes: references made by an older one are stale."""
@@ -462,6 +462,30 @@ def probe_scene_dict(mi: Any, scene: Scene, probe: Probe, spp: int, irradiance: 
     view = np.asarray(probe.view)
     origin = np.asarray(probe.position) + view * _probe_offset(scene, probe)
     d["sensor"] = radiancemeter(origin, -view, spp)
+    return d
+
+
+def face_scene_dict(mi: Any, scene: Scene, shape: Rectangle, resolution: int, spp: int) -> dict:
+    """A scene measuring the mean irradiance over the rectangle ``shape``: the rectangle a white
+    diffuse stand-in, seen straight on by an ``orthographic`` sensor whose film is exactly the
+    rectangle (a square film of ``resolution``^2 pixels, the transform's scale giving the half
+    sides), 0.1 m in front of it, with the ``box`` filter and the moment integrator: the image's
+    mean is the mean of L = E / pi over the rectangle (Mitsuba's orthographic film maps [-1, 1]^2
+    through ``to_world``)."""
+    white = {"type": "uniform", "value": 1.0} if scene.is_spectral else 1.0
+    d = _base(mi, scene, {shape.name: {"type": "diffuse", "reflectance": white}})
+    d["integrator"] = integrator(scene, moment=True)
+    n = np.asarray(shape.normal, float)
+    u = np.asarray(shape.tangent, float)
+    c = np.asarray(shape.centre, float)
+    origin = c + 0.1 * n
+    to_world = (mi.ScalarTransform4f().look_at(origin=[float(x) for x in origin], target=[float(x) for x in c],
+                                               up=[float(x) for x in u])
+                @ mi.ScalarTransform4f().scale([0.5 * float(shape.size[1]), 0.5 * float(shape.size[0]), 1.0]))
+    d["sensor"] = {"type": "orthographic", "to_world": to_world, "near_clip": 1e-3, "far_clip": 1.0,
+                   "film": {"type": "hdrfilm", "width": int(resolution), "height": int(resolution),
+                            "rfilter": {"type": "box"}, "pixel_format": "rgb", "component_format": "float32"},
+                   "sampler": {"type": "independent", "sample_count": int(spp)}}
     return d
 
 

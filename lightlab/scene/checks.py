@@ -20,7 +20,7 @@ from lightlab.scene.schema import AreaLight, Mesh
 if TYPE_CHECKING:
     from lightlab.scene.schema import Scene
 
-__all__ = ["Check", "CHECKS", "mitsuba_counterpart_missing"]
+__all__ = ["Check", "CHECKS", "CIE171_CASES", "mitsuba_counterpart_missing"]
 
 
 @dataclass(frozen=True)
@@ -58,8 +58,14 @@ CHECKS: dict[str, Check] = {
     "energy": Check("energy conservation of the scene's BRDFs: the directional albedo's maximum over incidence, "
                     "and the albedo at normal incidence against its closed form where one exists"),
     "highlights": Check("specular highlights of the Phong family", needs_camera=True),
+    "cie171": Check("a CIE 171:2006 analytical test case: the standard's points against the exact values and its "
+                    "printed tables", needs_probes=True),
 }
 """The known checks, by name."""
+
+CIE171_CASES = ("5.2-lambertian", "5.2-isotropic", "5.3", "5.4", "5.6", "5.7")
+"""The CIE 171:2006 cases a scene's ``[cie171] case`` may name (their definitions and published
+tables: :mod:`lightlab.checks.cie171.cases`, which must define exactly these)."""
 
 
 def mitsuba_counterpart_missing(scene: "Scene") -> str | None:

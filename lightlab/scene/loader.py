@@ -41,7 +41,7 @@ from lightlab.physics.lights import (
     SpotLight,
 )
 from lightlab.scene import mesh as meshes
-from lightlab.scene.checks import CHECKS, mitsuba_counterpart_missing
+from lightlab.scene.checks import CHECKS, CIE171_CASES, mitsuba_counterpart_missing
 from lightlab.scene.schema import (
     SPECTRAL_FIELDS,
     AreaLight,
@@ -769,8 +769,12 @@ def _load(file: str, path: Path, data: dict, data_bytes: bytes, colours: list) -
     seen: set[str] = set()
     probes = [_probe(_Reader(file, f"probes[{i}]", t), i, shapes, seen) for i, t in enumerate(top.table_list("probes"))]
     step_given = top.number("spectral_step", None, lo=0.0, lo_open=True)
+    cie171 = _cie171(_Reader(file, "cie171", top.raw("cie171"))) if top.has("cie171") else None
     top.finish()
 
+    if ("cie171" in checks_raw) != (cie171 is not None):
+        top.fail("the check 'cie171' and a [cie171] table (the case: case = \"5.3\") go together", "cie171"
+                 if cie171 is not None else "checks")
     kinds = {getattr(light, "kind", "") for light in lights}
     for c in checks_raw:
         need = CHECKS[c]
@@ -798,7 +802,7 @@ def _load(file: str, path: Path, data: dict, data_bytes: bytes, colours: list) -
     digest = content_hash(hashes, _has_derived_colours(colours))
     scene = Scene(name, description, tuple(checks_raw), tuple(cameras), tuple(lights), tuple(shapes.values()),
                   tuple(probes), fog, shadows, clamp, path.resolve(), digest, data,
-                  spectra=spectra, spectral_step=step)
+                  spectra=spectra, spectral_step=step, cie171=cie171)
     needing = [c for c in checks_raw if CHECKS[c].needs_mitsuba]
     if needing:
         missing = mitsuba_counterpart_missing(scene)
@@ -808,7 +812,7 @@ def _load(file: str, path: Path, data: dict, data_bytes: bytes, colours: list) -
     return scene
 
 
-NOT_RENDERED_KEYS = ("checks", "description")
+NOT_RENDERED_KEYS = ("checks", "description", "cie171")
 """Top-level scene keys that do not change what is rendered: left out of the content hash, so that
 declaring another check or rewording the description keeps the references fresh."""
 
@@ -901,6 +905,13 @@ def _check_spectral(top: _Reader, colours: list, checks: list, clamp: float | No
     if analytic:
         top.fail(f"check {analytic[0]!r} applies to RGB scenes; a spectral scene is checked against Mitsuba's spectral "
                  f"variant (allowed: {', '.join(SPECTRAL_CHECKS)})", "checks")
+
+
+def _cie171(r: _Reader) -> str:
+    """The ``[cie171]`` table: the CIE 171:2006 case the scene reproduces."""
+    case = r.string("case", allowed=CIE171_CASES)
+    r.finish()
+    return case
 
 
 def reference_scene_paths() -> list[Path]:

@@ -351,6 +351,9 @@ class Scene:
     content_hash
         SHA-256 of the file and every mesh file and user BRDF source file it references (identifies
         references).
+    cie171
+        The CIE 171:2006 test case the scene reproduces (its ``[cie171] case``; the ids of
+        :data:`lightlab.scene.checks.CIE171_CASES`), or None.
     """
 
     name: str
@@ -368,6 +371,7 @@ class Scene:
     raw: dict = field(default_factory=dict, repr=False, compare=False)
     spectra: tuple[SpectralColour, ...] = ()
     spectral_step: float = 5.0
+    cie171: str | None = None
 
     @property
     def is_spectral(self) -> bool:

@@ -1,0 +1,370 @@
+"""
+The cie171 check
+================
+
+A scene that names a CIE 171:2006 case (``[cie171] case = "5.3"``) and declares ``checks =
+["cie171"]`` is judged point by point against three values: the exact value (the case's closed
+form, :mod:`lightlab.checks.cie171.exact`), the standard's printed value (its table, typed in with
+the table number: :mod:`lightlab.checks.cie171.cases`) and the standard's tolerance (5 % per point,
+:data:`~lightlab.checks.cie171.cases.STANDARD_TOLERANCE`).
+
+First the scene must state the case's configuration: its light (type, position, photometric value,
+the emitter's corners) and a probe at each of the standard's points, by letter, on the right
+surface; a scene that does not is an ``error`` record naming the difference (its comparison with
+the standard's tables would mean nothing).
+
+Records (renderer "lightlab", then "mitsuba"):
+
+- lightlab against the exact values: max relative error, :data:`LIGHTLAB_RTOL` (float64 evaluations
+  of closed forms on both sides); not evaluated where lightlab's renderer integrates the case by a
+  fixed rule with no error bound (5.7's box shadowing an area lamp, with the reason: the case is
+  then judged through Mitsuba alone, lightlab's values shown for information);
+- lightlab against the published table: max relative deviation, the standard's 5 %;
+- Mitsuba against the exact values: delta lights are deterministic (relative tolerance
+  :data:`~lightlab.checks.compare.DETERMINISTIC_RTOL`, plus the baked cosine spot's own error), area
+  lights are z-tested with the cached reference's per-sample variance, Sidak-corrected over the
+  points (:func:`lightlab.checks.compare.compare_probe`);
+- Mitsuba against the published table: the standard's 5 %;
+- case 5.4 adds the flux balance: lightlab's received flux (Gauss-Legendre, :data:`FLUX_ORDER`
+  nodes per axis on each face, over lightlab's probe irradiance there) against the emitted flux to
+  :data:`FLUX_RTOL`, and Mitsuba's (each face's mean irradiance through an orthographic sensor
+  covering it) by z-test.
+
+A case without a printed table (5.2 isotropic, 5.4) has no published records: the page says why.
+``data["rows"]`` is the per-point table (exact, published, lightlab, Mitsuba and its standard
+error, the deviations, and the flag where a printed value lies further from the exact one than its
+printed precision explains).
+
+- :func:`check_cie171`, :func:`configuration_mismatch`; :data:`LIGHTLAB_RTOL`, :data:`FLUX_RTOL`,
+  :data:`FLUX_ORDER`, :data:`TRUTH`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from lightlab.checks.cie171.cases import CASES, STANDARD_TOLERANCE, Case, face_flux_fraction, printed_precision
+from lightlab.checks.compare import SIGNIFICANCE, compare_probe, sidak_alpha, z_critical
+from lightlab.checks.context import SceneRun
+from lightlab.checks.record import CheckRecord
+from lightlab.mitsuba_bridge.render import render_face_flux
+from lightlab.mitsuba_bridge.translate import translation_tolerance
+from lightlab.physics.colour import rgb_to_xyz
+from lightlab.physics.lights import CosineProfile, PointLight, SpotLight
+from lightlab.physics.photometry import luminous_from_rgb
+from lightlab.render.renderer import Renderer
+from lightlab.scene.checks import mitsuba_counterpart_missing
+from lightlab.scene.schema import AreaLight, Probe, Rectangle, Scene
+
+__all__ = ["check_cie171", "configuration_mismatch", "LIGHTLAB_RTOL", "FLUX_RTOL", "FLUX_ORDER", "TRUTH"]
+
+TRUTH = ("the case's closed form, written in lightlab.checks.cie171.exact (the inverse-square and cosine laws; Siegel & "
+         "Howell's corner-rectangle configuration factors; the solid angle of a rectangle), and the standard's printed "
+         "table (lightlab.checks.cie171.cases)")
+
+LIGHTLAB_RTOL = 1e-12
+"""lightlab's values against the exact ones: both sides are float64 evaluations of closed forms
+(lightlab's point laws and Lambert's polygon formula; the check's corner factors), so only rounding
+separates them (measured at most 2e-15 on the shipped cases)."""
+
+FLUX_ORDER = 24
+"""Gauss-Legendre nodes per axis of lightlab's flux integral over each face of case 5.4. The
+illuminance of a point source 1.5 m or more from a face at most 2 m wide is analytic in a Bernstein
+ellipse of parameter at least 2 around each axis, so the rule's error is below 2^(-2 x 24) = 4e-15
+relative (the check states the change from half the order as well)."""
+
+FLUX_RTOL = 1e-9
+"""lightlab's received flux against the emitted flux (the issue's bound; the quadrature and
+rounding leave about 1e-15)."""
+
+_SAME = 1e-9
+"""Relative tolerance of the configuration comparison (positions, normals, photometric values)."""
+
+FACE_RESOLUTION, FACE_SPP = 64, 16
+"""Mitsuba's orthographic measurement of a face (case 5.4): pixels per side and samples per pixel."""
+
+
+# ---- the scene states the case ------------------------------------------------------------------
+def _near(a: Any, b: Any, scale: float = 1.0) -> bool:
+    return float(np.max(np.abs(np.subtract(a, b)))) <= _SAME * max(scale, 1.0)
+
+
+def _light_mismatch(scene: Scene, case: Case) -> str | None:
+    want = case.light
+    lights = [lt for lt in scene.lights]
+    if len(lights) != 1:
+        return f"the case has one light, the scene has {len(lights)}"
+    light = lights[0]
+    kind = want["type"]
+    if kind in ("point", "spot-cosine-1"):
+        if kind == "point" and not (isinstance(light, PointLight) and light.attenuation is None):
+            return "the light must be an unattenuated point light"
+        if kind == "spot-cosine-1":
+            if not (isinstance(light, SpotLight) and isinstance(light.profile, CosineProfile)
+                    and light.profile.exponent == 1.0 and light.attenuation is None):
+                return "the light must be a cosine spot with exponent 1 (the Lambertian point source)"
+            if not _near(light.direction, want["direction"]):
+                return f"the spot must point along {list(want['direction'])}, not {list(light.direction)}"
+        if not _near(light.position, want["position"]):
+            return f"the source must be at {list(want['position'])} m, not {list(light.position)}"
+        cd = luminous_from_rgb(light.intensity)
+        if abs(cd - want["cd"]) > _SAME * want["cd"]:
+            return f"the source's luminous intensity must be {want['cd']:.10g} cd, not {cd:.10g}"
+        return None
+    if not isinstance(light, AreaLight):
+        return "the light must be an area light"
+    shape = scene.shape(light.shape)
+    if not isinstance(shape, Rectangle):
+        return "the emitter must be a rectangle"
+    corners = shape.corners()
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    if kind == "area":
+        x1, x2, y1, y2 = want["corners"]
+        expect_lo, expect_hi = (x1, y1, want["z"]), (x2, y2, want["z"])
+    else:  # a wall y = const: x and z
+        x1, x2, z1, z2 = want["corners"]
+        expect_lo, expect_hi = (x1, want["y"], z1), (x2, want["y"], z2)
+    if not (_near(lo, expect_lo) and _near(hi, expect_hi)):
+        return (f"the emitter must span {list(expect_lo)} to {list(expect_hi)} m, not {lo.tolist()} to "
+                f"{hi.tolist()}")
+    if not _near(shape.normal, want["normal"]):
+        return f"the emitter must face {list(want['normal'])}, not {list(shape.normal)}"
+    if "cd_m2" in want:
+        L = luminous_from_rgb(light.radiance)
+        if abs(L - want["cd_m2"]) > _SAME * want["cd_m2"]:
+            return f"the emitter's luminance must be {want['cd_m2']:g} cd/m^2, not {L:.10g}"
+    return None
+
+
+def configuration_mismatch(scene: Scene, case: Case) -> str | None:
+    """How ``scene`` differs from ``case``'s configuration (light, points, 5.4's faces), or None.
+
+    Examples
+    --------
+    >>> from lightlab.scene import load_scene
+    >>> configuration_mismatch(load_scene("cie171_5_3_area"), CASES["5.3"]) is None
+    True
+    """
+    why = _light_mismatch(scene, case)
+    if why:
+        return why
+    probes = {p.name: p for p in scene.probes}
+    names = [p.name for p in case.points]
+    if set(probes) != set(names):
+        return f"the probes must be the standard's points {', '.join(names)} (the scene has {', '.join(probes)})"
+    for pt in case.points:
+        pr = probes[pt.name]
+        if not _near(pr.position, pt.position):
+            return f"point {pt.name} lies at {list(pt.position)} m, the scene's probe at {list(pr.position)}"
+        if not _near(pr.normal, pt.normal):
+            return f"point {pt.name}'s receiver faces {list(pt.normal)}, the scene's probe {list(pr.normal)}"
+    for face in case.faces:
+        try:
+            s = scene.shape(face["name"])
+        except KeyError:
+            return f"the room needs a face named {face['name']!r}"
+        if not (isinstance(s, Rectangle) and _near(s.centre, face["centre"]) and _near(s.normal, face["normal"])
+                and _near(s.size, face["size"])):
+            return f"face {face['name']!r} must be the {face['size'][0]:g} m x {face['size'][1]:g} m rectangle at " \
+                   f"{list(face['centre'])} facing {list(face['normal'])}"
+    return None
+
+
+# ---- values in the case's unit ------------------------------------------------------------------
+def _unit_factor(scene: Scene, case: Case) -> float:
+    """lx per unit of the case: 1 for lx; for "%" the reflector's exitance rho E = pi L over 100."""
+    if case.unit == "lx":
+        return 1.0
+    (light,) = scene.lights
+    return math.pi * luminous_from_rgb(light.radiance) / 100.0
+
+
+def _rel(value: float, reference: float, scale: float) -> float:
+    """|value - reference| relative to the reference (to the case's largest value where it is 0)."""
+    return abs(value - reference) / (abs(reference) if reference != 0 else scale)
+
+
+def _fixed_rule(run: SceneRun) -> str | None:
+    """Why lightlab's probes of this scene carry no error bound (an area lamp other shapes may shadow), or None."""
+    scene = run.subject
+    if scene.area_lights and scene.shadows and len(scene.shapes) > 2:
+        return ("lightlab has no exact integral of an area lamp that a box shadows: it uses a fixed 16 x 16 Gauss "
+                "rule with shadow rays, which carries no error bound (off by up to 15 % at these points, shown in the "
+                "table); the case is judged through Mitsuba alone")
+    return None
+
+
+# ---- case 5.4: the flux balance ---------------------------------------------------------------------
+def _gauss_probes(face: dict, order: int) -> tuple[list[Probe], np.ndarray]:
+    """Probes at the Gauss-Legendre nodes of a face, and their weights times the face's area (m^2)."""
+    x, w = np.polynomial.legendre.leggauss(order)
+    n = np.asarray(face["normal"], float)
+    axes = [i for i in range(3) if n[i] == 0.0]
+    a, b = face["size"]
+    c = np.asarray(face["centre"], float)
+    probes, weights = [], []
+    for i in range(order):
+        for j in range(order):
+            p = c.copy()
+            p[axes[0]] += 0.5 * a * x[i]
+            p[axes[1]] += 0.5 * b * x[j]
+            probes.append(Probe(f"{face['name']}#{i}.{j}", tuple(float(v) for v in p), tuple(n), face["name"], tuple(n)))
+            weights.append(0.25 * a * b * w[i] * w[j])
+    return probes, np.asarray(weights)
+
+
+def _lightlab_flux(run: SceneRun, case: Case, order: int) -> dict[str, float]:
+    """lightlab's received flux (lm) on each face: its probe illuminance integrated by Gauss-Legendre."""
+    out = {}
+    for face in case.faces:
+        probes, weights = _gauss_probes(face, order)
+        measured = Renderer(dataclasses.replace(run.subject, probes=tuple(probes))).probes()
+        if run.probe_fault is not None:  # a planted fault of lightlab's probes reaches its flux too
+            measured = run.probe_fault(measured)
+        out[face["name"]] = float(np.dot(weights, [luminous_from_rgb(p.E) for p in measured]))
+    return out
+
+
+def _flux_records(run: SceneRun, case: Case, emitted: float) -> tuple[list[CheckRecord], list[dict]]:
+    hi = _lightlab_flux(run, case, FLUX_ORDER)
+    lo = _lightlab_flux(run, case, FLUX_ORDER // 2)
+    total = sum(hi.values())
+    change = abs(total - sum(lo.values())) / emitted
+    rows = [{"face": f["name"], "exact_lm": face_flux_fraction(f) * emitted, "lightlab_lm": hi[f["name"]]}
+            for f in case.faces]
+    err = abs(total / emitted - 1.0)
+    records = [CheckRecord.judge(
+        "cie171", err, FLUX_RTOL, metric="|received flux / emitted flux - 1| (lightlab)", unit="1",
+        detail=(f"received {total:.10g} lm of {emitted:.10g} lm over {len(rows)} faces; Gauss-Legendre {FLUX_ORDER}^2 "
+                f"nodes per face (change from {FLUX_ORDER // 2}^2: {change:.1e})"),
+        data={"kind": "flux", "received_lm": total, "emitted_lm": emitted, "quadrature_change": change})]
+    if not run.with_mitsuba:
+        records.append(CheckRecord.not_evaluated("cie171", run.mitsuba_reason, renderer="mitsuba"))
+        return records, rows
+    k = luminous_from_rgb((1.0, 1.0, 1.0)) / float(rgb_to_xyz(np.ones(3))[1])  # lm per W of Y
+    total_mi = var_mi = 0.0
+    for seed, (row, face) in enumerate(zip(rows, case.faces)):
+        flux, var = render_face_flux(run.comparable[0], face["name"], FACE_RESOLUTION, FACE_SPP, seed=seed,
+                                     variant=run.variant)
+        row["mitsuba_lm"] = luminous_from_rgb(flux)
+        row["mitsuba_sd_lm"] = k * math.sqrt(var)
+        total_mi += row["mitsuba_lm"]
+        var_mi += row["mitsuba_sd_lm"] ** 2
+    sd = math.sqrt(var_mi)
+    z = (total_mi - emitted) / sd if sd > 0 else (0.0 if total_mi == emitted else math.inf)
+    z_crit = z_critical(SIGNIFICANCE)
+    records.append(CheckRecord.judge(
+        "cie171", abs(z) / z_crit, 1.0, metric="|z| of Mitsuba's received flux vs the emitted / z critical",
+        unit="ratio", renderer="mitsuba",
+        detail=(f"received {total_mi:.8g} lm of {emitted:.8g} lm (relative {total_mi / emitted - 1:+.1e}, standard "
+                f"error {sd / emitted:.1e}); z {z:+.2f} (z critical {z_crit:.2f} at {SIGNIFICANCE:g}); each face by an "
+                f"orthographic sensor covering it, {FACE_RESOLUTION}^2 pixels x {FACE_SPP} spp"),
+        data={"kind": "flux", "received_lm": total_mi, "emitted_lm": emitted, "sd_lm": sd, "z": z}))
+    return records, rows
+
+
+# ---- the check ------------------------------------------------------------------------------------------
+def check_cie171(run: SceneRun) -> list[CheckRecord]:
+    """The scene's CIE 171 case: lightlab and Mitsuba against the exact values and the published table."""
+    scene = run.scene
+    case = CASES[scene.cie171]
+    why = configuration_mismatch(scene, case)
+    if why:
+        return [CheckRecord.error("cie171", f"the scene does not state CIE 171 case {case.id}: {why}")]
+    factor = _unit_factor(scene, case)
+    ours = {p.name: p for p in run.probes}
+    pub = case.published
+    rows = []
+    for pt in case.points:
+        exact = case.exact(pt)
+        ll = luminous_from_rgb(ours[pt.name].E) / factor
+        row = {"point": pt.name, "position": list(pt.position), "exact": exact, "lightlab": ll,
+               "dev_lightlab": (ll - exact) / exact if exact != 0 else ll - exact}
+        if pub is not None:
+            p = pub.values[pt.name]
+            row |= {"published": p, "dev_published": (p - exact) / exact if exact != 0 else p - exact,
+                    "flagged": abs(p - exact) > printed_precision(pub.decimals) * (1 + 1e-9)}
+        rows.append(row)
+    scale = max(abs(r["exact"]) for r in rows)
+    out: list[CheckRecord] = []
+    meta = {"case": case.id, "clause": case.clause, "title": case.title, "unit": case.unit,
+            "configuration": case.configuration, "interreflection": case.interreflection,
+            "tolerance_standard": STANDARD_TOLERANCE,
+            "published": None if pub is None else {"table": pub.table, "source": pub.source, "note": pub.note,
+                                                    "decimals": pub.decimals, "precision": printed_precision(pub.decimals)},
+            "published_missing": case.published_missing}
+    err = max(_rel(r["lightlab"], r["exact"], scale) for r in rows)
+    worst = max(rows, key=lambda r: _rel(r["lightlab"], r["exact"], scale))["point"]
+    fixed = _fixed_rule(run)
+    if fixed:
+        out.append(CheckRecord.not_evaluated("cie171", fixed, metric="lightlab vs the exact values and the table",
+                                             data={"kind": "exact", "max_rel_error": err}))
+    else:
+        out.append(CheckRecord.judge("cie171", err, LIGHTLAB_RTOL, metric="max relative error vs the exact values",
+                                     unit="1", detail=f"{len(rows)} points of case {case.id}, worst at {worst}",
+                                     data={"kind": "exact"}))
+        if pub is not None:
+            out.append(_published_record(rows, "lightlab", scale, pub.table))
+    mitsuba = _mitsuba_records(run, case, rows, factor, scale)
+    out += mitsuba
+    if case.faces:
+        emitted = 4.0 * math.pi * luminous_from_rgb(scene.lights[0].intensity)
+        flux, faces = _flux_records(run, case, emitted)
+        out += flux
+        meta["faces"] = faces
+    meta["rows"] = rows
+    first = out[0]
+    out[0] = dataclasses.replace(first, data={**first.data, **meta})
+    return out
+
+
+def _published_record(rows: list[dict], renderer: str, scale: float, table: str) -> CheckRecord:
+    devs = [(_rel(r[renderer], r["published"], scale), r["point"]) for r in rows if r.get(renderer) is not None]
+    worst, at = max(devs)
+    return CheckRecord.judge("cie171", worst, STANDARD_TOLERANCE, metric=f"max relative deviation from {table}",
+                             unit="1", renderer=renderer,
+                             detail=f"worst at {at}; the standard accepts {STANDARD_TOLERANCE:.0%} per point",
+                             data={"kind": "published"})
+
+
+def _mitsuba_records(run: SceneRun, case: Case, rows: list[dict], factor: float, scale: float) -> list[CheckRecord]:
+    if not run.with_mitsuba:
+        return [CheckRecord.not_evaluated("cie171", run.mitsuba_reason, renderer="mitsuba")]
+    missing = mitsuba_counterpart_missing(run.scene)
+    if missing is not None:
+        return [CheckRecord.not_evaluated("cie171", f"no Mitsuba counterpart: {missing}", renderer="mitsuba")]
+    probes, meta, status = run.mitsuba_probes
+    by_name = {m["name"]: m for m in probes}
+    extra, why = translation_tolerance(run.comparable[0])
+    white = luminous_from_rgb((1.0, 1.0, 1.0))
+    k = white / float(rgb_to_xyz(np.ones(3))[1])
+    scene_scale = max(float(np.max(np.abs(by_name[r["point"]]["E"]))) for r in rows)
+    comparisons = []
+    for r in rows:
+        m = by_name[r["point"]]
+        deterministic = bool(m.get("deterministic", not run.scene.area_lights))
+        exact_rgb = np.full(3, r["exact"] * factor / white)
+        c = compare_probe(r["point"], "E", exact_rgb, np.asarray(m["E"], float), np.asarray(m["E_var_xyz"], float),
+                          int(m["spp"]), deterministic, n_tests=len(rows), extra_rtol=2 * extra,
+                          scene_scale=scene_scale)
+        comparisons.append(c)
+        r["mitsuba"] = luminous_from_rgb(m["E"]) / factor
+        r["mitsuba_sd"] = (0.0 if deterministic else
+                           k * math.sqrt(float(m["E_var_xyz"][1]) / int(m["spp"])) / factor)
+        r["dev_mitsuba"] = (r["mitsuba"] - r["exact"]) / r["exact"] if r["exact"] != 0 else r["mitsuba"] - r["exact"]
+        r["z_mitsuba"] = c.z
+    worst = max(comparisons, key=lambda c: c.ratio)
+    method = worst.method + ("; " + "; ".join(why) if why else "")
+    out = [CheckRecord.judge("cie171", worst.ratio, 1.0, passed=all(c.passed for c in comparisons),
+                             metric="worst error of Mitsuba vs the exact values / allowed error", unit="ratio",
+                             renderer="mitsuba",
+                             detail=(f"worst at {worst.name}: relative error {worst.rel_error:.1e}; {method}; "
+                                     f"{int(meta.get('spp', 0))} spp, reference {status}"),
+                             data={"kind": "exact", "reference": status})]
+    if case.published is not None:
+        out.append(_published_record(rows, "mitsuba", scale, case.published.table))
+    return out
