@@ -187,6 +187,15 @@ def section_verdicts(parts: dict) -> dict[str, Verdict]:
         slope = _slope_text(_worst_slope(laws, "lightlab"))
         text = (v.text if v else "no probe-law check declared") + (f"; lightlab's inverse-square slope {slope}" if slope else "")
         out["laws"] = Verdict(v.status if v else "info", text)
+    cie = parts.get("cie171")
+    if cie:
+        n = len(cie["cases"])
+        v = _checks_verdict(checks, ("cie171",), "CIE 171 record")
+        text = (f"{_plural(n, 'case')}: " + (v.text if v else "no record"))
+        if cie["flagged"]:
+            text += (f"; {_plural(cie['flagged'], 'printed value')} of the standard lie further from the exact values "
+                     "than their printed precision explains")
+        out["cie171"] = Verdict(v.status if v else "info", text)
     energy = parts.get("energy")
     if energy:
         n = len(energy.get("table") or [])

@@ -26,6 +26,7 @@ from lightlab.errors import LightlabError
 from lightlab.io import replace_atomically
 from lightlab.report import images as previews
 from lightlab.report import sections
+from lightlab.report.cie171 import cie171 as cie171_section
 from lightlab.report.overview import overview
 
 __all__ = ["build_page", "render_html", "image_section", "default_zoom", "ZOOMS"]
@@ -186,6 +187,7 @@ def build_page(doc: dict, folder: Path) -> Path:
         "doc": doc,
         "summary": summary,
         "laws": sections.laws(doc),
+        "cie171": cie171_section(doc),
         "energy": sections.energy(doc),
         "images": images,
         "colour": sections.colour(doc),
@@ -197,6 +199,7 @@ def build_page(doc: dict, folder: Path) -> Path:
     }
     context["toc"] = [(sid, title) for sid, title, key in (
         ("summary", "Overview", "summary"), ("laws", "Inverse square and cosine law", "laws"),
+        ("cie171", "CIE 171 test cases", "cie171"),
         ("energy", "Energy conservation", "energy"), ("images", "Image comparisons", "images"),
         ("colour", "Colour & photometry", "colour"), ("shading", "Shading models", "shading"),
         ("error-vs-time", "Error against run time", "error_vs_time"), ("stability", "Numerical stability", "stability"),

@@ -77,7 +77,7 @@ class Published:
         The printed value at each point (by letter), in the case's unit.
     decimals
         Decimal places printed (the precision a correct value carries: half a unit of the last
-        place).
+        place); ``decimals_at`` gives the points printed to another number of places.
     table
         Where in the standard, e.g. "CIE 171:2006 Table 12".
     source
@@ -91,6 +91,15 @@ class Published:
     table: str
     source: str
     note: str = ""
+    decimals_at: dict[str, int] = field(default_factory=dict)
+
+    def places(self, point: str) -> int:
+        """Decimal places printed at ``point``.
+
+        >>> Published({"A": 1.5, "B": 1.25}, 1, "T", "S", decimals_at={"B": 2}).places("B")
+        2
+        """
+        return self.decimals_at.get(point, self.decimals)
 
 
 @dataclass(frozen=True)
@@ -195,7 +204,8 @@ _54_FACES = (
     {"name": "wall_west", "centre": (0.0, 2.0, 1.5), "normal": (1.0, 0.0, 0.0), "size": (4.0, 3.0)},
     {"name": "wall_east", "centre": (4.0, 2.0, 1.5), "normal": (-1.0, 0.0, 0.0), "size": (4.0, 3.0)},
 )
-_54_POINTS = tuple(Point(f["name"], f["centre"], f["normal"]) for f in _54_FACES)
+_54_POINTS = tuple(Point(f["name"].replace("_", " "), f["centre"], f["normal"]) for f in _54_FACES)
+"""Case 5.4's probes: each face's centre, named after the face ("wall south" on the face wall_south)."""
 
 
 def _e54(p: Point) -> float:
@@ -280,10 +290,10 @@ CASES: dict[str, Case] = {c.id: c for c in (
          "lx",
          Published(dict(zip(_52_XY, (111.11, 105.21, 90.02, 71.11, 99.73, 85.64, 68.06, 74.36, 59.98, 49.39))), 2,
                    "CIE 171:2006 Table 11", _DAU + " (Table 7)"),
-         "a point source 3 m above a plane, I(theta) = 1000 cos(theta) cd, points A to J on the plane",
+         "a point source 3 m above a plane, I(θ) = 1000 cos θ cd, points A to J on the plane",
          {"type": "spot-cosine-1", "position": (0.0, 0.0, _52_H), "direction": DOWN, "cd": _52_I}),
     Case("5.2-isotropic", "5.2", "Point source over a plane, isotropic distribution", _52_POINTS, _e52_isotropic, "lx",
-         None, "an isotropic 1000 cd point source 3 m above a plane, points A to J on the plane",
+         None, "an isotropic 1000 cd point source 3 m above a plane, the same points A to J",
          {"type": "point", "position": (0.0, 0.0, _52_H), "cd": _52_I},
          published_missing="no printed table for the isotropic distribution was found in the sources held here "
                            "(the reproductions give the Lambertian table and a second, asymmetric photometry)"),
@@ -291,11 +301,11 @@ CASES: dict[str, Case] = {c.id: c for c in (
          Published(dict(zip("ABCDEFGHIJKLMN", (32.68, 75.09, 81.38, 69.12, 53.41, 39.90, 61.27, 79.18, 95.52, 105.89,
                                                105.89, 95.52, 79.18, 61.27))), 2,
                    "CIE 171:2006 Table 12", _REPRODUCED_IN),
-         "a 1 m x 1 m panel of 1000 cd/m^2 at the centre of the ceiling of a black 4 m x 4 m x 3 m room; points A to F "
+         "a 1 m × 1 m panel of 1000 cd/m² at the centre of the ceiling of a black 4 m × 4 m × 3 m room; points A to F "
          "on a wall's centre line, G to N on the floor's",
          {"type": "area", "corners": _53_PANEL, "z": 3.0, "normal": DOWN, "cd_m2": _53_L}),
     Case("5.4", "5.4", "Luminous flux conservation in a closed black room", _54_POINTS, _e54, "lx", None,
-         "an isotropic 10,000 lm source at the centre of a closed black 4 m x 4 m x 3 m room; the flux its six faces "
+         "an isotropic 10,000 lm source at the centre of a closed black 4 m × 4 m × 3 m room; the flux its six faces "
          "receive must sum to the flux it emits (the probes: each face's centre)",
          {"type": "point", "position": _54_SOURCE, "cd": _54_I},
          published_missing="the standard's reference is the balance itself (received flux = emitted flux, ratio 1), "
@@ -305,20 +315,21 @@ CASES: dict[str, Case] = {c.id: c for c in (
          Published(dict(zip("BCDEFGHIJKLMN", (35.901, 27.992, 21.639, 16.716, 12.967, 26.80, 30.94, 33.98, 35.57,
                                               35.57, 33.98, 30.94, 26.80))), 2,
                    "CIE 171:2006 Table 17 (scenario 2)", _REPRODUCED_IN,
-                   note="the wall points are printed to 3 decimals, the ceiling points to 2"),
-         "a 4 m x 4 m Lambertian floor lit uniformly (exitance rho E_hz), modelled as an emitter of luminance "
-         "rho E_hz / pi; points B to F on a wall, G to N on the ceiling; values E / (rho E_hz) in per cent",
+                   note="the wall points B to F are printed to 3 decimals, the ceiling points to 2",
+                   decimals_at=dict.fromkeys("BCDEF", 3)),
+         "a 4 m × 4 m Lambertian floor of reflectance ρ under a uniform illuminance E (exitance ρE), modelled as "
+         "an emitter of luminance ρE/π; points B to F on a wall, G to N on the ceiling; values E/(ρE) in per cent",
          {"type": "area", "corners": (0.0, 4.0, 0.0, 4.0), "z": 0.0, "normal": UP},
-         interreflection="one diffuse reflection, modelled as an emitter of luminance rho E_hz / pi (the standard's "
-                         "own statement of the case); the receivers are black"),
+         interreflection="one diffuse reflection, modelled as an emitter of luminance ρE/π (the standard's own "
+                         "statement of the case); the receivers are black"),
     Case("5.7", "5.7", "Diffuse reflection from a wall, with an obstruction", _57_POINTS, _e57, "%",
          Published(dict(zip("ABCDEFGHIJK", (16.07, 16.33, 15.40, 13.32, 10.32, 7.08, 3.38, 3.63, 3.01, 0.0, 0.0))), 2,
                    "CIE 171:2006 Table 19, corrected", _DAU + " (Table 14)",
                    note="the standard's printed Table 19 is wrong (I. Ashdown, 'CIE 171:2006 errata', Lighting "
                         "Analysts); these are the corrected values the DAU report uses"),
-         "a 4 m x 3 m Lambertian wall lit uniformly (exitance rho E), modelled as an emitter of luminance rho E / pi; "
-         "a black box across the room (y in [2.5, 2.7] m, z in [0, 1] m) in the way; points A to F on the opposite "
-         "wall, G to K on the floor; values E / (rho E) in per cent",
+         "a 4 m × 3 m Lambertian wall lit uniformly (exitance ρE), modelled as an emitter of luminance ρE/π; a black "
+         "box across the room (y from 2.5 to 2.7 m, z from 0 to 1 m) in the way; points A to F on the opposite wall, G "
+         "to K on the floor; values E/(ρE) in per cent",
          {"type": "area-wall", "corners": (0.0, 4.0, 0.0, 3.0), "y": 4.0, "normal": (0.0, -1.0, 0.0)},
          interreflection="one diffuse reflection, modelled as an emitter as in 5.6; the box and the receivers are "
                          "black"),

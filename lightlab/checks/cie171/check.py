@@ -47,7 +47,8 @@ from typing import Any
 
 import numpy as np
 
-from lightlab.checks.cie171.cases import CASES, STANDARD_TOLERANCE, Case, face_flux_fraction, printed_precision
+from lightlab.checks.cie171.cases import (CASES, LEFT_OUT, STANDARD_TOLERANCE, Case, face_flux_fraction,
+                                          printed_precision)
 from lightlab.checks.compare import SIGNIFICANCE, compare_probe, sidak_alpha, z_critical
 from lightlab.checks.context import SceneRun
 from lightlab.checks.record import CheckRecord
@@ -287,16 +288,18 @@ def check_cie171(run: SceneRun) -> list[CheckRecord]:
         if pub is not None:
             p = pub.values[pt.name]
             row |= {"published": p, "dev_published": (p - exact) / exact if exact != 0 else p - exact,
-                    "flagged": abs(p - exact) > printed_precision(pub.decimals) * (1 + 1e-9)}
+                    "decimals": pub.places(pt.name),
+                    "flagged": abs(p - exact) > printed_precision(pub.places(pt.name)) * (1 + 1e-9)}
         rows.append(row)
     scale = max(abs(r["exact"]) for r in rows)
     out: list[CheckRecord] = []
-    meta = {"case": case.id, "clause": case.clause, "title": case.title, "unit": case.unit,
+    meta = {"case": case.id, "order": list(CASES).index(case.id), "clause": case.clause, "title": case.title, "unit": case.unit,
             "configuration": case.configuration, "interreflection": case.interreflection,
             "tolerance_standard": STANDARD_TOLERANCE,
             "published": None if pub is None else {"table": pub.table, "source": pub.source, "note": pub.note,
-                                                    "decimals": pub.decimals, "precision": printed_precision(pub.decimals)},
-            "published_missing": case.published_missing}
+                                                    "decimals": sorted({pub.places(p.name) for p in case.points})},
+            "published_missing": case.published_missing,
+            "left_out": [{"case": k, "reason": v} for k, v in LEFT_OUT.items()]}
     err = max(_rel(r["lightlab"], r["exact"], scale) for r in rows)
     worst = max(rows, key=lambda r: _rel(r["lightlab"], r["exact"], scale))["point"]
     fixed = _fixed_rule(run)

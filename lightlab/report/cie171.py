@@ -1,0 +1,139 @@
+"""
+The CIE 171 section
+===================
+
+One table per CIE 171:2006 case of the run (the scenes whose ``cie171`` check ran), read from the
+results document alone: each of the standard's points with the exact value, the standard's printed
+value, lightlab's and Mitsuba's, each one's deviation from the exact value, and a flag where the
+printed value lies further from the exact one than its printed precision explains; the verdicts of
+the case's records; case 5.4's flux table; the cases left out, and why.
+
+- :func:`cie171`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from lightlab.report.sections import as_float, fmt, scene_notes
+
+__all__ = ["cie171"]
+
+_UNIT = {"lx": "lx", "%": "% of ρE"}
+_RENDERER = {"lightlab": "lightlab", "mitsuba": "Mitsuba"}
+_KIND = {"exact": "against the exact values", "published": "against the standard's table",
+         "flux": "received flux against the emitted"}
+
+
+def percent(x: Any) -> str:
+    """A relative deviation in per cent, signed, for the page: ``+0.25 %``; a dash for None.
+
+    >>> percent(0.0025), percent(-4.1e-16), percent(None), percent(0.0)
+    ('+0.250 %', '−4.10e-14 %', '—', '0 %')
+    """
+    v = as_float(x)
+    if v is None:
+        return "—"
+    if v == 0:
+        return "0 %"
+    text = fmt(abs(100.0 * v))
+    return f"{'+' if v > 0 else '−'}{text} %"
+
+
+def _printed(x: Any, decimals: Any) -> str:
+    """A printed value as the standard prints it (its decimal places).
+
+    >>> _printed(32.68, 2), _printed(35.901, 3), _printed(None, 2)
+    ('32.68', '35.901', '—')
+    """
+    v = as_float(x)
+    if v is None:
+        return "—"
+    return f"{v:.{int(decimals)}f}" if isinstance(decimals, int) else fmt(v, 6)
+
+
+def _verdict_rows(checks: list[dict]) -> list[dict]:
+    out = []
+    for c in checks:
+        kind = (c.get("data") or {}).get("kind", "exact")
+        status = c.get("status")
+        out.append({"who": _RENDERER.get(c.get("renderer"), c.get("renderer")), "what": _KIND.get(kind, kind),
+                    "status": status, "metric": c.get("metric"), "value": c.get("value"),
+                    "tolerance": c.get("tolerance"), "detail": c.get("detail") if status in ("pass", "fail")
+                    else c.get("reason")})
+    return out
+
+
+def _face(f: dict) -> dict:
+    exact = as_float(f.get("exact_lm"))
+
+    def dev(key: str) -> str:
+        v = as_float(f.get(key))
+        return percent((v - exact) / exact) if v is not None and exact else "—"
+
+    return {"face": str(f["face"]).replace("_", " "), "exact": fmt(f.get("exact_lm"), 7),
+            "lightlab": fmt(f.get("lightlab_lm"), 7), "dev_lightlab": dev("lightlab_lm"),
+            "mitsuba": fmt(f.get("mitsuba_lm"), 7), "dev_mitsuba": dev("mitsuba_lm"),
+            "mitsuba_sd": fmt(f.get("mitsuba_sd_lm")) if f.get("mitsuba_sd_lm") is not None else None, "total": False}
+
+
+def _case(scene: dict, checks: list[dict]) -> dict | None:
+    first = next((c for c in checks if isinstance(c.get("data"), dict) and c["data"].get("case")), None)
+    if first is None:
+        return None
+    d = first["data"]
+    unit = _UNIT.get(d.get("unit"), d.get("unit"))
+    pub = d.get("published")
+    rows = []
+    for r in d.get("rows", []):
+        rows.append({
+            "point": r["point"], "position": "(" + ", ".join(fmt(v) for v in r.get("position", [])) + ")",
+            "exact": fmt(r.get("exact"), 6), "published": _printed(r.get("published"), r.get("decimals")) if pub else "—",
+            "dev_published": percent(r.get("dev_published")) if pub else "—", "flagged": bool(r.get("flagged")),
+            "lightlab": fmt(r.get("lightlab"), 6), "dev_lightlab": percent(r.get("dev_lightlab")),
+            "mitsuba": fmt(r.get("mitsuba"), 6) if "mitsuba" in r else "—",
+            "mitsuba_sd": fmt(r.get("mitsuba_sd")) if as_float(r.get("mitsuba_sd")) else None,
+            "dev_mitsuba": percent(r.get("dev_mitsuba")) if "mitsuba" in r else "—",
+            "z": fmt(r.get("z_mitsuba")) if r.get("z_mitsuba") is not None else "—",
+        })
+    faces = [_face(f) for f in d.get("faces") or []]
+    if faces:
+        total = {k: sum(as_float(f.get(k)) or 0.0 for f in d["faces"]) for k in ("exact_lm", "lightlab_lm", "mitsuba_lm")}
+        sd = [as_float(f.get("mitsuba_sd_lm")) for f in d["faces"]]
+        total["face"] = "all six faces"
+        total["mitsuba_sd_lm"] = sum(v * v for v in sd) ** 0.5 if all(v is not None for v in sd) else None
+        if not any("mitsuba_lm" in f for f in d["faces"]):
+            total.pop("mitsuba_lm")
+        faces.append(_face(total) | {"total": True})
+    statuses = [c.get("status") for c in checks]
+    status = ("fail" if any(s in ("fail", "error") for s in statuses) else
+              "n/e" if any(s == "not_evaluated" for s in statuses) else "pass")
+    return {"scene": scene_notes(scene), "case": d["case"], "order": d.get("order", 99), "clause": d.get("clause"), "title": d.get("title"),
+            "unit": unit, "configuration": d.get("configuration"), "interreflection": d.get("interreflection"),
+            "published": pub, "published_missing": d.get("published_missing"), "rows": rows, "faces": faces,
+            "flagged": sum(1 for r in rows if r["flagged"]), "verdicts": _verdict_rows(checks), "status": status,
+            "tolerance": d.get("tolerance_standard"), "left_out": d.get("left_out") or []}
+
+
+def cie171(doc: dict) -> dict | None:
+    """The CIE 171 section: the run's cases, in the standard's order, and the cases left out; None
+    when no scene of the run checked a CIE 171 case."""
+    cases = []
+    for s in doc.get("scenes", []):
+        mine = [c for c in s.get("checks", []) if c.get("name") == "cie171"]
+        if mine:
+            case = _case(s, mine)
+            if case is None:  # an error record (the scene does not state its case): a row saying so
+                c = mine[0]
+                case = {"scene": scene_notes(s), "case": s.get("name"), "order": 99, "title": "the scene does not state its case",
+                        "rows": [], "faces": [], "verdicts": _verdict_rows(mine), "status": "fail", "left_out": [],
+                        "flagged": 0, "published": None, "published_missing": c.get("reason")}
+            cases.append(case)
+    if not cases:
+        return None
+    cases.sort(key=lambda c: (c["order"], str(c["case"])))
+    left_out = next((c["left_out"] for c in cases if c["left_out"]), [])
+    run = {c["case"] for c in cases}
+    return {"cases": cases, "left_out": [x for x in left_out if x["case"] not in run],
+            "failed": sum(1 for c in cases if c["status"] == "fail"),
+            "flagged": sum(c["flagged"] for c in cases)}
