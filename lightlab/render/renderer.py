@@ -71,6 +71,7 @@ from lightlab.physics.radiometry import irradiance_disk, irradiance_polygon, irr
 from lightlab.render import intersect as ix
 from lightlab.render.camera import pixel_directions, primary_rays
 from lightlab.render.tolerance import discontinuous_pixels, render_to_tolerance
+from lightlab.render.polygon_shadow import MAX_OCCLUDERS, shadowed_polygon_irradiance
 from lightlab.render.visible_lamp import visible_lamp_integral
 from lightlab.scene.schema import AreaLight, Camera, Disk, Mesh, Rectangle, Scene, Sphere, orthonormal_basis
 
@@ -601,6 +602,22 @@ class Renderer:
                 out[sel[done]] = value[done]
                 shadowed[sel[done]] = False
             held = np.nonzero(shadowed)[0]
+        if held.size and lambertian and self.wide and isinstance(emitter, Rectangle):
+            # rectangles the only shapes that may shadow the point: the visible part of the lamp is the lamp
+            # minus their shadows, each an intersection of half-spaces (exact, lightlab.render.polygon_shadow)
+            rects = np.asarray([isinstance(s, Rectangle) for s in self.shapes])
+            mine = shadowing[held]
+            ok = ~(mine & ~rects).any(axis=1) & (mine.sum(axis=1) <= MAX_OCCLUDERS)
+            if ok.any():
+                corners = emitter.corners()
+                Le = np.asarray(light.radiance, dtype=float)
+                kd = np.asarray(shape.bsdf.kd, dtype=float)
+                for i in held[ok]:
+                    occluders = [self.shapes[j].corners() for j in np.nonzero(shadowing[i])[0]]
+                    E = shadowed_polygon_irradiance(corners, p[i], n_shade[i], occluders)
+                    out[i] = kd / math.pi * E * Le if float(np.dot(n_shade[i], wo[i])) > 0 else 0.0
+                counts["exact"] += int(np.count_nonzero(ok))
+                held = held[~ok]
         if held.size:
             out[held] = self._area_quadrature(light, shape, p[held], n_shade[held], n_geo[held], wo[held], True)
             counts["fixed"] += held.size

@@ -52,6 +52,23 @@ def _printed(x: Any, decimals: Any) -> str:
     return f"{v:.{int(decimals)}f}" if isinstance(decimals, int) else fmt(v, 6)
 
 
+def deviation(d: Any, unit: str) -> str:
+    """A row's deviation from the exact value: relative in per cent, or the difference in the case's unit
+    where the exact value is 0.
+
+    >>> deviation({"relative": 0.001}, "lx"), deviation({"difference": 0.0014}, "% of ρE"), deviation(None, "lx")
+    ('+0.100 %', '+0.00140 (% of ρE)', '—')
+    """
+    if not isinstance(d, dict):
+        return "—"
+    if "relative" in d:
+        return percent(d["relative"])
+    v = as_float(d.get("difference"))
+    if v is None:
+        return "—"
+    return "0" if v == 0 else f"{'+' if v > 0 else '−'}{fmt(abs(v))} ({unit})"
+
+
 def _verdict_rows(checks: list[dict]) -> list[dict]:
     out = []
     for c in checks:
@@ -89,13 +106,15 @@ def _case(scene: dict, checks: list[dict]) -> dict | None:
         rows.append({
             "point": r["point"], "position": "(" + ", ".join(fmt(v) for v in r.get("position", [])) + ")",
             "exact": fmt(r.get("exact"), 6), "published": _printed(r.get("published"), r.get("decimals")) if pub else "—",
-            "dev_published": percent(r.get("dev_published")) if pub else "—", "flagged": bool(r.get("flagged")),
-            "lightlab": fmt(r.get("lightlab"), 6), "dev_lightlab": percent(r.get("dev_lightlab")),
+            "dev_published": deviation(r.get("dev_published"), unit) if pub else "—", "flagged": bool(r.get("flagged")),
+            "lightlab": fmt(r.get("lightlab"), 6), "dev_lightlab": deviation(r.get("dev_lightlab"), unit),
             "mitsuba": fmt(r.get("mitsuba"), 6) if "mitsuba" in r else "—",
             "mitsuba_sd": fmt(r.get("mitsuba_sd")) if as_float(r.get("mitsuba_sd")) else None,
-            "dev_mitsuba": percent(r.get("dev_mitsuba")) if "mitsuba" in r else "—",
+            "dev_mitsuba": deviation(r.get("dev_mitsuba"), unit) if "mitsuba" in r else "—",
             "z": fmt(r.get("z_mitsuba")) if r.get("z_mitsuba") is not None else "—",
+            "lifted": fmt(r.get("exact_lifted"), 6) if r.get("exact_lifted") is not None else None,
         })
+    lifted = [r for r in rows if r["lifted"] is not None]
     faces = [_face(f) for f in d.get("faces") or []]
     if faces:
         total = {k: sum(as_float(f.get(k)) or 0.0 for f in d["faces"]) for k in ("exact_lm", "lightlab_lm", "mitsuba_lm")}
@@ -111,7 +130,7 @@ def _case(scene: dict, checks: list[dict]) -> dict | None:
     return {"scene": scene_notes(scene), "case": d["case"], "order": d.get("order", 99), "clause": d.get("clause"), "title": d.get("title"),
             "unit": unit, "configuration": d.get("configuration"), "interreflection": d.get("interreflection"),
             "published": pub, "published_missing": d.get("published_missing"), "rows": rows, "faces": faces,
-            "flagged": sum(1 for r in rows if r["flagged"]), "verdicts": _verdict_rows(checks), "status": status,
+            "flagged": sum(1 for r in rows if r["flagged"]), "lifted": bool(lifted), "verdicts": _verdict_rows(checks), "status": status,
             "tolerance": d.get("tolerance_standard"), "left_out": d.get("left_out") or []}
 
 
@@ -126,7 +145,7 @@ def cie171(doc: dict) -> dict | None:
             if case is None:  # an error record (the scene does not state its case): a row saying so
                 c = mine[0]
                 case = {"scene": scene_notes(s), "case": s.get("name"), "order": 99, "title": "the scene does not state its case",
-                        "rows": [], "faces": [], "verdicts": _verdict_rows(mine), "status": "fail", "left_out": [],
+                        "rows": [], "faces": [], "lifted": False, "verdicts": _verdict_rows(mine), "status": "fail", "left_out": [],
                         "flagged": 0, "published": None, "published_missing": c.get("reason")}
             cases.append(case)
     if not cases:

@@ -20,8 +20,8 @@ Which cases direct lighting covers (:data:`LEFT_OUT` says why the others are not
 - 5.6 diffuse reflection from a uniformly lit Lambertian floor (exitance rho E), modelled as an
   area emitter of luminance rho E / pi: the configuration factors to a wall and to the ceiling;
 - 5.7 the same reflection from a wall, with a black box in the way (one reflection, no
-  interreflection: the reflector is modelled as an emitter as in 5.6); defined, not shipped
-  (:data:`LEFT_OUT` says why).
+  interreflection: the reflector is modelled as an emitter as in 5.6; lightlab integrates the
+  box's shadow on the lamp exactly, :mod:`lightlab.render.polygon_shadow`).
 
 The standard's pass criterion (common practice for its analytical cases) is 5 % per point:
 :data:`STANDARD_TOLERANCE`.
@@ -128,6 +128,10 @@ class Case:
         :mod:`lightlab.checks.cie171.check`.
     interreflection
         The interreflection the case involves and how the scene models it.
+    exact_seen_from
+        For a case with shadows: the exact value at a point with its shadows as seen from another
+        point (``exact_seen_from(point, eye)``); renderers test visibility from a point lifted off
+        the surface.
     """
 
     id: str
@@ -142,6 +146,7 @@ class Case:
     interreflection: str = "none (the room is black)"
     published_missing: str = ""
     faces: tuple[dict, ...] = field(default=())
+    exact_seen_from: Callable[[Point, Point], float] | None = None
 
 
 def printed_precision(decimals: int) -> float:
@@ -275,9 +280,10 @@ def shadow_line_57(p: Point) -> float:
     return max(cuts)
 
 
-def _e57(p: Point) -> float:
+def _e57(p: Point, eye: Point | None = None) -> float:
+    """Case 5.7's exact value at ``p``, the box's shadow line as seen from ``eye`` (default p)."""
     x, y, z = p.position
-    z_cut = min(max(shadow_line_57(p), 0.0), ROOM[2])
+    z_cut = min(max(shadow_line_57(eye or p), 0.0), ROOM[2])
     if p.normal == NORTH:  # the wall y = 0, parallel to the reflecting wall 4 m away
         F = exact.factor_parallel(-x, 4.0 - x, z_cut - z, ROOM[2] - z, 4.0 - y)
     else:  # the floor meets the reflecting wall along y = 4, z = 0: the wall is perpendicular, 4 - y away
@@ -332,18 +338,11 @@ CASES: dict[str, Case] = {c.id: c for c in (
          "to K on the floor; values E/(ρE) in per cent",
          {"type": "area-wall", "corners": (0.0, 4.0, 0.0, 3.0), "y": 4.0, "normal": (0.0, -1.0, 0.0)},
          interreflection="one diffuse reflection, modelled as an emitter as in 5.6; the box and the receivers are "
-                         "black"),
+                         "black", exact_seen_from=_e57),
 )}
 """The shipped cases, by the id a scene's ``[cie171] case`` names."""
 
 LEFT_OUT: dict[str, str] = {
-    "5.7": "defined here (its exact values reproduce the corrected table to its printed precision) but not shipped "
-           "as a scene: lightlab's renderer has no exact integral of an area lamp that a box shadows (it uses a fixed "
-           "16 x 16 rule with shadow rays, off by up to 15 % at the standard's points), and a shipped case must pass "
-           "for lightlab; a scene of it is judged through Mitsuba alone (lightlab's record not evaluated, with the "
-           "reason)",
-    "5.5": "directional light (sky and sun) on diffuse surfaces through openings: not among the cases this "
-           "issue's direct-lighting scope names, and its daylight definitions are not held here",
     "5.8": "the internally reflected component in a closed room needs many interreflections: lightlab renders direct "
            "light only, and a Mitsuba-only reproduction (path tracing to convergence at reflectances up to 0.95) "
            "was not built",

@@ -17,8 +17,8 @@ Records (renderer "lightlab", then "mitsuba"):
 
 - lightlab against the exact values: max relative error, :data:`LIGHTLAB_RTOL` (float64 evaluations
   of closed forms on both sides); not evaluated where lightlab's renderer integrates the case by a
-  fixed rule with no error bound (5.7's box shadowing an area lamp, with the reason: the case is
-  then judged through Mitsuba alone, lightlab's values shown for information);
+  fixed rule with no error bound (an area lamp shadowed by a shape other than a rectangle, with
+  the reason: the case is then judged through Mitsuba alone, lightlab's values shown);
 - lightlab against the published table: max relative deviation, the standard's 5 %;
 - Mitsuba against the exact values: delta lights are deterministic (relative tolerance
   :data:`~lightlab.checks.compare.DETERMINISTIC_RTOL`, plus the baked cosine spot's own error), area
@@ -84,6 +84,13 @@ rounding leave about 1e-15)."""
 
 _SAME = 1e-9
 """Relative tolerance of the configuration comparison (positions, normals, photometric values)."""
+
+MITSUBA_RAY_EPSILON = 1500.0 * 2.0 ** -24
+"""Mitsuba's ``math::RayEpsilon<float>``: a shadow ray leaves a surface point p from
+p + (1 + max|p|) RayEpsilon n (``Interaction::offset_p``), so its shadows are those of a point that
+far off the surface (the geometric factor is still p's). Where that moves the exact value (a point
+on a shadow's edge: 5.7's J), the check judges Mitsuba against the exact values over that interval
+(:func:`_offset_point`; only for cases with shadows, ``Case.exact_seen_from``)."""
 
 FACE_RESOLUTION, FACE_SPP = 64, 16
 """Mitsuba's orthographic measurement of a face (case 5.4): pixels per side and samples per pixel."""
@@ -184,19 +191,34 @@ def _unit_factor(scene: Scene, case: Case) -> float:
     return math.pi * luminous_from_rgb(light.radiance) / 100.0
 
 
+def _deviation(value: float, exact: float) -> dict:
+    """A value's deviation from the exact one: relative, or (the exact value 0) the difference in the case's unit.
+
+    >>> _deviation(101.0, 100.0), _deviation(0.5, 0.0)
+    ({'relative': 0.01}, {'difference': 0.5})
+    """
+    return {"relative": (value - exact) / exact} if exact != 0 else {"difference": value - exact}
+
+
 def _rel(value: float, reference: float, scale: float) -> float:
     """|value - reference| relative to the reference (to the case's largest value where it is 0)."""
     return abs(value - reference) / (abs(reference) if reference != 0 else scale)
 
 
 def _fixed_rule(run: SceneRun) -> str | None:
-    """Why lightlab's probes of this scene carry no error bound (an area lamp other shapes may shadow), or None."""
-    scene = run.subject
-    if scene.area_lights and scene.shadows and len(scene.shapes) > 2:
-        return ("lightlab has no exact integral of an area lamp that a box shadows: it uses a fixed 16 x 16 Gauss "
-                "rule with shadow rays, which carries no error bound (off by up to 15 % at these points, shown in the "
-                "table); the case is judged through Mitsuba alone")
-    return None
+    """Why lightlab's probes of this scene carry no error bound, or None: some point's area lamp
+    was integrated by the renderer's fixed rule (a shadowing shape it has no exact integral for;
+    the renderer counts how it integrated each point, :attr:`Renderer.emitter_points`)."""
+    if not run.subject.area_lights:
+        return None
+    renderer = Renderer(run.subject)
+    renderer.probes()
+    fixed = renderer.emitter_points["fixed"]
+    if not fixed:
+        return None
+    return (f"lightlab integrated the area lamp at {fixed} of the points by its fixed Gauss rule with shadow rays (a "
+            "shape shadows the lamp that lightlab has no exact integral for), which carries no error bound: the case "
+            "is judged through Mitsuba alone, lightlab's values shown")
 
 
 # ---- case 5.4: the flux balance ---------------------------------------------------------------------
@@ -284,10 +306,10 @@ def check_cie171(run: SceneRun) -> list[CheckRecord]:
         exact = case.exact(pt)
         ll = luminous_from_rgb(ours[pt.name].E) / factor
         row = {"point": pt.name, "position": list(pt.position), "exact": exact, "lightlab": ll,
-               "dev_lightlab": (ll - exact) / exact if exact != 0 else ll - exact}
+               "dev_lightlab": _deviation(ll, exact)}
         if pub is not None:
             p = pub.values[pt.name]
-            row |= {"published": p, "dev_published": (p - exact) / exact if exact != 0 else p - exact,
+            row |= {"published": p, "dev_published": _deviation(p, exact),
                     "decimals": pub.places(pt.name),
                     "flagged": abs(p - exact) > printed_precision(pub.places(pt.name)) * (1 + 1e-9)}
         rows.append(row)
@@ -334,6 +356,13 @@ def _published_record(rows: list[dict], renderer: str, scale: float, table: str)
                              data={"kind": "published"})
 
 
+def _offset_point(pt: Any) -> Any:
+    """The standard's point as Mitsuba's shadow rays see it: lifted off its surface along the normal
+    by (1 + max|p|) :data:`MITSUBA_RAY_EPSILON`."""
+    lift = (1.0 + max(abs(c) for c in pt.position)) * MITSUBA_RAY_EPSILON
+    return dataclasses.replace(pt, position=tuple(c + lift * n for c, n in zip(pt.position, pt.normal)))
+
+
 def _mitsuba_records(run: SceneRun, case: Case, rows: list[dict], factor: float, scale: float) -> list[CheckRecord]:
     if not run.with_mitsuba:
         return [CheckRecord.not_evaluated("cie171", run.mitsuba_reason, renderer="mitsuba")]
@@ -347,10 +376,18 @@ def _mitsuba_records(run: SceneRun, case: Case, rows: list[dict], factor: float,
     k = white / float(rgb_to_xyz(np.ones(3))[1])
     scene_scale = max(float(np.max(np.abs(by_name[r["point"]]["E"]))) for r in rows)
     comparisons = []
+    points = {pt.name: pt for pt in case.points}
     for r in rows:
         m = by_name[r["point"]]
         deterministic = bool(m.get("deterministic", not run.scene.area_lights))
-        exact_rgb = np.full(3, r["exact"] * factor / white)
+        pt = points[r["point"]]
+        lifted = case.exact_seen_from(pt, _offset_point(pt)) if case.exact_seen_from else r["exact"]
+        mine = luminous_from_rgb(m["E"]) / factor
+        lo, hi = min(r["exact"], lifted), max(r["exact"], lifted)
+        if hi > lo:
+            r["exact_lifted"] = lifted
+        truth = min(max(mine, lo), hi)  # the nearest value of the interval the ray offset spans
+        exact_rgb = np.full(3, truth * factor / white)
         c = compare_probe(r["point"], "E", exact_rgb, np.asarray(m["E"], float), np.asarray(m["E_var_xyz"], float),
                           int(m["spp"]), deterministic, n_tests=len(rows), extra_rtol=2 * extra,
                           scene_scale=scene_scale)
@@ -358,7 +395,7 @@ def _mitsuba_records(run: SceneRun, case: Case, rows: list[dict], factor: float,
         r["mitsuba"] = luminous_from_rgb(m["E"]) / factor
         r["mitsuba_sd"] = (0.0 if deterministic else
                            k * math.sqrt(float(m["E_var_xyz"][1]) / int(m["spp"])) / factor)
-        r["dev_mitsuba"] = (r["mitsuba"] - r["exact"]) / r["exact"] if r["exact"] != 0 else r["mitsuba"] - r["exact"]
+        r["dev_mitsuba"] = _deviation(r["mitsuba"], r["exact"])
         r["z_mitsuba"] = c.z
     worst = max(comparisons, key=lambda c: c.ratio)
     method = worst.method + ("; " + "; ".join(why) if why else "")
