@@ -31,6 +31,7 @@ from lightlab.physics.lights import AmbientLight
 from lightlab.scene.schema import AreaLight, Camera, Scene
 
 __all__ = ["MitsubaImage", "MitsubaProbe", "render_image", "render_probes", "spp_for_standard_error", "PASS_SPP", "render_face_flux",
+           "render_interreflection",
            "pass_counts", "measure_sensor", "timed_renderer"]
 
 PASS_SPP = 4096
@@ -262,6 +263,24 @@ def render_face_flux(scene: Scene, shape: str, resolution: int = 64, spp: int = 
     flux = math.pi * area * mean_rgb
     var = (math.pi * area) ** 2 * float(var_pix.sum()) / (spp * n * n)
     return flux, var
+
+
+def render_interreflection(scene: Scene, reflectance: float, batches: int = 16, spp: int = 8192, seed: int = 0,
+                           variant: str | None = None) -> dict[str, tuple[float, float]]:
+    """Mitsuba's mean interreflected irradiance (W/m^2, the G channel) over each rectangle of a
+    closed room whose surfaces all have ``reflectance``
+    (:func:`lightlab.mitsuba_bridge.translate.interreflection_scene`), and its standard error:
+    ``batches`` independent renders of ``spp`` samples per rectangle (seeds ``seed + i``), the
+    error from the spread of the batch means (a long-path estimator's tail makes the per-sample
+    moment's variance an underestimate at high reflectances: measured 3x at rho = 0.95)."""
+    mi = mitsuba(variant)
+    loaded, names = translate.interreflection_scene(mi, scene, reflectance, spp)
+    out = {}
+    for k, name in enumerate(names):
+        means = np.array([float(np.array(mi.render(loaded, sensor=k, seed=seed + 1000 * k + i),
+                                         dtype=np.float64).reshape(-1)[1]) for i in range(batches)])
+        out[name] = (float(means.mean()), float(means.std(ddof=1) / math.sqrt(batches)))
+    return out
 
 
 def spp_for_standard_error(pilot: MitsubaImage, relative_error: float, quantile: float = 0.95,

@@ -68,7 +68,7 @@ from lightlab.scene.checks import mitsuba_counterpart_missing
 from lightlab.scene.schema import AreaLight, Camera, Disk, Mesh, Probe, Rectangle, Scene, Sphere, orthonormal_basis
 
 __all__ = ["Untranslatable", "scene_dict", "probe_scene_dict", "radiancemeter", "BRIDGE_VERSION", "SPOT_TEXELS",
-           "integrator", "face_scene_dict", "spot_cutoff", "spot_texture_error", "translation_tolerance"]
+           "integrator", "face_scene_dict", "interreflection_scene", "spot_cutoff", "spot_texture_error", "translation_tolerance"]
 
 BRIDGE_VERSION = 1
 """Bumped whenever the translation changes: references made by an older one are stale."""
@@ -487,6 +487,29 @@ def face_scene_dict(mi: Any, scene: Scene, shape: Rectangle, resolution: int, sp
                             "rfilter": {"type": "box"}, "pixel_format": "rgb", "component_format": "float32"},
                    "sampler": {"type": "independent", "sample_count": int(spp)}}
     return d
+
+
+def interreflection_scene(mi: Any, scene: Scene, reflectance: float, spp: int) -> tuple[Any, list[str]]:
+    """The loaded scene measuring interreflected light in a closed room: every shape a diffuse
+    surface of ``reflectance``, each rectangle carrying an ``irradiancemeter`` (the mean irradiance
+    over it of the light arriving from other surfaces: sensor rays cannot hit a delta light, so a
+    point light's direct light is not counted), with Mitsuba's ``path`` integrator to unbounded
+    depth (Russian roulette from depth 5). Returns the scene and the rectangles' names in the
+    order of the scene's sensors. The meters are loaded objects: Mitsuba's parser refuses
+    identical sensor dictionaries on several shapes."""
+    refl = {"type": "diffuse", "reflectance": {"type": "rgb", "value": float(reflectance)}}
+    d = _base(mi, scene, {s.name: refl for s in scene.shapes})
+    d["integrator"] = {"type": "path", "max_depth": -1}
+    names = []
+    for k, s in enumerate(scene.shapes):
+        if isinstance(s, Rectangle) and isinstance(d[f"shape_{k}"], dict):
+            d[f"shape_{k}"]["sensor"] = mi.load_dict({
+                "type": "irradiancemeter",
+                "film": {"type": "hdrfilm", "width": 1, "height": 1, "rfilter": {"type": "box"}, "pixel_format": "rgb",
+                         "component_format": "float32"},
+                "sampler": {"type": "independent", "sample_count": int(spp)}})
+            names.append(s.name)
+    return mi.load_dict(d), names
 
 
 def translation_tolerance(scene: Scene) -> tuple[float, list[str]]:

@@ -22,7 +22,7 @@ __all__ = ["cie171"]
 _UNIT = {"lx": "lx", "%": "% of ρE"}
 _RENDERER = {"lightlab": "lightlab", "mitsuba": "Mitsuba"}
 _KIND = {"exact": "against the exact values", "published": "against the standard's table",
-         "flux": "received flux against the emitted"}
+         "flux": "received flux against the emitted", "sweep": "interreflected light against the exact values"}
 
 
 def percent(x: Any) -> str:
@@ -115,6 +115,18 @@ def _case(scene: dict, checks: list[dict]) -> dict | None:
             "lifted": fmt(r.get("exact_lifted"), 6) if r.get("exact_lifted") is not None else None,
         })
     lifted = [r for r in rows if r["lifted"] is not None]
+    sweep = None
+    if isinstance(d.get("sweep"), dict):
+        sw = d["sweep"]
+        su = _UNIT.get(sw.get("unit"), sw.get("unit"))
+        sweep = {"parameter": sw.get("parameter"), "unit": su, "table": sw.get("table"), "source": sw.get("source"),
+                 "rows": [{"value": f"{as_float(r.get('reflectance')):g}", "exact": fmt(r.get("exact"), 6), "printed": r.get("printed"),
+                           "dev_published": deviation(r.get("dev_published"), su), "flagged": bool(r.get("flagged")),
+                           "mitsuba": fmt(r.get("mitsuba"), 6) if "mitsuba" in r else "—",
+                           "mitsuba_sd": fmt(r.get("mitsuba_sd")) if as_float(r.get("mitsuba_sd")) else None,
+                           "dev_mitsuba": deviation(r.get("dev_mitsuba"), su) if "mitsuba" in r else "—",
+                           "z": fmt(abs(as_float(r["z_mitsuba"]))) if as_float(r.get("z_mitsuba")) is not None else "—"}
+                          for r in sw.get("rows", [])]}
     faces = [_face(f) for f in d.get("faces") or []]
     if faces:
         total = {k: sum(as_float(f.get(k)) or 0.0 for f in d["faces"]) for k in ("exact_lm", "lightlab_lm", "mitsuba_lm")}
@@ -130,7 +142,8 @@ def _case(scene: dict, checks: list[dict]) -> dict | None:
     return {"scene": scene_notes(scene), "case": d["case"], "order": d.get("order", 99), "clause": d.get("clause"), "title": d.get("title"),
             "unit": unit, "configuration": d.get("configuration"), "interreflection": d.get("interreflection"),
             "published": pub, "published_missing": d.get("published_missing"), "rows": rows, "faces": faces,
-            "flagged": sum(1 for r in rows if r["flagged"]), "lifted": bool(lifted), "verdicts": _verdict_rows(checks), "status": status,
+            "flagged": sum(1 for r in rows if r["flagged"]) + (sum(1 for r in sweep["rows"] if r["flagged"]) if sweep else 0),
+            "lifted": bool(lifted), "sweep": sweep, "verdicts": _verdict_rows(checks), "status": status,
             "tolerance": d.get("tolerance_standard"), "left_out": d.get("left_out") or []}
 
 
@@ -145,7 +158,7 @@ def cie171(doc: dict) -> dict | None:
             if case is None:  # an error record (the scene does not state its case): a row saying so
                 c = mine[0]
                 case = {"scene": scene_notes(s), "case": s.get("name"), "order": 99, "title": "the scene does not state its case",
-                        "rows": [], "faces": [], "lifted": False, "verdicts": _verdict_rows(mine), "status": "fail", "left_out": [],
+                        "rows": [], "faces": [], "lifted": False, "sweep": None, "verdicts": _verdict_rows(mine), "status": "fail", "left_out": [],
                         "flagged": 0, "published": None, "published_missing": c.get("reason")}
             cases.append(case)
     if not cases:

@@ -63,7 +63,7 @@ CHECKS: dict[str, Check] = {
 }
 """The known checks, by name."""
 
-CIE171_CASES = ("5.2-lambertian", "5.2-isotropic", "5.3", "5.4", "5.6", "5.7")
+CIE171_CASES = ("5.2-lambertian", "5.2-isotropic", "5.3", "5.4", "5.6", "5.7", "5.8")
 """The CIE 171:2006 cases a scene's ``[cie171] case`` may name (their definitions and published
 tables: :mod:`lightlab.checks.cie171.cases`, which must define exactly these)."""
 

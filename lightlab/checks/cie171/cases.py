@@ -21,7 +21,10 @@ Which cases direct lighting covers (:data:`LEFT_OUT` says why the others are not
   area emitter of luminance rho E / pi: the configuration factors to a wall and to the ceiling;
 - 5.7 the same reflection from a wall, with a black box in the way (one reflection, no
   interreflection: the reflector is modelled as an emitter as in 5.6; lightlab integrates the
-  box's shadow on the lamp exactly, :mod:`lightlab.render.polygon_shadow`).
+  box's shadow on the lamp exactly, :mod:`lightlab.render.polygon_shadow`);
+- 5.8 the internally reflected component in a closed cube (many bounces): Mitsuba alone, against
+  the closed form rho Phi / (S_T (1 - rho)) over the standard's sweep of reflectances (lightlab
+  renders direct light only; it gives the direct component the interreflections start from).
 
 The standard's pass criterion (common practice for its analytical cases) is 5 % per point:
 :data:`STANDARD_TOLERANCE`.
@@ -38,7 +41,7 @@ from dataclasses import dataclass, field
 
 from lightlab.checks.cie171 import exact
 
-__all__ = ["Point", "Published", "Case", "CASES", "LEFT_OUT", "STANDARD_TOLERANCE", "printed_precision",
+__all__ = ["Point", "Published", "Sweep", "Case", "CASES", "SWEEP_58", "interreflected_average", "LEFT_OUT", "STANDARD_TOLERANCE", "printed_precision",
            "ROOM", "FLUX_54_LM"]
 
 STANDARD_TOLERANCE = 0.05
@@ -103,6 +106,43 @@ class Published:
 
 
 @dataclass(frozen=True)
+class Sweep:
+    """A case's table over a parameter: 5.8's average interreflected illuminance against the
+    rooms' reflectance.
+
+    Attributes
+    ----------
+    parameter, unit
+        The swept parameter (its name on the page) and the tabulated value's unit.
+    values
+        The parameter's values.
+    exact
+        The exact tabulated value at a parameter value.
+    printed
+        The standard's printed values as printed (strings: their digits give their precision).
+    table, source
+        As :class:`Published`.
+    """
+
+    parameter: str
+    unit: str
+    values: tuple[float, ...]
+    exact: Callable[[float], float]
+    printed: tuple[str, ...]
+    table: str
+    source: str
+
+    def precision(self, k: int) -> float:
+        """Half a unit of the last printed digit of the k-th printed value.
+
+        >>> SWEEP_58.precision(1), SWEEP_58.precision(6)  # "5.48", "104"
+        (0.005, 0.5)
+        """
+        text = self.printed[k]
+        return printed_precision(len(text.split(".")[1]) if "." in text else 0)
+
+
+@dataclass(frozen=True)
 class Case:
     """One analytical case of CIE 171:2006.
 
@@ -128,6 +168,8 @@ class Case:
         :mod:`lightlab.checks.cie171.check`.
     interreflection
         The interreflection the case involves and how the scene models it.
+    sweep
+        A case tabulated over a parameter rather than over points (5.8: the reflectance).
     exact_seen_from
         For a case with shadows: the exact value at a point with its shadows as seen from another
         point (``exact_seen_from(point, eye)``); renderers test visibility from a point lifted off
@@ -147,6 +189,7 @@ class Case:
     published_missing: str = ""
     faces: tuple[dict, ...] = field(default=())
     exact_seen_from: Callable[[Point, Point], float] | None = None
+    sweep: "Sweep | None" = None
 
 
 def printed_precision(decimals: int) -> float:
@@ -218,14 +261,15 @@ def _e54(p: Point) -> float:
     return exact.point_illuminance(_54_I, h, 0.0)
 
 
-def face_flux_fraction(face: dict) -> float:
-    """The fraction of case 5.4's flux a face receives: its solid angle from the source over 4 pi.
+def face_flux_fraction(face: dict, source: tuple[float, float, float] = _54_SOURCE) -> float:
+    """The fraction of an isotropic source's flux a face receives: its solid angle from the source
+    (default case 5.4's) over 4 pi.
 
     >>> round(sum(face_flux_fraction(f) for f in _54_FACES), 14)
     1.0
     """
     c, n = face["centre"], face["normal"]
-    s = _54_SOURCE
+    s = source
     h = abs(sum((s[i] - c[i]) * n[i] for i in range(3)))
     axes = [i for i in range(3) if n[i] == 0.0]  # the face's two in-plane axes, in the order of "size"
     a, b = face["size"]
@@ -291,6 +335,44 @@ def _e57(p: Point, eye: Point | None = None) -> float:
     return 100.0 * F
 
 
+# ---- 5.8: the internally reflected component in a closed cube ---------------------------------------
+CUBE_58 = 4.0
+"""Case 5.8's cube: x, y, z in [0, 4] m, the 10,000 lm isotropic source at its centre."""
+_58_SOURCE = (2.0, 2.0, 2.0)
+_58_FACES = (
+    {"name": "floor", "centre": (2.0, 2.0, 0.0), "normal": UP, "size": (4.0, 4.0)},
+    {"name": "ceiling", "centre": (2.0, 2.0, 4.0), "normal": DOWN, "size": (4.0, 4.0)},
+    {"name": "wall_south", "centre": (2.0, 0.0, 2.0), "normal": (0.0, 1.0, 0.0), "size": (4.0, 4.0)},
+    {"name": "wall_north", "centre": (2.0, 4.0, 2.0), "normal": (0.0, -1.0, 0.0), "size": (4.0, 4.0)},
+    {"name": "wall_west", "centre": (0.0, 2.0, 2.0), "normal": (1.0, 0.0, 0.0), "size": (4.0, 4.0)},
+    {"name": "wall_east", "centre": (4.0, 2.0, 2.0), "normal": (-1.0, 0.0, 0.0), "size": (4.0, 4.0)},
+)
+_58_POINTS = tuple(Point(f["name"].replace("_", " "), f["centre"], f["normal"]) for f in _58_FACES)
+
+
+def _e58(p: Point) -> float:
+    return exact.point_illuminance(_54_I, math.dist(p.position, _58_SOURCE), 0.0)
+
+
+def interreflected_average(rho: float) -> float:
+    """Case 5.8's exact average interreflected illuminance (lx) over the cube's 96 m^2 at
+    reflectance ``rho``: each bounce returns rho of the flux, so the surfaces receive rho Phi (1 +
+    rho + rho^2 + ...) = rho Phi / (1 - rho) after the direct light, spread over the area S_T.
+
+    >>> round(interreflected_average(0.5), 10)  # 10000 / 96
+    104.1666666667
+    """
+    area = 6.0 * CUBE_58 * CUBE_58
+    return rho * FLUX_54_LM / (area * (1.0 - rho))
+
+
+SWEEP_58 = Sweep("reflectance", "lx", (0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95),
+                 interreflected_average,
+                 ("0", "5.48", "11.6", "26.0", "44.6", "69.4", "104", "156", "243", "417", "937", "1979"),
+                 "CIE 171:2006 Table 20", _REPRODUCED_IN + "; the values at 0.2, 0.5 and 0.8 also " + _DAU + " (Table 15)")
+"""Case 5.8's table: the average interreflected illuminance against the surfaces' reflectance."""
+
+
 CASES: dict[str, Case] = {c.id: c for c in (
     Case("5.2-lambertian", "5.2", "Point source over a plane, Lambertian distribution", _52_POINTS, _e52_lambertian,
          "lx",
@@ -339,13 +421,20 @@ CASES: dict[str, Case] = {c.id: c for c in (
          {"type": "area-wall", "corners": (0.0, 4.0, 0.0, 3.0), "y": 4.0, "normal": (0.0, -1.0, 0.0)},
          interreflection="one diffuse reflection, modelled as an emitter as in 5.6; the box and the receivers are "
                          "black", exact_seen_from=_e57),
+    Case("5.8", "5.8", "Internally reflected component in a closed cube", _58_POINTS, _e58, "lx", None,
+         "an isotropic 10,000 lm source at the centre of a closed 4 m cube of uniform reflectance ρ; the standard "
+         "tabulates the average interreflected illuminance ρΦ/(S_T (1 − ρ)) over the 96 m² of its faces; the probes: "
+         "each face's centre (direct light)",
+         {"type": "point", "position": _58_SOURCE, "cd": _54_I},
+         interreflection="many bounces: lightlab renders direct light only, so the interreflected component is "
+                         "Mitsuba's alone (path tracing to unbounded depth); lightlab and Mitsuba both give the direct "
+                         "component it starts from (the flux balance)",
+         published_missing="the standard tabulates the average over the surfaces, not point values (the sweep table)",
+         faces=_58_FACES, sweep=SWEEP_58),
 )}
 """The shipped cases, by the id a scene's ``[cie171] case`` names."""
 
 LEFT_OUT: dict[str, str] = {
-    "5.8": "the internally reflected component in a closed room needs many interreflections: lightlab renders direct "
-           "light only, and a Mitsuba-only reproduction (path tracing to convergence at reflectances up to 0.95) "
-           "was not built",
     "5.9-5.14": "interreflection with obstructions, daylight factors and measured (experimental) cases: outside "
                 "direct lighting",
 }

@@ -52,7 +52,7 @@ from lightlab.checks.cie171.cases import (CASES, LEFT_OUT, STANDARD_TOLERANCE, C
 from lightlab.checks.compare import SIGNIFICANCE, compare_probe, sidak_alpha, z_critical
 from lightlab.checks.context import SceneRun
 from lightlab.checks.record import CheckRecord
-from lightlab.mitsuba_bridge.render import render_face_flux
+from lightlab.mitsuba_bridge.render import render_face_flux, render_interreflection
 from lightlab.mitsuba_bridge.translate import translation_tolerance
 from lightlab.physics.colour import rgb_to_xyz
 from lightlab.physics.lights import CosineProfile, PointLight, SpotLight
@@ -93,8 +93,12 @@ on a shadow's edge: 5.7's J), the check judges Mitsuba against the exact values 
 (:func:`_offset_point`; only for cases with shadows, ``Case.exact_seen_from``)."""
 
 FACE_RESOLUTION, FACE_SPP = 64, 16
-"""Mitsuba's orthographic measurement of a face (case 5.4): pixels per side and samples per pixel."""
+"""Mitsuba's orthographic measurement of a face (cases 5.4 and 5.8): pixels per side and samples per pixel."""
 
+SWEEP_BATCHES, SWEEP_SPP = 16, 8192
+"""Mitsuba's measurement of case 5.8's interreflected light: independent batches per face and
+samples per batch (about 1.5e-4 relative standard error at rho = 0.5, 1e-3 at 0.95; 15 s for the
+12 reflectances on 2 cores)."""
 
 # ---- the scene states the case ------------------------------------------------------------------
 def _near(a: Any, b: Any, scale: float = 1.0) -> bool:
@@ -257,7 +261,8 @@ def _flux_records(run: SceneRun, case: Case, emitted: float) -> tuple[list[Check
     lo = _lightlab_flux(run, case, FLUX_ORDER // 2)
     total = sum(hi.values())
     change = abs(total - sum(lo.values())) / emitted
-    rows = [{"face": f["name"], "exact_lm": face_flux_fraction(f) * emitted, "lightlab_lm": hi[f["name"]]}
+    source = case.light["position"]
+    rows = [{"face": f["name"], "exact_lm": face_flux_fraction(f, source) * emitted, "lightlab_lm": hi[f["name"]]}
             for f in case.faces]
     err = abs(total / emitted - 1.0)
     records = [CheckRecord.judge(
@@ -341,10 +346,61 @@ def check_cie171(run: SceneRun) -> list[CheckRecord]:
         flux, faces = _flux_records(run, case, emitted)
         out += flux
         meta["faces"] = faces
+    if case.sweep is not None:
+        records, sweep_rows = _sweep_records(run, case)
+        out += records
+        meta["sweep"] = {"parameter": case.sweep.parameter, "unit": case.sweep.unit, "table": case.sweep.table,
+                         "source": case.sweep.source, "rows": sweep_rows}
     meta["rows"] = rows
     first = out[0]
     out[0] = dataclasses.replace(first, data={**first.data, **meta})
     return out
+
+
+def _sweep_records(run: SceneRun, case: Case) -> tuple[list[CheckRecord], list[dict]]:
+    """Case 5.8: Mitsuba's average interreflected illuminance at each of the table's reflectances
+    against the exact value (z-test, Sidak over the reflectances) and against the printed one."""
+    sw = case.sweep
+    rows = []
+    for k, (rho, printed) in enumerate(zip(sw.values, sw.printed)):
+        exact = sw.exact(rho)
+        p = float(printed)
+        rows.append({"reflectance": rho, "exact": exact, "published": p, "printed": printed,
+                     "dev_published": _deviation(p, exact), "flagged": abs(p - exact) > sw.precision(k) * (1 + 1e-9)})
+    if not run.with_mitsuba:
+        return [CheckRecord.not_evaluated("cie171", run.mitsuba_reason, renderer="mitsuba",
+                                          metric="Mitsuba's interreflected illuminance vs the exact values")], rows
+    white = luminous_from_rgb((1.0, 1.0, 1.0))
+    area = sum(f["size"][0] * f["size"][1] for f in case.faces)
+    z_crit = z_critical(sidak_alpha(SIGNIFICANCE, len(rows)))
+    worst = (0.0, None)
+    worst_pub = (0.0, None)
+    for k, r in enumerate(rows):
+        faces = render_interreflection(run.comparable[0], r["reflectance"], SWEEP_BATCHES, SWEEP_SPP, seed=100000 * k,
+                                       variant=run.variant)
+        weights = {f["name"]: f["size"][0] * f["size"][1] / area for f in case.faces}
+        mean = white * sum(weights[n] * m for n, (m, _) in faces.items())
+        sd = white * math.sqrt(sum((weights[n] * e) ** 2 for n, (_, e) in faces.items()))
+        z = (mean - r["exact"]) / sd if sd > 0 else (0.0 if mean == r["exact"] else math.inf)
+        r |= {"mitsuba": mean, "mitsuba_sd": sd, "z_mitsuba": z, "dev_mitsuba": _deviation(mean, r["exact"])}
+        worst = max(worst, (abs(z), r["reflectance"]), key=lambda t: t[0])
+        if r["exact"] > 0:
+            worst_pub = max(worst_pub, (abs(mean - r["published"]) / r["published"], r["reflectance"]),
+                            key=lambda t: t[0])
+    records = [
+        CheckRecord.judge(
+            "cie171", worst[0] / z_crit, 1.0, metric="worst |z| of Mitsuba's interreflected illuminance vs the exact "
+            "/ z critical", unit="ratio", renderer="mitsuba",
+            detail=(f"worst at reflectance {worst[1]:g} (z critical {z_crit:.2f}: Sidak over {len(rows)} reflectances "
+                    f"at {SIGNIFICANCE:g}); path tracing to unbounded depth, {SWEEP_BATCHES} batches of {SWEEP_SPP} "
+                    "samples per face, the error from the batches' spread"),
+            data={"kind": "sweep", "z_critical": z_crit}),
+        CheckRecord.judge(
+            "cie171", worst_pub[0], STANDARD_TOLERANCE, metric=f"max relative deviation from {sw.table}", unit="1",
+            renderer="mitsuba", detail=(f"worst at reflectance {worst_pub[1]:g}; the standard accepts "
+                                        f"{STANDARD_TOLERANCE:.0%} per value"),
+            data={"kind": "published"})]
+    return records, rows
 
 
 def _published_record(rows: list[dict], renderer: str, scale: float, table: str) -> CheckRecord:
