@@ -109,9 +109,10 @@ IN_A_REPORT_OF_SCENES: dict[str, str] = {
 """What a report of given scenes runs instead of each global section it leaves out (the start of
 that section's ``options.left_out`` reason)."""
 
-SLOW_SCENES = ("shading_models", "blinn_phong_exponents", "area_shadow")
+SLOW_SCENES = ("shading_models", "blinn_phong_exponents", "area_shadow", "cie171_5_8_interreflection")
 """Scenes ``--quick`` leaves out unless named (their lightlab renders take seconds to tens of
-seconds: many silhouette and face edges, each integrated exactly, or an area light's shadow rays)."""
+seconds: many silhouette and face edges, each integrated exactly, or an area light's shadow rays;
+or, for CIE 171's case 5.8, Mitsuba's interreflection sweep, measured live: about 10 s)."""
 
 
 def energy_table(cases: list[tuple[str, dict]], angles: list[float] | None = None) -> list[dict]:

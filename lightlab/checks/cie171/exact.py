@@ -17,7 +17,10 @@ derivations and never taken from :mod:`lightlab.physics` (whose laws lightlab's 
 
 The superposition: with the receiver's foot on the emitter's plane at the origin, the rectangle
 [x1, x2] x [y1, y2] is the signed sum of four corner rectangles [0, x] x [0, y], each counted with
-the signs of x and y (the corner forms are odd in each side length).
+the signs of x and y (the corner forms are odd in each side length). Where the rectangle lies far to
+one side of the foot, the four terms cancel in part: against Lambert's contour formula the relative
+error is below 1e-15 at the standard's points, 1e-13 for rectangles within a few metres, and reached
+8e-13 on wide random draws (tests/checks/test_cie171.py).
 
 - :func:`point_illuminance`, :func:`corner_factor_parallel`, :func:`corner_factor_perpendicular`,
   :func:`factor_parallel`, :func:`factor_perpendicular`, :func:`corner_solid_angle`,
