@@ -69,6 +69,16 @@ def deviation(d: Any, unit: str) -> str:
     return "0" if v == 0 else f"{'+' if v > 0 else '−'}{fmt(abs(v))} ({unit})"
 
 
+def label(case: str) -> str:
+    """A case's name on the page: its clause, and its variant in words.
+
+    >>> label("5.2-lambertian"), label("5.3")
+    ('5.2 Lambertian', '5.3')
+    """
+    clause, _, variant = case.partition("-")
+    return f"{clause} {'Lambertian' if variant == 'lambertian' else variant}".strip()
+
+
 def _verdict_rows(checks: list[dict]) -> list[dict]:
     out = []
     for c in checks:
@@ -92,6 +102,25 @@ def _face(f: dict) -> dict:
             "lightlab": fmt(f.get("lightlab_lm"), 7), "dev_lightlab": dev("lightlab_lm"),
             "mitsuba": fmt(f.get("mitsuba_lm"), 7), "dev_mitsuba": dev("mitsuba_lm"),
             "mitsuba_sd": fmt(f.get("mitsuba_sd_lm")) if f.get("mitsuba_sd_lm") is not None else None, "total": False}
+
+
+def _headline(verdicts: list[dict], rows: list[dict], flagged: int, printed: int) -> str:
+    """The case's folded line: lightlab's and Mitsuba's figure against the exact values, and the
+    printed values beyond their precision."""
+    bits = []
+    for who in ("lightlab", "Mitsuba"):
+        mine = [v for v in verdicts if v["who"] == who and v["what"] in (_KIND["exact"], _KIND["sweep"])]
+        if not mine:
+            continue
+        v = max(mine, key=lambda v: (v["status"] != "pass", as_float(v["value"]) or 0.0))
+        if v["status"] in ("pass", "fail"):
+            what = "relative error" if who == "lightlab" and v["what"] == _KIND["exact"] else "of the allowed error"
+            bits.append(f"{who} {fmt(v['value'])} {what}" if what.startswith("of") else f"{who} {what} {fmt(v['value'])}")
+        else:
+            bits.append(f"{who} not evaluated")
+    if printed:
+        bits.append(f"{flagged} of {printed} printed values beyond print")
+    return "; ".join(bits)
 
 
 def _case(scene: dict, checks: list[dict]) -> dict | None:
@@ -137,13 +166,16 @@ def _case(scene: dict, checks: list[dict]) -> dict | None:
             total.pop("mitsuba_lm")
         faces.append(_face(total) | {"total": True})
     statuses = [c.get("status") for c in checks]
+    verdicts = _verdict_rows(checks)
+    printed = (sum(1 for r in rows if r["published"] != "—") + (len(sweep["rows"]) if sweep else 0))
+    n_flagged = sum(1 for r in rows if r["flagged"]) + (sum(1 for r in sweep["rows"] if r["flagged"]) if sweep else 0)
     status = ("fail" if any(s in ("fail", "error") for s in statuses) else
               "n/e" if any(s == "not_evaluated" for s in statuses) else "pass")
-    return {"scene": scene_notes(scene), "case": d["case"], "order": d.get("order", 99), "clause": d.get("clause"), "title": d.get("title"),
+    return {"scene": scene_notes(scene), "case": d["case"], "label": label(d["case"]), "order": d.get("order", 99), "clause": d.get("clause"), "title": d.get("title"),
             "unit": unit, "configuration": d.get("configuration"), "interreflection": d.get("interreflection"),
             "published": pub, "published_missing": d.get("published_missing"), "rows": rows, "faces": faces,
-            "flagged": sum(1 for r in rows if r["flagged"]) + (sum(1 for r in sweep["rows"] if r["flagged"]) if sweep else 0),
-            "lifted": bool(lifted), "sweep": sweep, "verdicts": _verdict_rows(checks), "status": status,
+            "flagged": n_flagged, "lifted": bool(lifted), "sweep": sweep,
+            "headline": _headline(verdicts, rows, n_flagged, printed), "verdicts": verdicts, "status": status,
             "tolerance": d.get("tolerance_standard"), "left_out": d.get("left_out") or []}
 
 
@@ -157,8 +189,8 @@ def cie171(doc: dict) -> dict | None:
             case = _case(s, mine)
             if case is None:  # an error record (the scene does not state its case): a row saying so
                 c = mine[0]
-                case = {"scene": scene_notes(s), "case": s.get("name"), "order": 99, "title": "the scene does not state its case",
-                        "rows": [], "faces": [], "lifted": False, "sweep": None, "verdicts": _verdict_rows(mine), "status": "fail", "left_out": [],
+                case = {"scene": scene_notes(s), "case": s.get("name"), "label": s.get("name"), "order": 99, "title": "the scene does not state its case",
+                        "rows": [], "faces": [], "lifted": False, "sweep": None, "headline": c.get("reason"), "verdicts": _verdict_rows(mine), "status": "fail", "left_out": [],
                         "flagged": 0, "published": None, "published_missing": c.get("reason")}
             cases.append(case)
     if not cases:
