@@ -705,7 +705,8 @@ class Renderer:
             return near | ((theta <= alpha + beta + 1e-9) & (d_q - rho < d_e + r_e))
 
         for j, s in enumerate(self.shapes):
-            if s.name == light.shape or (s is shape and not isinstance(s, Mesh)):
+            # the receiver by name: a probe's is a white stand-in of the same shape (a copy, not this object)
+            if s.name == light.shape or (s.name == shape.name and not isinstance(s, Mesh)):
                 continue
             if isinstance(s, (Rectangle, Disk)):
                 m = np.asarray(s.normal, dtype=dt)

@@ -422,19 +422,25 @@ def test_area_light_disk_alone_on_axis(tmp_path):
 
 
 def test_area_light_quadrature_path_converges_spectrally(tmp_path):
-    """With shadows on (three shapes: occluders possible) the renderer integrates the emitters with
+    """With shadows on and a shape that may shadow every probe (a speck just above each lamp: inside
+    the conservative cone around the lamp's bounding sphere, so the renderer must trace shadow rays,
+    yet beyond the lamp's emitting side, so none meets it) the renderer integrates the emitters with
     its samples x samples Gauss rule instead of the closed forms. Against this file's converged
     quadrature: measured 3e-3, 7e-5, 1e-9, 3e-15 for samples = 2, 4, 8, 16 (smooth integrand)."""
     data = read_toml(AREA_TWO_LAMPS)
     n_r = unit(_shape_table(data, "floor")["normal"])
     own = {pr["name"]: sum(_irradiance_quadrature(np.asarray(pr["position"], dtype=float), n_r, *nodes, Le)
                            for Le, nodes in _area_scene_emitters(data, 64)) for pr in data["probes"]}
-    text = AREA_TWO_LAMPS.read_text().replace("shadows = false", "shadows = true")
+    specks = "".join(f'\n[[shapes]]\nname = "speck_{k}"\ntype = "sphere"\ncenter = [{x}, 0.0, 1.25]\nradius = 0.01\n'
+                     for k, x in enumerate((-1.5, 1.5)))
+    text = AREA_TWO_LAMPS.read_text().replace("shadows = false", "shadows = true") + specks
     errors = []
     for samples in (2, 4, 8, 16):
         scene_text = text.replace("radiance = 2.0\n", f"radiance = 2.0\nsamples = {samples}\n")
         assert scene_text.count(f"samples = {samples}") == 2
-        got = probes_by_name(write_scene(tmp_path, f"occluded_{samples}", scene_text))
+        renderer = Renderer(load_scene(write_scene(tmp_path, f"occluded_{samples}", scene_text)))
+        got = {p.name: p for p in renderer.probes()}
+        assert renderer.emitter_points["fixed"] > 0 and renderer.emitter_points["exact"] == 0  # the rule, every probe
         errors.append(max(abs(got[name].E[0] / E - 1) for name, E in own.items()))
     assert errors[0] > errors[1] > errors[2] > errors[3], errors
     assert errors[2] <= 1e-7 and errors[3] <= QUAD_RTOL, errors
@@ -532,10 +538,20 @@ def test_sphere_emitter_closed_form_and_quadrature(tmp_path):
     for name, E in expected.items():
         assert_rel(got[name].E, [E] * 3, EXACT_RTOL, name)
         assert_rel(got[name].L, [0.6 / math.pi * E] * 3, EXACT_RTOL, name)
-    # shadows on: the quadrature path, a measured, slowly converging accuracy
+    # shadows on, nothing that may shadow (the floor is the receiver): the closed form still
+    got = probes_by_name(write_scene(tmp_path, "bulb_on", BULB_SCENE.format(shadows="true", samples=16)))
+    for name, E in expected.items():
+        assert_rel(got[name].E, [E] * 3, EXACT_RTOL, name)
+    # shadows on and a speck inside the bulb (within the cone around it, nearer than its far side, so it may
+    # shadow every probe; no ray from the floor to the bulb's lit cap meets it): the quadrature path, a measured,
+    # slowly converging accuracy
+    speck = '\n[[shapes]]\nname = "speck"\ntype = "sphere"\ncenter = [0.0, 0.0, 1.5]\nradius = 0.01\n'
     errors = []
     for samples in (8, 16):
-        got = probes_by_name(write_scene(tmp_path, f"bulb_q{samples}", BULB_SCENE.format(shadows="true", samples=samples)))
+        renderer = Renderer(load_scene(write_scene(tmp_path, f"bulb_q{samples}",
+                                                   BULB_SCENE.format(shadows="true", samples=samples) + speck)))
+        got = {p.name: p for p in renderer.probes()}
+        assert renderer.emitter_points["fixed"] > 0
         errors.append(max(abs(got[name].E[0] / E - 1) for name, E in expected.items()))
     assert errors[1] <= SPHERE_QUADRATURE_RTOL and errors[1] < errors[0], errors
 
