@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from statistics import NormalDist
 from typing import Any
 
 import numpy as np
@@ -68,3 +69,29 @@ def fit_slope(x: Sequence[Any], y: Sequence[Any]) -> tuple[float, float]:
         return slope, math.nan
     resid = ly - (ly.mean() + slope * (lx - xm))
     return slope, math.sqrt(float(np.sum(resid * resid)) / (t.size - 2) / sxx)
+
+
+def t_critical(alpha: float, dof: float) -> float:
+    """|t| of Student's t with ``dof`` degrees of freedom at two-sided level ``alpha``, from the
+    normal quantile z by the Cornish-Fisher expansion of Abramowitz & Stegun 26.7.5 (four terms;
+    within about 1e-3 of the exact quantile for dof >= 10 at the levels the checks use; the normal
+    one for infinite dof).
+
+    Examples
+    --------
+    Tables: t(0.05, 10) = 2.228, t(0.01, 30) = 2.750, t(0.001, 60) = 3.460:
+
+    >>> round(t_critical(0.05, 10), 3), round(t_critical(0.01, 30), 3), round(t_critical(0.001, 60), 3)
+    (2.228, 2.75, 3.46)
+    """
+    if alpha <= 0.0:
+        return math.inf
+    z = -NormalDist().inv_cdf(0.5 * alpha)
+    if math.isinf(dof):
+        return z
+    n = float(dof)
+    g1 = (z ** 3 + z) / 4.0
+    g2 = (5 * z ** 5 + 16 * z ** 3 + 3 * z) / 96.0
+    g3 = (3 * z ** 7 + 19 * z ** 5 + 17 * z ** 3 - 15 * z) / 384.0
+    g4 = (79 * z ** 9 + 776 * z ** 7 + 1482 * z ** 5 - 1920 * z ** 3 - 945 * z) / 92160.0
+    return z + g1 / n + g2 / n ** 2 + g3 / n ** 3 + g4 / n ** 4

@@ -92,9 +92,13 @@ def shadow_halfspaces(p: Any, occluder: Any, rel_eps: float = 1e-12) -> list[tup
     g = Q.mean(axis=0)
     nq = np.cross(Q[1] - Q[0], Q[2] - Q[0])
     size = float(np.max(np.linalg.norm(Q - g, axis=1)))
-    nq = nq / np.linalg.norm(nq)
+    length = float(np.linalg.norm(nq))
+    if not length > 0.0:  # a degenerate occluder (no area) hides nothing
+        return None
+    nq = nq / length
     side = float(nq @ (p - Q[0]))
-    if abs(side) <= rel_eps * max(size, float(np.linalg.norm(p - g))):
+    eps = rel_eps * max(size, float(np.linalg.norm(p - g)))
+    if abs(side) <= eps:
         return None
     out = [(-np.sign(side) * nq, float(-np.sign(side) * nq @ Q[0]))]  # beyond Q's plane, seen from p
     for i in range(len(Q)):
@@ -103,6 +107,19 @@ def shadow_halfspaces(p: Any, occluder: Any, rel_eps: float = 1e-12) -> list[tup
             a = -a
         out.append((a, float(a @ p)))
     return out
+
+
+def _coplanar(Q: Any, P: np.ndarray, rel_eps: float = 1e-12) -> bool:
+    """Whether the occluder Q lies in the lamp P's plane: a segment from a point off that plane to
+    the lamp meets it only at its end, so such an occluder hides nothing (the half-spaces would
+    count the lamp's own plane as beyond it)."""
+    Q = np.asarray(Q, float)
+    n = np.cross(P[1] - P[0], P[2] - P[0])
+    length = float(np.linalg.norm(n))
+    if not length > 0.0:
+        return False
+    size = float(np.max(np.abs(P - P.mean(axis=0)))) + float(np.max(np.abs(Q - P.mean(axis=0))))
+    return bool(np.all(np.abs((Q - P[0]) @ (n / length)) <= rel_eps * size))
 
 
 def shadowed_polygon_irradiance(lamp: Any, p: Any, n: Any, occluders: list[Any]) -> float:
@@ -126,7 +143,7 @@ def shadowed_polygon_irradiance(lamp: Any, p: Any, n: Any, occluders: list[Any])
     p = np.asarray(p, float)
     n = np.asarray(n, float)
     P = np.asarray(lamp, float)
-    spaces = [h for h in (shadow_halfspaces(p, Q) for Q in occluders) if h is not None]
+    spaces = [h for h in (shadow_halfspaces(p, Q) for Q in occluders if not _coplanar(Q, P)) if h is not None]
 
     def E(poly: np.ndarray) -> float:
         return float(irradiance_polygon(1.0, p, n, poly))

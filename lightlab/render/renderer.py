@@ -559,7 +559,10 @@ class Renderer:
         (:meth:`_may_shadow`), the others lit as if nothing stood between. While rendering to a
         tolerance (:attr:`emitter_tolerance` set, float64, a rectangle emitter), the quadrature is
         the visible lamp's (:mod:`lightlab.render.visible_lamp`) wherever at most one shape, a
-        sphere, may shadow the point."""
+        sphere, may shadow the point. A Lambertian receiver (float64) of a rectangle lamp that only
+        rectangles may shadow (at most :data:`~lightlab.render.polygon_shadow.MAX_OCCLUDERS`) gets the
+        exact irradiance of the lamp minus their shadows (:mod:`lightlab.render.polygon_shadow`),
+        counted as ``exact``; one point at a time, in Python."""
         lambertian = not isinstance(shape.bsdf, UserBRDF) and (  # a user BRDF: its eval, by quadrature
             isinstance(shape.bsdf, Lambert) or not shape.bsdf.has_lobe or not any(shape.bsdf.ks))
         dt = self.dtype

@@ -187,11 +187,13 @@ def cie171(doc: dict) -> dict | None:
         mine = [c for c in s.get("checks", []) if c.get("name") == "cie171"]
         if mine:
             case = _case(s, mine)
-            if case is None:  # an error record (the scene does not state its case): a row saying so
+            if case is None:  # an error record (the scene does not state its case, or the check raised)
                 c = mine[0]
-                case = {"scene": scene_notes(s), "case": s.get("name"), "label": s.get("name"), "order": 99, "title": "the scene does not state its case",
-                        "rows": [], "faces": [], "lifted": False, "sweep": None, "headline": c.get("reason"), "verdicts": _verdict_rows(mine), "status": "fail", "left_out": [],
-                        "flagged": 0, "published": None, "published_missing": c.get("reason")}
+                case = {"scene": scene_notes(s), "case": s.get("name"), "label": "error", "order": 99,
+                        "title": "the check could not judge this scene", "configuration": "", "interreflection": "",
+                        "unit": "", "tolerance": None, "rows": [], "faces": [], "lifted": False, "sweep": None,
+                        "headline": "", "verdicts": _verdict_rows(mine), "status": "fail", "left_out": [],
+                        "flagged": 0, "published": None, "published_missing": c.get("reason") or ""}
             cases.append(case)
     if not cases:
         return None

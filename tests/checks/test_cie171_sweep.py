@@ -107,3 +107,28 @@ def test_mitsubas_measurement_sees_a_leaking_cube():
     # average falls by far more than 10 standard errors
     assert (exact - mean_open) / sd_open > 10, (mean_open, sd_open, exact)
     assert CASES["5.8"].sweep is SWEEP_58
+
+
+def test_a_cube_with_anything_else_inside_is_not_the_case(tmp_path):
+    # the interreflection's room must be the six faces alone: a shelf inside changes every bounce
+    from lightlab.scene.loader import REFERENCE_SCENES_DIR
+
+    text = (REFERENCE_SCENES_DIR / f"{SCENE}.toml").read_text() + (
+        '\n[[shapes]]\nname = "shelf"\ntype = "rectangle"\ncenter = [2.0, 2.0, 1.0]\nnormal = [0.0, 0.0, 1.0]\n'
+        'size = [1.0, 1.0]\n')
+    path = tmp_path / "cube_with_shelf.toml"
+    path.write_text(text)
+    records = check_cie171(SceneRun(load_scene(path), with_mitsuba=False))
+    assert [r.status.value for r in records] == ["error"] and "shelf" in records[0].reason
+
+
+def test_a_coloured_source_is_not_the_case(tmp_path):
+    from lightlab.scene.loader import REFERENCE_SCENES_DIR
+
+    text = (REFERENCE_SCENES_DIR / f"{SCENE}.toml").read_text()
+    line = next(x for x in text.splitlines() if x.startswith("luminous_intensity"))
+    text = text.replace(line, "intensity = [4.0, 4.5, 4.0]")
+    path = tmp_path / "cube_green.toml"
+    path.write_text(text)
+    records = check_cie171(SceneRun(load_scene(path), with_mitsuba=False))
+    assert [r.status.value for r in records] == ["error"] and "white" in records[0].reason

@@ -671,3 +671,17 @@ def test_probe_with_max_occluders_is_exact(tmp_path):
     r = Renderer(_scene(tmp_path, cards, [(0.0, 0.0, 0.0)], name="eight"))
     r.probes()
     assert r.emitter_points["fixed"] == 0
+
+
+def test_an_occluder_in_the_lamps_plane_or_without_area_hides_nothing():
+    # review findings: a plate lying in the lamp's own plane (segments from p end on that plane, so it hides
+    # nothing: the half-spaces alone would count the whole lamp as beyond it), and a degenerate occluder (collinear
+    # corners: no normal), which must neither hide anything nor give NaN; against Lambert's value to 1e-14
+    lamp = np.array([[-1, 1, 2], [1, 1, 2], [1, -1, 2], [-1, -1, 2]], float)
+    p, n = np.zeros(3), np.array([0.0, 0.0, 1.0])
+    E0 = lambert_polygon(p, n, lamp)
+    in_plane = np.array([[-0.5, -0.5, 2], [0.5, -0.5, 2], [0.5, 0.5, 2], [-0.5, 0.5, 2]], float)
+    collinear = np.array([[0, 0, 1], [1, 0, 1], [2, 0, 1], [3, 0, 1]], float)
+    for occ in (in_plane, collinear):
+        E = shadowed_polygon_irradiance(lamp, p, n, [occ])
+        assert np.isfinite(E) and abs(E - E0) <= 1e-14 * E0, (occ, E, E0)

@@ -142,3 +142,23 @@ def test_the_section_on_the_page(page):
     width = d.execute_script("return [document.documentElement.scrollWidth, document.documentElement.clientWidth]")
     assert width[0] <= width[1], width
     d.save_screenshot(str(folder / "cie171_1280.png"))
+
+
+def test_a_scene_that_does_not_state_its_case_is_shown_as_an_error(refs, tmp_path):
+    # the 5.3 scene with its panel 1 cd/m^2 too bright: the check's one error record, and a page that shows it
+    text = (ROOT / "reference_scenes" / "cie171_5_3_area.toml").read_text().replace(
+        "luminance = 1000.0", "luminance = 1001.0")
+    path = tmp_path / "cie171_5_3_area.toml"
+    path.write_text(text)
+    doc = _doc(refs)
+    entry = _scene_entry(SCENES[1], refs)
+    records = [r.to_dict() for r in check_cie171(SceneRun(load_scene(path), with_mitsuba=False))]
+    assert [r["status"] for r in records] == ["error"] and "luminance" in records[0]["reason"]
+    entry = dict(entry, name="cie171_5_3_wrong", checks=json.loads(json.dumps(records)))
+    doc["scenes"].append(entry)
+    doc = with_summary(doc)
+    section = cie171(doc)
+    wrong = next(c for c in section["cases"] if c["scene"]["name"] == "cie171_5_3_wrong")
+    assert wrong["status"] == "fail" and "luminance" in wrong["published_missing"]
+    html = build(tmp_path / "page", doc)  # the page builds (the template's strict undefined keys included)
+    assert "the check could not judge this scene" in html and "1001" in html

@@ -435,6 +435,8 @@ CASES: dict[str, Case] = {c.id: c for c in (
 """The shipped cases, by the id a scene's ``[cie171] case`` names."""
 
 LEFT_OUT: dict[str, str] = {
+    "5.5": "directional light (sky and sun) on diffuse surfaces through openings: its daylight definitions are not "
+           "held here, so its configuration and tables could not be typed in",
     "5.9-5.14": "interreflection with obstructions, daylight factors and measured (experimental) cases: outside "
                 "direct lighting",
 }

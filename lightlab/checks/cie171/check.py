@@ -50,6 +50,7 @@ import numpy as np
 from lightlab.checks.cie171.cases import (CASES, LEFT_OUT, STANDARD_TOLERANCE, Case, face_flux_fraction,
                                           printed_precision)
 from lightlab.checks.compare import SIGNIFICANCE, compare_probe, sidak_alpha, z_critical
+from lightlab.checks.statistics import t_critical
 from lightlab.checks.context import SceneRun
 from lightlab.checks.record import CheckRecord
 from lightlab.mitsuba_bridge.render import render_face_flux, render_interreflection
@@ -58,8 +59,12 @@ from lightlab.physics.colour import rgb_to_xyz
 from lightlab.physics.lights import CosineProfile, PointLight, SpotLight
 from lightlab.physics.photometry import luminous_from_rgb
 from lightlab.render.renderer import Renderer
-from lightlab.scene.checks import mitsuba_counterpart_missing
+from lightlab.scene.checks import CIE171_CASES, mitsuba_counterpart_missing
 from lightlab.scene.schema import AreaLight, Probe, Rectangle, Scene
+
+if set(CASES) != set(CIE171_CASES):  # the loader's list and the cases defined here must be the same
+    raise ImportError(f"CIE 171 cases the loader accepts but nothing defines, or the reverse: "
+                      f"{sorted(set(CASES) ^ set(CIE171_CASES))}")
 
 __all__ = ["check_cie171", "configuration_mismatch", "LIGHTLAB_RTOL", "FLUX_RTOL", "FLUX_ORDER", "TRUTH"]
 
@@ -74,7 +79,7 @@ separates them (measured at most 2e-15 on the shipped cases)."""
 
 FLUX_ORDER = 24
 """Gauss-Legendre nodes per axis of lightlab's flux integral over each face of case 5.4. The
-illuminance of a point source 1.5 m or more from a face at most 2 m wide is analytic in a Bernstein
+illuminance of a point source 1.5 m or more from a face of half-width at most 2 m is analytic in a Bernstein
 ellipse of parameter at least 2 around each axis, so the rule's error is below 2^(-2 x 24) = 4e-15
 relative (the check states the change from half the order as well)."""
 
@@ -88,17 +93,18 @@ _SAME = 1e-9
 MITSUBA_RAY_EPSILON = 1500.0 * 2.0 ** -24
 """Mitsuba's ``math::RayEpsilon<float>``: a shadow ray leaves a surface point p from
 p + (1 + max|p|) RayEpsilon n (``Interaction::offset_p``), so its shadows are those of a point that
-far off the surface (the geometric factor is still p's). Where that moves the exact value (a point
-on a shadow's edge: 5.7's J), the check judges Mitsuba against the exact values over that interval
-(:func:`_offset_point`; only for cases with shadows, ``Case.exact_seen_from``)."""
+far off the surface (the geometric factor is still p's). For a case with shadows
+(``Case.exact_seen_from``) the check judges Mitsuba against the exact value with the shadows seen from
+there (:func:`_offset_point`): at 5.7's J, on the box's shadow line, 0.00198 % of rho E instead of 0.
+A float32 variant's epsilon (the llvm and scalar RGB variants lightlab uses)."""
 
 FACE_RESOLUTION, FACE_SPP = 64, 16
 """Mitsuba's orthographic measurement of a face (cases 5.4 and 5.8): pixels per side and samples per pixel."""
 
 SWEEP_BATCHES, SWEEP_SPP = 16, 8192
 """Mitsuba's measurement of case 5.8's interreflected light: independent batches per face and
-samples per batch (about 1.5e-4 relative standard error at rho = 0.5, 1e-3 at 0.95; 15 s for the
-12 reflectances on 2 cores)."""
+samples per batch (about 4e-4 relative standard error at rho = 0.5, 1.2e-3 at 0.95; about 10 s for
+the 12 reflectances on 2 cores)."""
 
 # ---- the scene states the case ------------------------------------------------------------------
 def _near(a: Any, b: Any, scale: float = 1.0) -> bool:
@@ -112,6 +118,9 @@ def _light_mismatch(scene: Scene, case: Case) -> str | None:
         return f"the case has one light, the scene has {len(lights)}"
     light = lights[0]
     kind = want["type"]
+    colour = np.asarray(getattr(light, "intensity", getattr(light, "radiance", (1.0, 1.0, 1.0))), float)
+    if not np.all(colour == colour[0]):
+        return f"the case's source is white (grey RGB), not {colour.tolist()}"
     if kind in ("point", "spot-cosine-1"):
         if kind == "point" and not (isinstance(light, PointLight) and light.attenuation is None):
             return "the light must be an unattenuated point light"
@@ -145,6 +154,8 @@ def _light_mismatch(scene: Scene, case: Case) -> str | None:
                 f"{hi.tolist()}")
     if not _near(shape.normal, want["normal"]):
         return f"the emitter must face {list(want['normal'])}, not {list(shape.normal)}"
+    if not luminous_from_rgb(light.radiance) > 0:
+        return "the emitter's luminance must be positive"
     if "cd_m2" in want:
         L = luminous_from_rgb(light.radiance)
         if abs(L - want["cd_m2"]) > _SAME * want["cd_m2"]:
@@ -174,6 +185,11 @@ def configuration_mismatch(scene: Scene, case: Case) -> str | None:
             return f"point {pt.name} lies at {list(pt.position)} m, the scene's probe at {list(pr.position)}"
         if not _near(pr.normal, pt.normal):
             return f"point {pt.name}'s receiver faces {list(pt.normal)}, the scene's probe {list(pr.normal)}"
+    if case.sweep is not None:  # the interreflection's room: nothing but its faces reflects light
+        extra = sorted({s.name for s in scene.shapes} - {f["name"] for f in case.faces})
+        if extra:
+            return f"the closed room holds nothing but its faces ({', '.join(f['name'] for f in case.faces)}); " \
+                   f"the scene adds {', '.join(extra)}"
     for face in case.faces:
         try:
             s = scene.shape(face["name"])
@@ -195,18 +211,27 @@ def _unit_factor(scene: Scene, case: Case) -> float:
     return math.pi * luminous_from_rgb(light.radiance) / 100.0
 
 
-def _deviation(value: float, exact: float) -> dict:
-    """A value's deviation from the exact one: relative, or (the exact value 0) the difference in the case's unit.
+ZERO = 1e-12
+"""An exact value within this fraction of the case's largest is a zero (5.7's J and K: the box hides
+the whole wall; a rounding error may land one a few 1e-17 above 0): deviations from it are
+differences, not ratios."""
 
-    >>> _deviation(101.0, 100.0), _deviation(0.5, 0.0)
-    ({'relative': 0.01}, {'difference': 0.5})
+
+def _deviation(value: float, exact: float, scale: float = 1.0) -> dict:
+    """A value's deviation from the exact one: relative, or (the exact value a zero of the case whose
+    largest value is ``scale``, :data:`ZERO`) the difference in the case's unit.
+
+    >>> _deviation(101.0, 100.0), _deviation(0.5, 0.0), _deviation(0.5, 1e-17, 10.0)
+    ({'relative': 0.01}, {'difference': 0.5}, {'difference': 0.5})
     """
-    return {"relative": (value - exact) / exact} if exact != 0 else {"difference": value - exact}
+    if abs(exact) <= ZERO * abs(scale):
+        return {"difference": value - exact}
+    return {"relative": (value - exact) / exact}
 
 
 def _rel(value: float, reference: float, scale: float) -> float:
-    """|value - reference| relative to the reference (to the case's largest value where it is 0)."""
-    return abs(value - reference) / (abs(reference) if reference != 0 else scale)
+    """|value - reference| relative to the reference (to the case's largest value where it is a zero, :data:`ZERO`)."""
+    return abs(value - reference) / (abs(reference) if abs(reference) > ZERO * scale else scale)
 
 
 def _fixed_rule(run: SceneRun) -> str | None:
@@ -265,16 +290,21 @@ def _flux_records(run: SceneRun, case: Case, emitted: float) -> tuple[list[Check
     rows = [{"face": f["name"], "exact_lm": face_flux_fraction(f, source) * emitted, "lightlab_lm": hi[f["name"]]}
             for f in case.faces]
     err = abs(total / emitted - 1.0)
+    face_err, face_at = max((abs(r["lightlab_lm"] / r["exact_lm"] - 1.0), r["face"]) for r in rows)
     records = [CheckRecord.judge(
-        "cie171", err, FLUX_RTOL, metric="|received flux / emitted flux - 1| (lightlab)", unit="1",
-        detail=(f"received {total:.10g} lm of {emitted:.10g} lm over {len(rows)} faces; Gauss-Legendre {FLUX_ORDER}^2 "
-                f"nodes per face (change from {FLUX_ORDER // 2}^2: {change:.1e})"),
-        data={"kind": "flux", "received_lm": total, "emitted_lm": emitted, "quadrature_change": change})]
+        "cie171", max(err, face_err), FLUX_RTOL,
+        metric="|received flux / emitted flux - 1|, and each face's against its share (lightlab)", unit="1",
+        detail=(f"received {total:.10g} lm of {emitted:.10g} lm over {len(rows)} faces (relative {err:.1e}); worst face "
+                f"{face_at.replace('_', ' ')}, {face_err:.1e} from its solid angle's share; Gauss-Legendre "
+                f"{FLUX_ORDER}^2 nodes per face (change from {FLUX_ORDER // 2}^2: {change:.1e})"),
+        data={"kind": "flux", "received_lm": total, "emitted_lm": emitted, "quadrature_change": change,
+              "worst_face_error": face_err})]
     if not run.with_mitsuba:
         records.append(CheckRecord.not_evaluated("cie171", run.mitsuba_reason, renderer="mitsuba"))
         return records, rows
     k = luminous_from_rgb((1.0, 1.0, 1.0)) / float(rgb_to_xyz(np.ones(3))[1])  # lm per W of Y
     total_mi = var_mi = 0.0
+    zs = []
     for seed, (row, face) in enumerate(zip(rows, case.faces)):
         flux, var = render_face_flux(run.comparable[0], face["name"], FACE_RESOLUTION, FACE_SPP, seed=seed,
                                      variant=run.variant)
@@ -282,15 +312,20 @@ def _flux_records(run: SceneRun, case: Case, emitted: float) -> tuple[list[Check
         row["mitsuba_sd_lm"] = k * math.sqrt(var)
         total_mi += row["mitsuba_lm"]
         var_mi += row["mitsuba_sd_lm"] ** 2
+        zs.append(((row["mitsuba_lm"] - row["exact_lm"]) / row["mitsuba_sd_lm"], row["face"].replace("_", " ")))
     sd = math.sqrt(var_mi)
     z = (total_mi - emitted) / sd if sd > 0 else (0.0 if total_mi == emitted else math.inf)
-    z_crit = z_critical(SIGNIFICANCE)
+    n_tests = len(rows) + 1  # each face against its share, and the total against the emitted flux
+    z_crit = z_critical(sidak_alpha(SIGNIFICANCE, n_tests))
+    worst_z, worst_at = max([(abs(zf), at) for zf, at in zs] + [(abs(z), "the total")])
     records.append(CheckRecord.judge(
-        "cie171", abs(z) / z_crit, 1.0, metric="|z| of Mitsuba's received flux vs the emitted / z critical",
+        "cie171", worst_z / z_crit, 1.0,
+        metric="worst |z| of Mitsuba's received flux (the total and each face) vs the exact / z critical",
         unit="ratio", renderer="mitsuba",
         detail=(f"received {total_mi:.8g} lm of {emitted:.8g} lm (relative {total_mi / emitted - 1:+.1e}, standard "
-                f"error {sd / emitted:.1e}); z {z:+.2f} (z critical {z_crit:.2f} at {SIGNIFICANCE:g}); each face by an "
-                f"orthographic sensor covering it, {FACE_RESOLUTION}^2 pixels x {FACE_SPP} spp"),
+                f"error {sd / emitted:.1e}, z {z:+.2f}); worst |z| {worst_z:.2f} at {worst_at} (z critical {z_crit:.2f}: "
+                f"Sidak over {n_tests} at {SIGNIFICANCE:g}); each face by an orthographic sensor covering it, "
+                f"{FACE_RESOLUTION}^2 pixels x {FACE_SPP} spp"),
         data={"kind": "flux", "received_lm": total_mi, "emitted_lm": emitted, "sd_lm": sd, "z": z}))
     return records, rows
 
@@ -307,18 +342,19 @@ def check_cie171(run: SceneRun) -> list[CheckRecord]:
     ours = {p.name: p for p in run.probes}
     pub = case.published
     rows = []
+    exacts = {pt.name: case.exact(pt) for pt in case.points}
+    scale = max(abs(v) for v in exacts.values())
     for pt in case.points:
-        exact = case.exact(pt)
+        exact = exacts[pt.name]
         ll = luminous_from_rgb(ours[pt.name].E) / factor
         row = {"point": pt.name, "position": list(pt.position), "exact": exact, "lightlab": ll,
-               "dev_lightlab": _deviation(ll, exact)}
+               "dev_lightlab": _deviation(ll, exact, scale)}
         if pub is not None:
             p = pub.values[pt.name]
-            row |= {"published": p, "dev_published": _deviation(p, exact),
+            row |= {"published": p, "dev_published": _deviation(p, exact, scale),
                     "decimals": pub.places(pt.name),
                     "flagged": abs(p - exact) > printed_precision(pub.places(pt.name)) * (1 + 1e-9)}
         rows.append(row)
-    scale = max(abs(r["exact"]) for r in rows)
     out: list[CheckRecord] = []
     meta = {"case": case.id, "order": list(CASES).index(case.id), "clause": case.clause, "title": case.title, "unit": case.unit,
             "configuration": case.configuration, "interreflection": case.interreflection,
@@ -362,39 +398,52 @@ def _sweep_records(run: SceneRun, case: Case) -> tuple[list[CheckRecord], list[d
     against the exact value (z-test, Sidak over the reflectances) and against the printed one."""
     sw = case.sweep
     rows = []
+    top = max(sw.exact(v) for v in sw.values)
     for k, (rho, printed) in enumerate(zip(sw.values, sw.printed)):
         exact = sw.exact(rho)
         p = float(printed)
         rows.append({"reflectance": rho, "exact": exact, "published": p, "printed": printed,
-                     "dev_published": _deviation(p, exact), "flagged": abs(p - exact) > sw.precision(k) * (1 + 1e-9)})
+                     "dev_published": _deviation(p, exact, top),
+                     "flagged": abs(p - exact) > sw.precision(k) * (1 + 1e-9)})
     if not run.with_mitsuba:
         return [CheckRecord.not_evaluated("cie171", run.mitsuba_reason, renderer="mitsuba",
                                           metric="Mitsuba's interreflected illuminance vs the exact values")], rows
     white = luminous_from_rgb((1.0, 1.0, 1.0))
     area = sum(f["size"][0] * f["size"][1] for f in case.faces)
-    z_crit = z_critical(sidak_alpha(SIGNIFICANCE, len(rows)))
-    worst = (0.0, None)
+    weights = {f["name"]: f["size"][0] * f["size"][1] / area for f in case.faces}
+    tested = [r for r in rows if r["exact"] > 0]  # rho = 0: no interreflection, judged exactly (Mitsuba's must be 0)
+    alpha = sidak_alpha(SIGNIFICANCE, len(tested))
+    worst = (-1.0, None, 0.0, 1.0)  # (|z| / critical, reflectance, |z|, critical)
     worst_pub = (0.0, None)
     for k, r in enumerate(rows):
         faces = render_interreflection(run.comparable[0], r["reflectance"], SWEEP_BATCHES, SWEEP_SPP, seed=100000 * k,
                                        variant=run.variant)
-        weights = {f["name"]: f["size"][0] * f["size"][1] / area for f in case.faces}
         mean = white * sum(weights[n] * m for n, (m, _) in faces.items())
-        sd = white * math.sqrt(sum((weights[n] * e) ** 2 for n, (_, e) in faces.items()))
-        z = (mean - r["exact"]) / sd if sd > 0 else (0.0 if mean == r["exact"] else math.inf)
-        r |= {"mitsuba": mean, "mitsuba_sd": sd, "z_mitsuba": z, "dev_mitsuba": _deviation(mean, r["exact"])}
-        worst = max(worst, (abs(z), r["reflectance"]), key=lambda t: t[0])
+        parts = [(white * weights[n] * e) ** 2 for n, (_, e) in faces.items()]
+        sd = math.sqrt(sum(parts))
+        # Welch-Satterthwaite: the degrees of freedom of the weighted sum of the faces' batch-mean variances
+        dof = (sum(parts) ** 2 / sum(v * v / (SWEEP_BATCHES - 1) for v in parts)) if sd > 0 else math.inf
+        if sd > 0:
+            z = (mean - r["exact"]) / sd
+            crit = t_critical(alpha, dof)
+        else:
+            z, crit = (0.0 if mean == r["exact"] else math.inf), 1.0
+        r |= {"mitsuba": mean, "mitsuba_sd": sd, "z_mitsuba": z, "dof": dof, "t_critical": crit,
+              "dev_mitsuba": _deviation(mean, r["exact"], top)}
+        if abs(z) / crit > worst[0]:
+            worst = (abs(z) / crit, r["reflectance"], abs(z), crit)
         if r["exact"] > 0:
             worst_pub = max(worst_pub, (abs(mean - r["published"]) / r["published"], r["reflectance"]),
                             key=lambda t: t[0])
     records = [
         CheckRecord.judge(
-            "cie171", worst[0] / z_crit, 1.0, metric="worst |z| of Mitsuba's interreflected illuminance vs the exact "
-            "/ z critical", unit="ratio", renderer="mitsuba",
-            detail=(f"worst at reflectance {worst[1]:g} (z critical {z_crit:.2f}: Sidak over {len(rows)} reflectances "
-                    f"at {SIGNIFICANCE:g}); path tracing to unbounded depth, {SWEEP_BATCHES} batches of {SWEEP_SPP} "
-                    "samples per face, the error from the batches' spread"),
-            data={"kind": "sweep", "z_critical": z_crit}),
+            "cie171", worst[0], 1.0, metric="worst |z| of Mitsuba's interreflected illuminance vs the exact "
+            "/ t critical", unit="ratio", renderer="mitsuba",
+            detail=(f"worst at reflectance {worst[1]:g}: |z| {worst[2]:.2f}, Student's t critical {worst[3]:.2f} (Sidak "
+                    f"over {len(tested)} reflectances at {SIGNIFICANCE:g}, the degrees of freedom of the faces' batch "
+                    f"means by Welch-Satterthwaite; reflectance 0 exactly); path tracing to unbounded depth, "
+                    f"{SWEEP_BATCHES} batches of {SWEEP_SPP} samples per face, the error from the batches' spread"),
+            data={"kind": "sweep", "t_critical": worst[3]}),
         CheckRecord.judge(
             "cie171", worst_pub[0], STANDARD_TOLERANCE, metric=f"max relative deviation from {sw.table}", unit="1",
             renderer="mitsuba", detail=(f"worst at reflectance {worst_pub[1]:g}; the standard accepts "
@@ -438,11 +487,9 @@ def _mitsuba_records(run: SceneRun, case: Case, rows: list[dict], factor: float,
         deterministic = bool(m.get("deterministic", not run.scene.area_lights))
         pt = points[r["point"]]
         lifted = case.exact_seen_from(pt, _offset_point(pt)) if case.exact_seen_from else r["exact"]
-        mine = luminous_from_rgb(m["E"]) / factor
-        lo, hi = min(r["exact"], lifted), max(r["exact"], lifted)
-        if hi > lo:
+        if lifted != r["exact"]:
             r["exact_lifted"] = lifted
-        truth = min(max(mine, lo), hi)  # the nearest value of the interval the ray offset spans
+        truth = lifted  # what Mitsuba computes: p's geometric factor, the shadows seen from its ray origin
         exact_rgb = np.full(3, truth * factor / white)
         c = compare_probe(r["point"], "E", exact_rgb, np.asarray(m["E"], float), np.asarray(m["E_var_xyz"], float),
                           int(m["spp"]), deterministic, n_tests=len(rows), extra_rtol=2 * extra,
@@ -451,7 +498,7 @@ def _mitsuba_records(run: SceneRun, case: Case, rows: list[dict], factor: float,
         r["mitsuba"] = luminous_from_rgb(m["E"]) / factor
         r["mitsuba_sd"] = (0.0 if deterministic else
                            k * math.sqrt(float(m["E_var_xyz"][1]) / int(m["spp"])) / factor)
-        r["dev_mitsuba"] = _deviation(r["mitsuba"], r["exact"])
+        r["dev_mitsuba"] = _deviation(r["mitsuba"], r["exact"], scale)
         r["z_mitsuba"] = c.z
     worst = max(comparisons, key=lambda c: c.ratio)
     method = worst.method + ("; " + "; ".join(why) if why else "")
