@@ -132,3 +132,12 @@ def test_a_coloured_source_is_not_the_case(tmp_path):
     path.write_text(text)
     records = check_cie171(SceneRun(load_scene(path), with_mitsuba=False))
     assert [r.status.value for r in records] == ["error"] and "white" in records[0].reason
+
+
+@needs_mitsuba
+def test_the_records_fit_the_results_document(records):
+    # what the report writes: every figure finite (rho = 0 has a zero standard error: no inf may reach the file)
+    from lightlab.results import jsonable
+
+    for r in records:
+        jsonable(r.to_dict())

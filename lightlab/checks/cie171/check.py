@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from typing import Any
 
 import numpy as np
@@ -229,6 +230,18 @@ def _deviation(value: float, exact: float, scale: float = 1.0) -> dict:
     return {"relative": (value - exact) / exact}
 
 
+def _capped(x: float | None) -> float | None:
+    """A figure for the results document: infinities capped at the largest float (a z over a zero
+    standard error), None for None (results.json holds no inf or NaN).
+
+    >>> _capped(float("inf")), _capped(-1.5), _capped(None)
+    (1.7976931348623157e+308, -1.5, None)
+    """
+    if x is None:
+        return None
+    return max(-sys.float_info.max, min(sys.float_info.max, float(x)))
+
+
 def _rel(value: float, reference: float, scale: float) -> float:
     """|value - reference| relative to the reference (to the case's largest value where it is a zero, :data:`ZERO`)."""
     return abs(value - reference) / (abs(reference) if abs(reference) > ZERO * scale else scale)
@@ -312,7 +325,9 @@ def _flux_records(run: SceneRun, case: Case, emitted: float) -> tuple[list[Check
         row["mitsuba_sd_lm"] = k * math.sqrt(var)
         total_mi += row["mitsuba_lm"]
         var_mi += row["mitsuba_sd_lm"] ** 2
-        zs.append(((row["mitsuba_lm"] - row["exact_lm"]) / row["mitsuba_sd_lm"], row["face"].replace("_", " ")))
+        diff = row["mitsuba_lm"] - row["exact_lm"]
+        zf = diff / row["mitsuba_sd_lm"] if row["mitsuba_sd_lm"] > 0 else (0.0 if diff == 0 else math.inf)
+        zs.append((zf, row["face"].replace("_", " ")))
     sd = math.sqrt(var_mi)
     z = (total_mi - emitted) / sd if sd > 0 else (0.0 if total_mi == emitted else math.inf)
     n_tests = len(rows) + 1  # each face against its share, and the total against the emitted flux
@@ -326,7 +341,7 @@ def _flux_records(run: SceneRun, case: Case, emitted: float) -> tuple[list[Check
                 f"error {sd / emitted:.1e}, z {z:+.2f}); worst |z| {worst_z:.2f} at {worst_at} (z critical {z_crit:.2f}: "
                 f"Sidak over {n_tests} at {SIGNIFICANCE:g}); each face by an orthographic sensor covering it, "
                 f"{FACE_RESOLUTION}^2 pixels x {FACE_SPP} spp"),
-        data={"kind": "flux", "received_lm": total_mi, "emitted_lm": emitted, "sd_lm": sd, "z": z}))
+        data={"kind": "flux", "received_lm": total_mi, "emitted_lm": emitted, "sd_lm": sd, "z": _capped(z)}))
     return records, rows
 
 
@@ -428,8 +443,8 @@ def _sweep_records(run: SceneRun, case: Case) -> tuple[list[CheckRecord], list[d
             crit = t_critical(alpha, dof)
         else:
             z, crit = (0.0 if mean == r["exact"] else math.inf), 1.0
-        r |= {"mitsuba": mean, "mitsuba_sd": sd, "z_mitsuba": z, "dof": dof, "t_critical": crit,
-              "dev_mitsuba": _deviation(mean, r["exact"], top)}
+        r |= {"mitsuba": mean, "mitsuba_sd": sd, "z_mitsuba": _capped(z), "dof": None if math.isinf(dof) else dof,
+              "t_critical": crit if sd > 0 else None, "dev_mitsuba": _deviation(mean, r["exact"], top)}
         if abs(z) / crit > worst[0]:
             worst = (abs(z) / crit, r["reflectance"], abs(z), crit)
         if r["exact"] > 0:
@@ -499,7 +514,7 @@ def _mitsuba_records(run: SceneRun, case: Case, rows: list[dict], factor: float,
         r["mitsuba_sd"] = (0.0 if deterministic else
                            k * math.sqrt(float(m["E_var_xyz"][1]) / int(m["spp"])) / factor)
         r["dev_mitsuba"] = _deviation(r["mitsuba"], r["exact"], scale)
-        r["z_mitsuba"] = c.z
+        r["z_mitsuba"] = _capped(c.z)
     worst = max(comparisons, key=lambda c: c.ratio)
     method = worst.method + ("; " + "; ".join(why) if why else "")
     out = [CheckRecord.judge("cie171", worst.ratio, 1.0, passed=all(c.passed for c in comparisons),
