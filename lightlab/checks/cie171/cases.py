@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 
 from lightlab.checks.cie171 import exact
 
-__all__ = ["Point", "Published", "Sweep", "Case", "CASES", "SWEEP_58", "interreflected_average", "LEFT_OUT", "STANDARD_TOLERANCE", "printed_precision",
+__all__ = ["Point", "Published", "Sweep", "Case", "CASES", "room_faces", "SWEEP_58", "interreflected_average", "LEFT_OUT", "STANDARD_TOLERANCE", "printed_precision",
            "ROOM", "FLUX_54_LM"]
 
 STANDARD_TOLERANCE = 0.05
@@ -244,14 +244,27 @@ def _e53(p: Point) -> float:
 # ---- 5.4: luminous flux conservation ----------------------------------------------------------------
 _54_I = FLUX_54_LM / (4.0 * math.pi)
 _54_SOURCE = (2.0, 2.0, 1.5)
-_54_FACES = (
-    {"name": "floor", "centre": (2.0, 2.0, 0.0), "normal": UP, "size": (4.0, 4.0)},
-    {"name": "ceiling", "centre": (2.0, 2.0, 3.0), "normal": DOWN, "size": (4.0, 4.0)},
-    {"name": "wall_south", "centre": (2.0, 0.0, 1.5), "normal": (0.0, 1.0, 0.0), "size": (4.0, 3.0)},
-    {"name": "wall_north", "centre": (2.0, 4.0, 1.5), "normal": (0.0, -1.0, 0.0), "size": (4.0, 3.0)},
-    {"name": "wall_west", "centre": (0.0, 2.0, 1.5), "normal": (1.0, 0.0, 0.0), "size": (4.0, 3.0)},
-    {"name": "wall_east", "centre": (4.0, 2.0, 1.5), "normal": (-1.0, 0.0, 0.0), "size": (4.0, 3.0)},
-)
+
+
+def room_faces(x: float, y: float, z: float) -> tuple[dict, ...]:
+    """The six inward-facing faces of the closed room [0, x] x [0, y] x [0, z] (m): name, centre,
+    normal and size (along the face's first in-plane axis, then its second, in x, y, z order).
+
+    >>> [f["name"] for f in room_faces(4, 4, 3)], room_faces(4, 4, 3)[2]["size"]
+    (['floor', 'ceiling', 'wall_south', 'wall_north', 'wall_west', 'wall_east'], (4.0, 3.0))
+    """
+    x, y, z = float(x), float(y), float(z)
+    return (
+        {"name": "floor", "centre": (x / 2, y / 2, 0.0), "normal": UP, "size": (x, y)},
+        {"name": "ceiling", "centre": (x / 2, y / 2, z), "normal": DOWN, "size": (x, y)},
+        {"name": "wall_south", "centre": (x / 2, 0.0, z / 2), "normal": (0.0, 1.0, 0.0), "size": (x, z)},
+        {"name": "wall_north", "centre": (x / 2, y, z / 2), "normal": (0.0, -1.0, 0.0), "size": (x, z)},
+        {"name": "wall_west", "centre": (0.0, y / 2, z / 2), "normal": (1.0, 0.0, 0.0), "size": (y, z)},
+        {"name": "wall_east", "centre": (x, y / 2, z / 2), "normal": (-1.0, 0.0, 0.0), "size": (y, z)},
+    )
+
+
+_54_FACES = room_faces(*ROOM)
 _54_POINTS = tuple(Point(f["name"].replace("_", " "), f["centre"], f["normal"]) for f in _54_FACES)
 """Case 5.4's probes: each face's centre, named after the face ("wall south" on the face wall_south)."""
 
@@ -339,14 +352,7 @@ def _e57(p: Point, eye: Point | None = None) -> float:
 CUBE_58 = 4.0
 """Case 5.8's cube: x, y, z in [0, 4] m, the 10,000 lm isotropic source at its centre."""
 _58_SOURCE = (2.0, 2.0, 2.0)
-_58_FACES = (
-    {"name": "floor", "centre": (2.0, 2.0, 0.0), "normal": UP, "size": (4.0, 4.0)},
-    {"name": "ceiling", "centre": (2.0, 2.0, 4.0), "normal": DOWN, "size": (4.0, 4.0)},
-    {"name": "wall_south", "centre": (2.0, 0.0, 2.0), "normal": (0.0, 1.0, 0.0), "size": (4.0, 4.0)},
-    {"name": "wall_north", "centre": (2.0, 4.0, 2.0), "normal": (0.0, -1.0, 0.0), "size": (4.0, 4.0)},
-    {"name": "wall_west", "centre": (0.0, 2.0, 2.0), "normal": (1.0, 0.0, 0.0), "size": (4.0, 4.0)},
-    {"name": "wall_east", "centre": (4.0, 2.0, 2.0), "normal": (-1.0, 0.0, 0.0), "size": (4.0, 4.0)},
-)
+_58_FACES = room_faces(CUBE_58, CUBE_58, CUBE_58)
 _58_POINTS = tuple(Point(f["name"].replace("_", " "), f["centre"], f["normal"]) for f in _58_FACES)
 
 
