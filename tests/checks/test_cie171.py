@@ -438,12 +438,10 @@ def test_known_flags():
 @pytest.fixture(scope="module")
 def refs(tmp_path_factory) -> Path:
     """A references folder holding copies of the committed Mitsuba probe references: runs read them from
-    here (``SceneRun(refs=...)``), and a stale one is re-rendered here, never in reference_scenes/refs; a scene
-    with no committed reference (5.7 while it is not shipped) has it rendered here once for the module."""
+    here (``SceneRun(refs=...)``), and a stale one is re-rendered here, never in reference_scenes/refs."""
     root = tmp_path_factory.mktemp("cie171_refs")
     for name in SHIPPED.values():
-        if (COMMITTED_REFS / name).is_dir():
-            shutil.copytree(COMMITTED_REFS / name, root / name)
+        shutil.copytree(COMMITTED_REFS / name, root / name)
     return root
 
 
