@@ -12,6 +12,7 @@ the per-sample variance is known in X, Y, Z; the mean is also kept in linear RGB
 done in XYZ, a linear invertible map of RGB (:data:`lightlab.physics.colour.SRGB_TO_XYZ`).
 
 - :class:`MitsubaImage`, :func:`render_image`; :class:`MitsubaProbe`, :func:`render_probes`;
+  :func:`render_face_flux`, :func:`render_interreflection`; :func:`moments`;
   :func:`spp_for_standard_error`.
 """
 
@@ -30,7 +31,7 @@ from lightlab.mitsuba_bridge.runtime import active_variant, mitsuba, threads
 from lightlab.physics.lights import AmbientLight
 from lightlab.scene.schema import AreaLight, Camera, Scene
 
-__all__ = ["MitsubaImage", "MitsubaProbe", "render_image", "render_probes", "spp_for_standard_error", "PASS_SPP", "render_face_flux",
+__all__ = ["MitsubaImage", "MitsubaProbe", "render_image", "render_probes", "spp_for_standard_error", "PASS_SPP", "render_face_flux", "moments",
            "render_interreflection",
            "pass_counts", "measure_sensor", "timed_renderer"]
 
@@ -146,12 +147,7 @@ def render_image(scene: Scene, camera: Camera, spp: int, seed: int = 0, pass_spp
         total += img * n
         seeds.append(seed + i)
     total /= sum(counts)
-    bias = spectral_y_bias(mi)
-    total[..., 0:6] /= bias
-    total[..., 6:9] /= bias * bias
-    mean = total[..., 0:3]
-    mean_xyz = total[..., 3:6]
-    var_xyz = np.maximum(total[..., 6:9] - mean_xyz * mean_xyz, 0.0)
+    mean, mean_xyz, var_xyz = moments(mi, total)
     return MitsubaImage(camera.name, mean, mean_xyz, var_xyz, int(sum(counts)), pass_spp, tuple(seeds),
                         t_rest, float(first or 0.0), active_variant() or "", threads())
 
@@ -188,6 +184,16 @@ class MitsubaProbe:
                 "spp": self.spp}
 
 
+def moments(mi: Any, total: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ``moment`` integrator's channels (..., 9) as the mean RGB, the mean XYZ and the per-sample
+    XYZ variance (m2 - m1^2, at least 0), the spectral variants' Y bias divided out
+    (:func:`spectral_y_bias`)."""
+    bias = spectral_y_bias(mi)
+    mean_xyz = total[..., 3:6] / bias
+    return (total[..., 0:3] / bias, mean_xyz,
+            np.maximum(total[..., 6:9] / (bias * bias) - mean_xyz * mean_xyz, 0.0))
+
+
 def measure_sensor(mi, d: dict, spp: int, pass_spp: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Render the 1x1 sensor of scene dict ``d`` (a moment integrator) in passes, accumulated in float64:
     the mean RGB, the mean XYZ and the per-sample XYZ variance."""
@@ -200,10 +206,7 @@ def measure_sensor(mi, d: dict, spp: int, pass_spp: int, seed: int) -> tuple[np.
             scenes[n] = mi.load_dict(d)
         total += np.array(mi.render(scenes[n], seed=seed + i), dtype=np.float64).reshape(-1)[:9] * n
     total /= sum(counts)
-    bias = spectral_y_bias(mi)
-    total[0:6] /= bias
-    total[6:9] /= bias * bias
-    return total[0:3], total[3:6], np.maximum(total[6:9] - total[3:6] ** 2, 0.0)
+    return moments(mi, total)
 
 
 def render_probes(scene: Scene, spp: int | None = None, seed: int = 0, pass_spp: int = PASS_SPP,
@@ -254,10 +257,9 @@ def render_face_flux(scene: Scene, shape: str, resolution: int = 64, spp: int = 
     rect = scene.shape(shape)
     img = np.array(mi.render(mi.load_dict(translate.face_scene_dict(mi, scene, rect, resolution, spp)), seed=seed),
                    dtype=np.float64)
-    bias = spectral_y_bias(mi)
-    mean_rgb = img[..., 0:3].reshape(-1, 3).mean(axis=0) / bias
-    mean_y, m2_y = img[..., 4] / bias, img[..., 7] / (bias * bias)
-    var_pix = np.maximum(m2_y - mean_y * mean_y, 0.0)
+    rgb, _, var_xyz = moments(mi, img)
+    mean_rgb = rgb.reshape(-1, 3).mean(axis=0)
+    var_pix = var_xyz[..., 1]
     area = float(rect.size[0] * rect.size[1])
     n = var_pix.size
     flux = math.pi * area * mean_rgb

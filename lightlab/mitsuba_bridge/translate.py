@@ -394,15 +394,21 @@ def _mesh_with_bsdf(mi: Any, s: Mesh, bsdf: Any) -> Any:
     return obj
 
 
+def _film_and_sampler(width: int, height: int, spp: int) -> dict:
+    """The ``film`` and ``sampler`` of every sensor lightlab builds: a float32 RGB ``hdrfilm`` with a
+    ``box`` filter (a pixel is the mean over its footprint) and ``spp`` independent samples."""
+    return {"film": {"type": "hdrfilm", "width": int(width), "height": int(height), "rfilter": {"type": "box"},
+                     "pixel_format": "rgb", "component_format": "float32"},
+            "sampler": {"type": "independent", "sample_count": int(spp)}}
+
+
 def _sensor(mi: Any, camera: Camera, spp: int, medium: bool) -> dict:
     to_world = mi.ScalarTransform4f().look_at(origin=[float(c) for c in camera.origin],
                                               target=[float(c) for c in camera.target],
                                               up=[float(c) for c in camera.up])
     d = {"type": "perspective", "fov": float(camera.fov), "fov_axis": "x", "to_world": to_world,
          "near_clip": 1e-4, "far_clip": 1e7,
-         "film": {"type": "hdrfilm", "width": camera.width, "height": camera.height,
-                  "rfilter": {"type": "box"}, "pixel_format": "rgb", "component_format": "float32"},
-         "sampler": {"type": "independent", "sample_count": int(spp)}}
+         **_film_and_sampler(camera.width, camera.height, spp)}
     if medium:
         d["medium"] = {"type": "ref", "id": "fog_medium"}
     return d
@@ -443,10 +449,7 @@ def radiancemeter(origin: Any, direction: Any, spp: int) -> dict:
     ('radiancemeter', [0.0, 0.0, 0.5], [0.0, 0.0, -1.0], 4, 1)
     """
     return {"type": "radiancemeter", "origin": [float(c) for c in origin],
-            "direction": [float(c) for c in direction],
-            "film": {"type": "hdrfilm", "width": 1, "height": 1, "rfilter": {"type": "box"},
-                     "pixel_format": "rgb", "component_format": "float32"},
-            "sampler": {"type": "independent", "sample_count": int(spp)}}
+            "direction": [float(c) for c in direction], **_film_and_sampler(1, 1, spp)}
 
 
 def probe_scene_dict(mi: Any, scene: Scene, probe: Probe, spp: int, irradiance: bool,
@@ -483,9 +486,7 @@ def face_scene_dict(mi: Any, scene: Scene, shape: Rectangle, resolution: int, sp
                                                up=[float(x) for x in u])
                 @ mi.ScalarTransform4f().scale([0.5 * float(shape.size[1]), 0.5 * float(shape.size[0]), 1.0]))
     d["sensor"] = {"type": "orthographic", "to_world": to_world, "near_clip": 1e-3, "far_clip": 1.0,
-                   "film": {"type": "hdrfilm", "width": int(resolution), "height": int(resolution),
-                            "rfilter": {"type": "box"}, "pixel_format": "rgb", "component_format": "float32"},
-                   "sampler": {"type": "independent", "sample_count": int(spp)}}
+                   **_film_and_sampler(resolution, resolution, spp)}
     return d
 
 
@@ -503,11 +504,7 @@ def interreflection_scene(mi: Any, scene: Scene, reflectance: float, spp: int) -
     names = []
     for k, s in enumerate(scene.shapes):
         if isinstance(s, Rectangle) and isinstance(d[f"shape_{k}"], dict):
-            d[f"shape_{k}"]["sensor"] = mi.load_dict({
-                "type": "irradiancemeter",
-                "film": {"type": "hdrfilm", "width": 1, "height": 1, "rfilter": {"type": "box"}, "pixel_format": "rgb",
-                         "component_format": "float32"},
-                "sampler": {"type": "independent", "sample_count": int(spp)}})
+            d[f"shape_{k}"]["sensor"] = mi.load_dict({"type": "irradiancemeter", **_film_and_sampler(1, 1, spp)})
             names.append(s.name)
     return mi.load_dict(d), names
 

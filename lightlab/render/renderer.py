@@ -615,8 +615,10 @@ class Renderer:
                 corners = emitter.corners()
                 Le = np.asarray(light.radiance, dtype=float)
                 kd = np.asarray(shape.bsdf.kd, dtype=float)
+                occluder_corners = {int(j): self.shapes[int(j)].corners()
+                                    for j in np.nonzero(mine[ok].any(axis=0))[0]}
                 for i in held[ok]:
-                    occluders = [self.shapes[j].corners() for j in np.nonzero(shadowing[i])[0]]
+                    occluders = [occluder_corners[int(j)] for j in np.nonzero(shadowing[i])[0]]
                     E = shadowed_polygon_irradiance(corners, p[i], n_shade[i], occluders)
                     out[i] = kd / math.pi * E * Le if float(np.dot(n_shade[i], wo[i])) > 0 else 0.0
                 counts["exact"] += int(np.count_nonzero(ok))
@@ -1107,10 +1109,19 @@ class Renderer:
         return max(1, RAYS_PER_PASS // (camera.width * k * k)), camera.width
 
     def probes(self) -> list[ProbeResult]:
-        """Irradiance E and outgoing radiance L at every probe of the scene."""
+        """Irradiance E and outgoing radiance L at every probe of the scene; how their area lights
+        were integrated is kept in :attr:`probe_emitter_points` (the share of
+        :attr:`emitter_points` this call added)."""
+        before = dict(self.emitter_points)
         # sums near the largest float overflow to inf in float32: silenced, capped and flagged below
         with np.errstate(over="ignore", invalid="ignore"):
-            return self._probes()
+            out = self._probes()
+        self.probe_emitter_points = {k: self.emitter_points[k] - before.get(k, 0)
+                                     for k in ("exact", "fitted", "unmet", "fixed")}
+        return out
+
+    probe_emitter_points: dict | None = None
+    """The :attr:`emitter_points` of the last :meth:`probes` alone (None before it ran)."""
 
     def _probes(self) -> list[ProbeResult]:
         out = []

@@ -25,6 +25,7 @@ from lightlab.checks.faults import _point_lights_one_over_d, brighter
 from lightlab.errors import LightlabError
 from lightlab.results.environment import inspect_environment
 from lightlab.scene import load_scene
+from lambert_reference import lambert_polygon  # tests/lambert_reference.py: Lambert's contour formula
 
 ROOT = Path(__file__).resolve().parents[2]
 SHIPPED_DIR = ROOT / "reference_scenes"
@@ -60,26 +61,6 @@ ZERO_ATOL = 1e-12
 may land a rounding error above 0, a sliver of 1e-16 m of wall)."""
 
 # ---- independent references -------------------------------------------------------------------
-
-
-def lambert_polygon(p, n, vertices) -> float:
-    """E / L at ``p`` (receiver normal ``n``) from a uniform Lambertian planar polygon wholly in
-    front of the receiver: Lambert's contour formula, E / L = 1/2 sum_i beta_i n . g_i, beta_i the
-    angle the edge (r_i, r_{i+1}) subtends at p and g_i the unit normal r_i x r_{i+1} / |...|, the
-    vertices ordered so that the polygon's right-hand normal points away from p."""
-    p, n = np.asarray(p, float), np.asarray(n, float)
-    v = np.asarray(vertices, float)
-    if np.cross(v[1] - v[0], v[2] - v[0]) @ (v[0] - p) < 0:
-        v = v[::-1]
-    assert np.all((v - p) @ n >= -1e-12), "the formula needs the polygon in front of the receiver (no clipping)"
-    total = 0.0
-    for i in range(len(v)):
-        a, b = v[i] - p, v[(i + 1) % len(v)] - p
-        a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
-        c = np.cross(a, b)
-        s = float(np.linalg.norm(c))
-        total += math.atan2(s, float(a @ b)) * float(n @ c) / s
-    return 0.5 * total
 
 
 def triangle_solid_angle(p, a, b, c) -> float:

@@ -28,6 +28,7 @@ import numpy as np
 import pytest
 
 from conftest import scene_toml
+from lambert_reference import lambert_polygon  # tests/lambert_reference.py: Lambert's contour formula
 from lightlab.render.polygon_shadow import MAX_OCCLUDERS, shadowed_polygon_irradiance
 from lightlab.render.renderer import Renderer
 from lightlab.scene import load_scene
@@ -62,25 +63,6 @@ class Rect:
     def moved(self, d) -> "Rect":
         r = Rect(self.c + np.asarray(d, float), self.m, self.u, [2 * self.hu, 2 * self.hv])
         return r
-
-
-def lambert_polygon(x, n, V) -> float:
-    """E / Le of a polygon V lit towards x, wholly above x's horizon: Lambert's contour formula,
-    E / Le = 1/2 sum_i Theta_i (n . g_i), Theta_i the angle edge i subtends at x, g_i the unit normal
-    of the plane through x and the edge, g_i ~ r_{i+1} x r_i (vertices counter-clockwise from the lit side)."""
-    x = np.asarray(x, float)
-    n = unit(n)
-    V = np.asarray(V, float)
-    assert np.all((V - x) @ n >= 0), "lambert_polygon has no horizon clipping"
-    r = V - x
-    r = r / np.linalg.norm(r, axis=1)[:, None]
-    total = 0.0
-    for i in range(len(V)):
-        a, b = r[i], r[(i + 1) % len(V)]
-        g = np.cross(b, a)
-        s = np.linalg.norm(g)
-        total += math.atan2(s, float(a @ b)) * float(n @ g) / s
-    return 0.5 * total
 
 
 def segment_hits(p, Y, Q: Rect) -> np.ndarray:

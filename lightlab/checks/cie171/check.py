@@ -107,6 +107,12 @@ SWEEP_BATCHES, SWEEP_SPP = 16, 8192
 samples per batch (about 4e-4 relative standard error at rho = 0.5, 1.2e-3 at 0.95; about 10 s for
 the 12 reflectances on 2 cores)."""
 
+_WHITE = luminous_from_rgb((1.0, 1.0, 1.0))
+"""The photometric value of RGB white (1, 1, 1): lm, cd, lx or cd/m^2 per W, W/sr, W/m^2 or W/(m^2 sr)."""
+_LUMINOUS_PER_Y = _WHITE / float(rgb_to_xyz(np.ones(3))[1])
+"""The photometric value per unit of CIE Y (Mitsuba's variances are in XYZ)."""
+
+
 # ---- the scene states the case ------------------------------------------------------------------
 def _near(a: Any, b: Any, scale: float = 1.0) -> bool:
     return float(np.max(np.abs(np.subtract(a, b)))) <= _SAME * max(scale, 1.0)
@@ -114,10 +120,9 @@ def _near(a: Any, b: Any, scale: float = 1.0) -> bool:
 
 def _light_mismatch(scene: Scene, case: Case) -> str | None:
     want = case.light
-    lights = [lt for lt in scene.lights]
-    if len(lights) != 1:
-        return f"the case has one light, the scene has {len(lights)}"
-    light = lights[0]
+    if len(scene.lights) != 1:
+        return f"the case has one light, the scene has {len(scene.lights)}"
+    light = scene.lights[0]
     kind = want["type"]
     colour = np.asarray(getattr(light, "intensity", getattr(light, "radiance", (1.0, 1.0, 1.0))), float)
     if not np.all(colour == colour[0]):
@@ -155,10 +160,10 @@ def _light_mismatch(scene: Scene, case: Case) -> str | None:
                 f"{hi.tolist()}")
     if not _near(shape.normal, want["normal"]):
         return f"the emitter must face {list(want['normal'])}, not {list(shape.normal)}"
-    if not luminous_from_rgb(light.radiance) > 0:
+    L = luminous_from_rgb(light.radiance)
+    if not L > 0:
         return "the emitter's luminance must be positive"
     if "cd_m2" in want:
-        L = luminous_from_rgb(light.radiance)
         if abs(L - want["cd_m2"]) > _SAME * want["cd_m2"]:
             return f"the emitter's luminance must be {want['cd_m2']:g} cd/m^2, not {L:.10g}"
     return None
@@ -250,15 +255,14 @@ def _rel(value: float, reference: float, scale: float) -> float:
 def _fixed_rule(run: SceneRun) -> str | None:
     """Why lightlab's probes of this scene carry no error bound, or None: some point's area lamp
     was integrated by the renderer's fixed rule (a shadowing shape it has no exact integral for;
-    the renderer counts how it integrated each point, :attr:`Renderer.emitter_points`)."""
+    the renderer counts how it integrated the probes, :attr:`Renderer.probe_emitter_points`)."""
     if not run.subject.area_lights:
         return None
-    renderer = Renderer(run.subject)
-    renderer.probes()
-    fixed = renderer.emitter_points["fixed"]
+    _ = run.probes  # the run's probes (rendered once) leave the renderer's counts
+    fixed = (run.renderer.probe_emitter_points or {}).get("fixed", 0)
     if not fixed:
         return None
-    return (f"lightlab integrated the area lamp at {fixed} of the points by its fixed Gauss rule with shadow rays (a "
+    return (f"lightlab integrated {fixed} of the points' lamp integrals by its fixed Gauss rule with shadow rays (a "
             "shape shadows the lamp that lightlab has no exact integral for), which carries no error bound: the case "
             "is judged through Mitsuba alone, lightlab's values shown")
 
@@ -315,14 +319,13 @@ def _flux_records(run: SceneRun, case: Case, emitted: float) -> tuple[list[Check
     if not run.with_mitsuba:
         records.append(CheckRecord.not_evaluated("cie171", run.mitsuba_reason, renderer="mitsuba"))
         return records, rows
-    k = luminous_from_rgb((1.0, 1.0, 1.0)) / float(rgb_to_xyz(np.ones(3))[1])  # lm per W of Y
     total_mi = var_mi = 0.0
     zs = []
     for seed, (row, face) in enumerate(zip(rows, case.faces)):
         flux, var = render_face_flux(run.comparable[0], face["name"], FACE_RESOLUTION, FACE_SPP, seed=seed,
                                      variant=run.variant)
         row["mitsuba_lm"] = luminous_from_rgb(flux)
-        row["mitsuba_sd_lm"] = k * math.sqrt(var)
+        row["mitsuba_sd_lm"] = _LUMINOUS_PER_Y * math.sqrt(var)
         total_mi += row["mitsuba_lm"]
         var_mi += row["mitsuba_sd_lm"] ** 2
         diff = row["mitsuba_lm"] - row["exact_lm"]
@@ -423,7 +426,6 @@ def _sweep_records(run: SceneRun, case: Case) -> tuple[list[CheckRecord], list[d
     if not run.with_mitsuba:
         return [CheckRecord.not_evaluated("cie171", run.mitsuba_reason, renderer="mitsuba",
                                           metric="Mitsuba's interreflected illuminance vs the exact values")], rows
-    white = luminous_from_rgb((1.0, 1.0, 1.0))
     area = sum(f["size"][0] * f["size"][1] for f in case.faces)
     weights = {f["name"]: f["size"][0] * f["size"][1] / area for f in case.faces}
     tested = [r for r in rows if r["exact"] > 0]  # rho = 0: no interreflection, judged exactly (Mitsuba's must be 0)
@@ -433,8 +435,8 @@ def _sweep_records(run: SceneRun, case: Case) -> tuple[list[CheckRecord], list[d
     for k, r in enumerate(rows):
         faces = render_interreflection(run.comparable[0], r["reflectance"], SWEEP_BATCHES, SWEEP_SPP, seed=100000 * k,
                                        variant=run.variant)
-        mean = white * sum(weights[n] * m for n, (m, _) in faces.items())
-        parts = [(white * weights[n] * e) ** 2 for n, (_, e) in faces.items()]
+        mean = _WHITE * sum(weights[n] * m for n, (m, _) in faces.items())
+        parts = [(_WHITE * weights[n] * e) ** 2 for n, (_, e) in faces.items()]
         sd = math.sqrt(sum(parts))
         # Welch-Satterthwaite: the degrees of freedom of the weighted sum of the faces' batch-mean variances
         dof = (sum(parts) ** 2 / sum(v * v / (SWEEP_BATCHES - 1) for v in parts)) if sd > 0 else math.inf
@@ -492,8 +494,6 @@ def _mitsuba_records(run: SceneRun, case: Case, rows: list[dict], factor: float,
     probes, meta, status = run.mitsuba_probes
     by_name = {m["name"]: m for m in probes}
     extra, why = translation_tolerance(run.comparable[0])
-    white = luminous_from_rgb((1.0, 1.0, 1.0))
-    k = white / float(rgb_to_xyz(np.ones(3))[1])
     scene_scale = max(float(np.max(np.abs(by_name[r["point"]]["E"]))) for r in rows)
     comparisons = []
     points = {pt.name: pt for pt in case.points}
@@ -505,14 +505,14 @@ def _mitsuba_records(run: SceneRun, case: Case, rows: list[dict], factor: float,
         if lifted != r["exact"]:
             r["exact_lifted"] = lifted
         truth = lifted  # what Mitsuba computes: p's geometric factor, the shadows seen from its ray origin
-        exact_rgb = np.full(3, truth * factor / white)
+        exact_rgb = np.full(3, truth * factor / _WHITE)
         c = compare_probe(r["point"], "E", exact_rgb, np.asarray(m["E"], float), np.asarray(m["E_var_xyz"], float),
                           int(m["spp"]), deterministic, n_tests=len(rows), extra_rtol=2 * extra,
                           scene_scale=scene_scale)
         comparisons.append(c)
         r["mitsuba"] = luminous_from_rgb(m["E"]) / factor
         r["mitsuba_sd"] = (0.0 if deterministic else
-                           k * math.sqrt(float(m["E_var_xyz"][1]) / int(m["spp"])) / factor)
+                           _LUMINOUS_PER_Y * math.sqrt(float(m["E_var_xyz"][1]) / int(m["spp"])) / factor)
         r["dev_mitsuba"] = _deviation(r["mitsuba"], r["exact"], scale)
         r["z_mitsuba"] = _capped(c.z)
     worst = max(comparisons, key=lambda c: c.ratio)
